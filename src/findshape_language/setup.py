@@ -5,14 +5,17 @@ PACKAGE = "findshape_language"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    description="Instruction grammar, text encoder and the gating module that conditions the FindShape policy; the language node.",
+    description=(
+        "Instruction grammar, text encoder and the gating module that conditions the Find"
+        "Shape policy; the language node."
+    ),
     packages=find_packages(exclude=["test"]),
     package_data={PACKAGE: ["data/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
-    install_requires=['numpy', 'torch==2.13.0', 'transformers', 'safetensors', 'findshape_sim'],
+    install_requires=["numpy", "torch==2.13.0", "transformers", "safetensors", "findshape_sim"],
     python_requires=">=3.10",
     zip_safe=True,
     license="Apache-2.0",

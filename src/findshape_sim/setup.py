@@ -5,14 +5,17 @@ PACKAGE = "findshape_sim"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    description="The FindShape grid world: batched core, Gymnasium and PettingZoo APIs, rendering, baselines and the simulator node.",
+    description=(
+        "The FindShape grid world: batched core, Gymnasium and PettingZoo APIs, rendering"
+        ", baselines and the simulator node."
+    ),
     packages=find_packages(exclude=["test"]),
-    package_data={PACKAGE: ["data/*"]},
+    package_data={PACKAGE: ["data/*", "data/instructions/*.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
-    install_requires=['numpy', 'numba', 'gymnasium', 'pettingzoo', 'pillow'],
+    install_requires=["numpy", "numba", "gymnasium", "pettingzoo", "pillow"],
     python_requires=">=3.10",
     zip_safe=True,
     license="Apache-2.0",

@@ -31,7 +31,6 @@ from .constants import (
     PICKUP,
     TURN_LEFT,
     TURN_RIGHT,
-    UNSEEN,
     WALL,
 )
 
@@ -92,7 +91,7 @@ def _act(n, a, act, grid, color, occupant, pos, heading, targets, remaining, rw,
         fr = r + _D_ROW[d]
         fc = c + _D_COL[d]
         shape = grid[n, fr, fc]
-        if shape == BALL or shape == BOX:
+        if shape == BALL or shape == BOX:  # noqa: SIM109 (numba-friendly)
             kind = classify(targets, n, color[n, fr, fc], shape)
             grid[n, fr, fc] = EMPTY
             color[n, fr, fc] = 0
@@ -184,9 +183,27 @@ def _observe_world(n, grid, color, occupant, pos, heading, obs, seen, clear):
                     obs[n, a, i, j, CH_COLOR] = color[n, rr, cc]
 
 
-def _advance(grid, color, occupant, pos, heading, targets, remaining, steps, max_steps, actions,
-             rw, rewards, picked, episode_return, episode_pickups, episode_target_pickups,
-             terminated, truncated, obs):
+def _advance(
+    grid,
+    color,
+    occupant,
+    pos,
+    heading,
+    targets,
+    remaining,
+    steps,
+    max_steps,
+    actions,
+    rw,
+    rewards,
+    picked,
+    episode_return,
+    episode_pickups,
+    episode_target_pickups,
+    terminated,
+    truncated,
+    obs,
+):
     """Apply one action per agent in every world, update episode counters and end flags,
     and observe. Agents act in index order within a step: agent 0 first, so it wins a
     contested cell or object and later agents see its result. Returns how many ended."""
@@ -198,8 +215,21 @@ def _advance(grid, color, occupant, pos, heading, targets, remaining, steps, max
         steps[n] += 1
         team = 0.0
         for a in range(n_agents):
-            _act(n, a, actions[n, a], grid, color, occupant, pos, heading, targets, remaining,
-                 rw, rewards, picked)
+            _act(
+                n,
+                a,
+                actions[n, a],
+                grid,
+                color,
+                occupant,
+                pos,
+                heading,
+                targets,
+                remaining,
+                rw,
+                rewards,
+                picked,
+            )
             team += rewards[n, a]
             if picked[n, a] != PICKED_NOTHING:
                 episode_pickups[n] += 1
@@ -225,8 +255,21 @@ def _observe(grid, color, occupant, pos, heading, worlds, obs):
         _observe_world(worlds[k], grid, color, occupant, pos, heading, obs, seen, clear)
 
 
-def _reset(grid, color, occupant, pos, heading, targets, remaining, steps, worlds, task_rows,
-           uniforms, num_balls, num_boxes):
+def _reset(
+    grid,
+    color,
+    occupant,
+    pos,
+    heading,
+    targets,
+    remaining,
+    steps,
+    worlds,
+    task_rows,
+    uniforms,
+    num_balls,
+    num_boxes,
+):
     """Lay out each listed world anew from its row of uniforms in [0, 1): agents and
     objects on distinct interior cells, random colors and headings; then make every target
     match at least one object by recoloring objects no earlier target relies on (one pass

@@ -84,8 +84,9 @@ class WorldConfig:
         wanted = self.num_agents + self.num_balls + self.num_boxes
         need(
             wanted <= interior,
-            f"a {self.size}x{self.size} grid has {interior} free cells inside its walls, too few for "
-            f"{self.num_agents} agents + {self.num_balls} balls + {self.num_boxes} boxes = {wanted}",
+            f"a {self.size}x{self.size} grid has {interior} free cells inside its walls, too few "
+            f"for {self.num_agents} agents + {self.num_balls} balls + {self.num_boxes} boxes "
+            f"= {wanted}",
         )
         need(isinstance(self.rewards, RewardConfig), "rewards must be a RewardConfig")
 

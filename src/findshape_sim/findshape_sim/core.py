@@ -14,15 +14,17 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from . import _kernels as K
+from . import _kernels as K  # noqa: N812
 from .config import ConfigError, WorldConfig
 from .constants import BALL, BOX, NUM_ACTIONS, NUM_CHANNELS
 from .tasks import Task
 
 _NO_WORLDS = np.zeros(0, dtype=np.int64)
 
-# Above this many worlds the kernels run on all cores (numba prange).
-PARALLEL_THRESHOLD = 16
+# From this many worlds up the kernels run on all cores (numba prange) unless told otherwise.
+# Below it, thread start-up costs more than it saves; and where other work shares the cores
+# (a training process), pass parallel=False: spinning worker threads starve it.
+PARALLEL_THRESHOLD = 256
 
 
 class ActionError(ValueError):
@@ -69,6 +71,7 @@ class BatchedWorld:
         seed: int | None = None,
         auto_reset: bool = True,
         max_targets: int = 4,
+        parallel: bool | None = None,
     ) -> None:
         if not isinstance(num_worlds, (int, np.integer)) or num_worlds < 1:
             raise ConfigError(f"num_worlds={num_worlds!r}: must be an integer >= 1")
@@ -103,7 +106,7 @@ class BatchedWorld:
         self._all = np.arange(n, dtype=np.int64)
         self._action_shape = (n, a)
         self._n_uniforms = K.uniforms_per_reset(a, cfg.num_objects, max_targets)
-        parallel = n >= PARALLEL_THRESHOLD
+        parallel = n >= PARALLEL_THRESHOLD if parallel is None else bool(parallel)
         self._advance_kernel = K.advance_parallel if parallel else K.advance_serial
         self._observe_kernel = K.observe_parallel if parallel else K.observe_serial
         self._reset_kernel = K.reset_parallel if parallel else K.reset_serial
@@ -117,7 +120,7 @@ class BatchedWorld:
         self.tasks = tasks
         self._task_table = np.full((max(len(tasks), 1), self.max_targets, 2), -1, dtype=np.int8)
         for i, task in enumerate(tasks):
-            self._task_table[i] = task.as_array(self.max_targets)
+            self._task_table[i] = _target_rows(task, self.max_targets)
 
     def _check_task(self, task: Task) -> None:
         if not isinstance(task, Task):
@@ -132,11 +135,16 @@ class BatchedWorld:
                 f"task {task.instruction!r} has {len(task.targets)} targets but the world "
                 f"holds only {self.config.num_objects} objects"
             )
-        for t in task.targets:
-            if t.shape == BALL and self.config.num_balls == 0:
-                raise ConfigError(f"task {task.instruction!r} asks for balls but num_balls=0")
-            if t.shape == BOX and self.config.num_boxes == 0:
-                raise ConfigError(f"task {task.instruction!r} asks for boxes but num_boxes=0")
+        for shape, name, have in (
+            (BALL, "ball", self.config.num_balls),
+            (BOX, "box", self.config.num_boxes),
+        ):
+            need = sum(t.shape == shape for t in task.targets)
+            if need > have:
+                raise ConfigError(
+                    f"task {task.instruction!r} names {need} {name} target(s) but the world "
+                    f"holds num_{name}{'es' if name == 'box' else 's'}={have}"
+                )
 
     def set_tasks(self, tasks: Sequence[Task]) -> None:
         """Replace the task pool (takes effect at each world's next reset)."""
@@ -182,18 +190,31 @@ class BatchedWorld:
                 rows[i] = self._task_table[index]
             else:
                 index = -1
-                rows[i] = task.as_array(self.max_targets)
+                rows[i] = _target_rows(task, self.max_targets)
             self.task_index[n] = index
             self.world_tasks[n] = task
         cfg = self.config
-        self._reset_kernel(self.grid, self.color, self.occupant, self.pos, self.heading,
-                           self.targets, self.remaining, self.steps, worlds, rows, uniforms,
-                           cfg.num_balls, cfg.num_boxes)
+        self._reset_kernel(
+            self.grid,
+            self.color,
+            self.occupant,
+            self.pos,
+            self.heading,
+            self.targets,
+            self.remaining,
+            self.steps,
+            worlds,
+            rows,
+            uniforms,
+            cfg.num_balls,
+            cfg.num_boxes,
+        )
         self.episode_return[worlds] = 0.0
         self.episode_target_pickups[worlds] = 0
         self.episode_pickups[worlds] = 0
-        self._observe_kernel(self.grid, self.color, self.occupant, self.pos, self.heading,
-                             worlds, self.obs)
+        self._observe_kernel(
+            self.grid, self.color, self.occupant, self.pos, self.heading, worlds, self.obs
+        )
         return self.obs
 
     # ------------------------------------------------------------------ step
@@ -203,16 +224,32 @@ class BatchedWorld:
         ``picked`` (N,A: 0 nothing, 1 target, 2 partial, 3 other), ``done_worlds`` and, when
         some world ended, ``final_obs`` (their last observations) and ``episodes``."""
         acts = np.asarray(actions)
-        if acts.shape != self._action_shape or acts.dtype.kind not in "iu":
+        if acts.shape != self._action_shape or acts.dtype != np.int64:
             acts = check_actions(acts, self.num_worlds, self.config.num_agents)
         bad = K.first_bad_action(acts, NUM_ACTIONS)
         if bad >= 0:
             check_actions(acts, self.num_worlds, self.config.num_agents)  # raises, names it
         ended = self._advance_kernel(
-            self.grid, self.color, self.occupant, self.pos, self.heading, self.targets,
-            self.remaining, self.steps, self.config.max_steps, acts, self._reward_vec,
-            self.rewards, self.picked, self.episode_return, self.episode_pickups,
-            self.episode_target_pickups, self.terminated, self.truncated, self.obs)
+            self.grid,
+            self.color,
+            self.occupant,
+            self.pos,
+            self.heading,
+            self.targets,
+            self.remaining,
+            self.steps,
+            self.config.max_steps,
+            acts,
+            self._reward_vec,
+            self.rewards,
+            self.picked,
+            self.episode_return,
+            self.episode_pickups,
+            self.episode_target_pickups,
+            self.terminated,
+            self.truncated,
+            self.obs,
+        )
         info: dict = {"picked": self.picked.copy()}
         terminated = self.terminated.copy()
         truncated = self.truncated.copy()
@@ -250,5 +287,17 @@ class BatchedWorld:
 def stack_views(obs: np.ndarray) -> np.ndarray:
     """(..., A, V, V, C) -> (..., V, V, A*C), agent-major on the channel axis."""
     *lead, a, v, _, c = obs.shape
-    moved = np.moveaxis(obs, -4, -2)  # (..., V, V, A, C)
-    return moved.reshape(*lead, v, v, a * c)
+    k = len(lead)
+    order = (*range(k), k + 1, k + 2, k, k + 3)  # (..., V, V, A, C)
+    return obs.transpose(order).reshape(*lead, v, v, a * c)
+
+
+def _target_rows(task: Task, max_targets: int) -> np.ndarray:
+    """The task's target rows, most specific first: the reset kernel guarantees each target
+    an object in row order, and a color-only or any-shape target must not take the one
+    object that a color-and-shape target needs."""
+    rows = task.as_array(max_targets)
+    used = rows[: len(task.targets)]
+    specificity = (used[:, 1] != 0).astype(int) * 2 + (used[:, 0] != 0).astype(int)
+    rows[: len(used)] = used[np.argsort(-specificity, kind="stable")]
+    return rows

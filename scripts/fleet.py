@@ -1,0 +1,428 @@
+#!/usr/bin/env python3
+"""Run the FindShape Fleet suite: simulator, language and policy nodes, as three processes.
+
+    python scripts/fleet.py --instruction "collect the red boxes and the blue balls" \\
+        --episodes 3 --record out/run/bag --gif out/run/run.gif
+
+Starts ``findshape_sim.sim_node``, ``findshape_language.language_node`` and
+``findshape_policy.policy_node`` under ``--namespace`` (default /fleet), waits until they
+see each other, publishes ``--instruction`` (or waits for one on <namespace>/instruction),
+prints one line per finished episode and stops after ``--episodes`` (0: until Ctrl-C).
+``--record DIR`` writes every suite topic to a rosbag2 bag (MCAP, metadata version 9, the
+publishers' offered QoS), ``--gif PATH`` the rendered frames of the run. Ctrl-C or SIGTERM
+stop everything cleanly: exit 0, the bag closed. Exit 1: a node failed or --timeout passed;
+2: bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import importlib.util
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+MODULES = {
+    "sim": "findshape_sim.sim_node",
+    "language": "findshape_language.language_node",
+    "policy": "findshape_policy.policy_node",
+}
+OWN_NODES = {"fleet", "recorder"}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--namespace", default="/fleet", help="ROS namespace of the suite")
+    p.add_argument("--checkpoint", default="default",
+                   help="policy checkpoint folder, or 'default' for the shipped one")
+    p.add_argument("--step-mode", choices=("lockstep", "rate"), default="lockstep")
+    p.add_argument("--step-hz", type=float, default=0.0,
+                   help="lockstep: at most this many steps/s (0: as fast as the policy); "
+                        "rate: steps/s (default 10)")
+    p.add_argument("--num-agents", type=int, default=3)
+    p.add_argument("--size", type=int, default=20)
+    p.add_argument("--max-steps", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episodes", type=int, default=1, help="stop after N episodes (0: never)")
+    p.add_argument("--instruction", default=None,
+                   help="publish this instruction once the nodes are up (else wait for one)")
+    p.add_argument("--record", default=None, metavar="DIR", help="record a bag to DIR (new)")
+    p.add_argument("--gif", default=None, metavar="PATH", help="write a GIF of the run")
+    p.add_argument("--gif-fps", type=float, default=8.0)
+    p.add_argument("--timeout", type=float, default=0.0,
+                   help="give up after this many seconds in all (0: never); exit 1")
+    p.add_argument("--startup-timeout", type=float, default=90.0,
+                   help="seconds to wait for the nodes to discover each other")
+    p.add_argument("--action-timeout", type=float, default=2.0,
+                   help="lockstep: seconds before missing actions count as 'still'")
+    p.add_argument("--nodes", default="sim,language,policy",
+                   help="which nodes to start (comma-separated); others may run elsewhere")
+    p.add_argument("--log-level", default="warn", choices=("debug", "info", "warn", "error"),
+                   help="log level of the nodes (their lines are shown prefixed)")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--node-arg", action="append", default=[], metavar="NODE:NAME:=VALUE",
+                   help="extra parameter for one node, e.g. sim:render_tile:=8 (repeatable)")
+    return p
+
+
+def _float(x: float) -> str:
+    return repr(float(x))  # rclpy types "1" as an integer; declared doubles need "1.0"
+
+
+def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
+    py = sys.executable
+    base = ["--ros-args", "-r", f"__ns:={args.namespace}", "--log-level", args.log_level]
+    sim = [
+        "-p", f"num_agents:={args.num_agents}", "-p", f"size:={args.size}",
+        "-p", f"seed:={args.seed}", "-p", f"max_steps:={args.max_steps}",
+        "-p", f"step_mode:={args.step_mode}",
+        "-p", f"action_timeout:={_float(args.action_timeout)}",
+    ]
+    if args.step_mode == "lockstep":
+        sim += ["-p", f"max_step_hz:={_float(args.step_hz)}"]
+    else:
+        sim += ["-p", f"rate_hz:={_float(args.step_hz or 10.0)}"]
+    if args.gif:
+        sim += ["-p", "render_hz:=0.0", "-p", "render_tile:=12"]  # a frame per step
+    policy = ["-p", f"checkpoint:={args.checkpoint}", "-p", f"num_agents:={args.num_agents}"]
+    language = ["-p", f"checkpoint:={args.checkpoint}"]
+    extra = {"sim": sim, "language": language, "policy": policy}
+    for item in args.node_arg:
+        name, _, param = item.partition(":")
+        if name not in extra or ":=" not in param:
+            raise SystemExit(f"--node-arg {item!r}: expected NODE:NAME:=VALUE, NODE one of "
+                             f"{', '.join(MODULES)}")
+        extra[name] += ["-p", param]
+    return {name: [py, "-m", MODULES[name], *base, *extra[name]] for name in MODULES}
+
+
+# --------------------------------------------------------------------------- processes
+def _die_with_parent() -> None:
+    """Child side: get SIGTERM if the entry script dies (even by SIGKILL); own session."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+class Child:
+    """One node process; its output lines are printed with a ``[name]`` prefix."""
+
+    def __init__(self, name: str, cmd: list[str]) -> None:
+        self.name = name
+        self.tail: deque[str] = deque(maxlen=40)
+        env = dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
+        self.proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            env=env, start_new_session=True, preexec_fn=_die_with_parent, text=True,
+            errors="replace",
+        )
+        self.thread = threading.Thread(target=self._pump, daemon=True)
+        self.thread.start()
+
+    def _pump(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            line = line.rstrip()
+            self.tail.append(line)
+            print(f"[{self.name}] {line}", flush=True)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def interrupt(self) -> None:
+        if self.alive():
+            self.proc.send_signal(signal.SIGINT)
+
+    def kill(self) -> None:
+        if self.alive():
+            self.proc.kill()
+
+
+# --------------------------------------------------------------------------- the run
+class Stop(Exception):  # noqa: N818 - control flow, not an error
+    pass
+
+
+class FleetRun:
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        self.children: dict[str, Child] = {}
+        self.stop_reason: str | None = None
+        self.exit_code = 0
+        self.printed: set[tuple[str, int]] = set()
+        self.results: list[dict] = []
+        self.frames: list = []
+        self.frame_stride = 1
+        self.frame_count = 0
+        self.seen_errors: set[str] = set()
+        self.sent_at = 0.0
+        self.run_id: str | None = None
+
+    # ------------------------------------------------------------------ signals
+    def _on_signal(self, signum, frame) -> None:
+        if self.stop_reason is None:
+            self.stop_reason = signal.Signals(signum).name
+        else:  # a second Ctrl-C: stop waiting for the nodes
+            for child in self.children.values():
+                child.kill()
+
+    # ------------------------------------------------------------------ main
+    def run(self) -> int:
+        args = self.args
+        names = [n.strip() for n in args.nodes.split(",") if n.strip()]
+        unknown = [n for n in names if n not in MODULES]
+        if unknown:
+            print(f"error: --nodes: unknown {unknown}; accepted {', '.join(MODULES)}",
+                  file=sys.stderr)
+            return 2
+        missing = [n for n in names if importlib.util.find_spec(MODULES[n].rsplit(".", 1)[0])
+                   is None or importlib.util.find_spec(MODULES[n]) is None]
+        if missing:
+            print(f"error: node module(s) not installed: "
+                  f"{', '.join(MODULES[n] for n in missing)} (run `make setup`)", file=sys.stderr)
+            return 2
+        if args.record and Path(args.record).exists():
+            print(f"error: --record {args.record} exists already; a bag is always a new folder",
+                  file=sys.stderr)
+            return 2
+        signal.signal(signal.SIGINT, self._on_signal)
+        signal.signal(signal.SIGTERM, self._on_signal)
+
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        from findshape_sim import ros_common as rc
+        from findshape_sim.tools.client import FleetClient
+
+        self.rc = rc
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # ours handle signals
+        self.executor = rc.make_executor()
+        self.client = FleetClient(args.num_agents, node_name="fleet",
+                                  namespace=args.namespace, history=50)
+        self.client.on_status = self._on_status
+        self.executor.add_node(self.client)
+        self.recorder = None
+        if args.record:
+            from findshape_sim.bag import BagRecorder, suite_topic_types
+
+            Path(args.record).parent.mkdir(parents=True, exist_ok=True)
+            self.recorder = BagRecorder(args.record, suite_topic_types(args.num_agents),
+                                        namespace=args.namespace)
+            self.executor.add_node(self.recorder)
+        if args.gif:
+            from sensor_msgs.msg import Image
+
+            self.client.create_subscription(Image, rc.RENDER_TOPIC, self._on_frame,
+                                            rc.render_qos())
+        self.started = time.monotonic()
+        try:
+            commands = node_commands(args)
+            for name in names:
+                self.children[name] = Child(name, commands[name])
+            self._wait_ready(names)
+            if args.instruction:
+                self._send(args.instruction)
+            else:
+                print(f"waiting for an instruction on {args.namespace}/instruction, e.g. "
+                      f"python -m findshape_sim.tools.instruct --namespace {args.namespace} "
+                      "\"collect the red boxes\"", flush=True)
+            self._loop()
+        except Stop:
+            pass
+        finally:
+            self._shutdown()
+        return self.exit_code
+
+    def _spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while True:
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+            if time.monotonic() >= end:
+                return
+
+    def _check(self) -> None:
+        if self.stop_reason is not None:
+            print(f"\n{self.stop_reason}: stopping", flush=True)
+            raise Stop
+        for child in self.children.values():
+            if not child.alive():
+                code = child.proc.returncode
+                print(f"error: the {child.name} node exited with code {code}", file=sys.stderr)
+                self.exit_code = 1
+                raise Stop
+        if self.args.timeout and time.monotonic() - self.started > self.args.timeout:
+            print(f"error: --timeout {self.args.timeout:g} s passed", file=sys.stderr)
+            self.exit_code = 1
+            raise Stop
+
+    # ------------------------------------------------------------------ discovery
+    def _wait_ready(self, names: list[str]) -> None:
+        rc, node, args = self.rc, self.client, self.args
+        t0 = time.monotonic()
+        print(f"starting {', '.join(names)} under {args.namespace} ...", flush=True)
+
+        def endpoints(kind: str, topic: str) -> int:
+            fq = node.resolve_topic_name(topic)
+            infos = (node.get_publishers_info_by_topic(fq) if kind == "pub"
+                     else node.get_subscriptions_info_by_topic(fq))
+            return sum(1 for i in infos if i.node_name not in OWN_NODES)
+
+        def ready() -> list[str]:
+            waiting = []
+            if "sim" in names and endpoints("pub", rc.STATUS_TOPIC) < 1:
+                waiting.append("sim")
+            instruction_subs = ("sim" in names) + ("language" in names)
+            if node.instruction_pub.get_subscription_count() < instruction_subs:
+                waiting.append("instruction subscribers")
+            if "policy" in names:
+                for i in range(args.num_agents):
+                    if (endpoints("pub", rc.action_topic(i)) < 1
+                            or endpoints("sub", rc.observation_topic(i)) < 1):
+                        waiting.append("policy")
+                        break
+            if "language" in names and endpoints("pub", rc.GATING_TOPIC) < 1:
+                waiting.append("language")
+            if self.recorder is not None:
+                for topic in (rc.STATUS_TOPIC, rc.observation_topic(0)):
+                    sub = self.recorder.subscription(node.resolve_topic_name(topic))
+                    if "sim" in names and sub is not None and sub.get_publisher_count() < 1:
+                        waiting.append("recorder")
+                        break
+            return waiting
+
+        last_print = t0
+        while True:
+            self._check()
+            waiting = ready()
+            if not waiting:
+                break
+            now = time.monotonic()
+            if now - t0 > args.startup_timeout:
+                print(f"error: after {args.startup_timeout:g} s still waiting for: "
+                      f"{', '.join(waiting)}", file=sys.stderr)
+                self.exit_code = 1
+                raise Stop
+            if now - last_print > 10:
+                print(f"  still waiting for: {', '.join(waiting)}", flush=True)
+                last_print = now
+            self._spin(0.1)
+        self._spin(0.3)  # let matched endpoints settle
+        print(f"suite up in {time.monotonic() - t0:.1f} s", flush=True)
+
+    # ------------------------------------------------------------------ running
+    def _send(self, text: str) -> None:
+        self.client.send_instruction(text)
+        self.sent_at = time.monotonic()
+        print(f"instruction: {text!r}", flush=True)
+
+    def _on_frame(self, msg) -> None:
+        self.frame_count += 1
+        if self.frame_count % self.frame_stride:
+            return
+        self.frames.append(self.rc.image_to_rgb(msg))
+        if len(self.frames) >= 1200:  # keep the GIF bounded: every other frame from now on
+            self.frames = self.frames[::2]
+            self.frame_stride *= 2
+
+    def _on_status(self, status: dict) -> None:
+        if status.get("run_id") != self.run_id:
+            if self.run_id is not None:
+                print("the sim restarted: a new episode", flush=True)
+            self.run_id = status.get("run_id")
+        err = status.get("error")
+        if err and err not in self.seen_errors and len(self.seen_errors) < 100:
+            self.seen_errors.add(err)
+            print(f"sim: {err[:300]}", flush=True)
+        for ep in status.get("recent_episodes") or []:
+            key = (self.run_id or "", int(ep["episode"]))
+            if key in self.printed:
+                continue
+            self.printed.add(key)
+            self.results.append(ep)
+            total = f"/{self.args.episodes}" if self.args.episodes else ""
+            print(f"\repisode {len(self.results)}{total}: {ep['instruction']!r}  "
+                  f"steps {ep['steps']}  collected {ep['collected']}  "
+                  f"success {'yes' if ep['success'] else 'no'}", flush=True)
+
+    def _loop(self) -> None:
+        args = self.args
+        tty = sys.stdout.isatty() and not args.quiet
+        last_progress = 0.0
+        while True:
+            self._check()
+            self._spin(0.1)
+            if args.episodes and len(self.results) >= args.episodes:
+                return
+            status = self.client.status or {}
+            now = time.monotonic()
+            if (args.instruction and status.get("state") == "waiting"
+                    and now - self.sent_at > 3.0):
+                self._send(args.instruction)  # the sim (re)started after we spoke
+            if not args.quiet and status.get("state") == "running" and (
+                    now - last_progress > (0.5 if tty else 10.0)):
+                last_progress = now
+                line = (f"  episode {len(self.results) + 1}: step {status['step']}/"
+                        f"{status['max_steps']}  collected {status['collected']}  "
+                        f"left {status['targets_left']}")
+                print(("\r" + line + "   ") if tty else line, end="" if tty else "\n",
+                      flush=True)
+
+    # ------------------------------------------------------------------ ending
+    def _shutdown(self) -> None:
+        for child in self.children.values():
+            child.interrupt()
+        end = time.monotonic() + 10.0
+        while any(c.alive() for c in self.children.values()) and time.monotonic() < end:
+            try:
+                self._spin(0.05)  # keep recording what the nodes say on the way out
+            except Exception:
+                time.sleep(0.05)
+        for child in self.children.values():
+            if child.alive():
+                print(f"warning: the {child.name} node did not stop in 10 s; killed",
+                      file=sys.stderr)
+                child.kill()
+                child.proc.wait()
+            child.thread.join(timeout=1.0)
+        self._spin(0.2)
+        if self.recorder is not None:
+            self.recorder.close()
+            total = sum(self.recorder.counts.values())
+            print(f"bag: {self.args.record} ({total} messages on "
+                  f"{len(self.recorder.counts)} topics)", flush=True)
+        if self.args.gif:
+            if self.frames:
+                from findshape_sim.render import write_gif
+
+                path = write_gif(self.frames, self.args.gif, self.args.gif_fps)
+                print(f"gif: {path} ({len(self.frames)} frames)", flush=True)
+            else:
+                print("gif: no frames were rendered; none written", file=sys.stderr)
+        if self.results:
+            won = sum(bool(r["success"]) for r in self.results)
+            print(f"{len(self.results)} episode(s), {won} succeeded", flush=True)
+        import rclpy
+
+        self.executor.shutdown()
+        for node in (self.client, self.recorder):
+            if node is not None:
+                node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.num_agents < 1:
+        build_parser().error("--num-agents must be >= 1")
+    return FleetRun(args).run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

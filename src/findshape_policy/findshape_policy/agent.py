@@ -1,0 +1,59 @@
+"""The trainable whole: the language gating module and the policy network side by side.
+
+The text encoder is frozen and stays outside: its token states are computed once per distinct
+instruction and cached; the gating module turns them into gates inside the autograd graph,
+so gradients from the policy loss reach it.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from .model import FleetPolicy, ModelConfig
+
+
+def make_encoder(spec: str | None = "default"):
+    """The text encoder a checkpoint names: "default" (the bundled all-MiniLM-L6-v2),
+    "tiny-random-<bert|distilbert>-<seed>" (a tiny random model for tests), or any Hugging
+    Face name or local path."""
+    from findshape_language.encoder import TextEncoder
+
+    if spec in (None, "", "default"):
+        return TextEncoder(None)
+    if spec.startswith("tiny-random-"):
+        _, _, kind, seed = spec.split("-", 3)
+        return TextEncoder.tiny_random(seed=int(seed), kind=kind)
+    return TextEncoder(spec)
+
+
+def build_gating(model_config: ModelConfig, gating_config: dict | None):
+    """The language module's gating network for this policy variant, or None."""
+    if not model_config.uses_gate:
+        return None
+    from findshape_language.gating import GatingModule
+
+    if gating_config is not None:
+        return GatingModule.from_config(gating_config)
+    return GatingModule(model_config.text_dim, model_config.gate_shape)
+
+
+class InstructedPolicy(nn.Module):
+    def __init__(self, model_config: ModelConfig, gating_config: dict | None = None) -> None:
+        super().__init__()
+        self.config = model_config
+        self.policy = FleetPolicy(model_config)
+        self.gating = build_gating(model_config, gating_config)
+
+    def conditioning(self, hidden: torch.Tensor, mask: torch.Tensor) -> torch.Tensor | None:
+        """Per-instruction conditioning from token states (K, L, D) and mask (K, L): the gate
+        (K, *gate_shape), or for ``concat`` the mean of the real tokens (K, D)."""
+        if self.gating is not None:
+            return self.gating(hidden, mask)
+        if self.config.variant == "concat":
+            m = mask.to(hidden.dtype).unsqueeze(-1)
+            return (hidden * m).sum(1) / m.sum(1).clamp(min=1.0)
+        return None
+
+    def gating_config(self) -> dict | None:
+        return None if self.gating is None else self.gating.config_dict()

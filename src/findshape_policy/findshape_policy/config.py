@@ -1,0 +1,110 @@
+"""Training configuration: one dataclass, every field a command-line flag."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+from findshape_sim.config import RewardConfig, WorldConfig
+
+# Training rewards. The paper's +100 for an object that matches only a target's color or
+# only its shape pays the fleet for wrong pickups, which works against "collect exactly what
+# you are told"; training therefore charges for wrong pickups instead. Evaluation reports
+# the paper's reward (the world default) next to success and precision.
+TRAINING_REWARDS = RewardConfig(
+    target_pickup=1000.0,
+    partial_pickup=-200.0,
+    other_pickup=-200.0,
+    move=0.0,
+    bump=-5.0,
+    empty_pickup=-5.0,
+    turn=0.0,
+    still=0.0,
+)
+
+# Curriculum stages: (grid size, balls, boxes, max_steps, share of the frame budget).
+# The last stage is always the full world of the run's flags.
+CURRICULA = {
+    "none": (),
+    "default": ((10, 3, 3, 100, 0.15), (14, 6, 6, 150, 0.25)),
+    "easy": ((10, 3, 3, 100, 1.0),),  # small worlds only: for tests and quick checks
+}
+
+
+@dataclass
+class TrainConfig:
+    # --- the paper's Table 1 flags -----------------------------------------------------
+    instructions_path: str = "train"  # shipped name or JSON file in the paper's format
+    num_episodes: int = 0  # stop after this many finished episodes (0: use the frame budget)
+    max_steps: int = 200
+    agent_view_size: int = 7
+    num_agents: int = 3
+    seed: int = 42
+    train_every_n_iters: int = 32  # environment steps per rollout = truncated-BPTT length
+    prob_fig_path: str = ""  # action-probability figure (default: <out>/log_probs.png)
+    # --- world ------------------------------------------------------------------------
+    size: int = 20
+    num_balls: int = 10
+    num_boxes: int = 10
+    curriculum: str = "default"
+    # --- budget and scale --------------------------------------------------------------
+    frames: int = 10_000_000  # fleet frames (world steps summed over worlds), all ranks
+    num_worlds: int = 64
+    threads: int = 2
+    device: str = "auto"
+    # --- model --------------------------------------------------------------------------
+    variant: str = "gated_attention"
+    encoder: str = "default"
+    hidden: int = 128
+    # --- algorithm ----------------------------------------------------------------------
+    algo: str = "ppo"  # "a2c" or "ppo"
+    lr: float = 7e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    reward_scale: float = 1e-3  # brings the paper's 1000/100 magnitudes to ~1
+    ppo_epochs: int = 4
+    ppo_minibatches: int = 4
+    ppo_clip: float = 0.2
+    # --- output -------------------------------------------------------------------------
+    out: str = "runs/train"
+    checkpoint_every: int = 50  # updates
+    resume: bool = False
+    log_every: int = 10  # console line every N updates
+    progress: bool = True
+
+    def world_config(self, stage: tuple | None = None) -> WorldConfig:
+        size, balls, boxes, steps = (
+            stage[:4] if stage else (self.size, self.num_balls, self.num_boxes, self.max_steps)
+        )
+        return WorldConfig(
+            size=size,
+            num_agents=self.num_agents,
+            num_balls=balls,
+            num_boxes=boxes,
+            view_size=self.agent_view_size,
+            max_steps=steps,
+            rewards=TRAINING_REWARDS,
+        )
+
+    def stages(self) -> list[tuple[WorldConfig, int]]:
+        """[(world, fleet frames)] in order; the last is the full world."""
+        if self.curriculum not in CURRICULA:
+            raise ValueError(
+                f"unknown curriculum {self.curriculum!r}; accepted: {', '.join(CURRICULA)}"
+            )
+        out, used = [], 0
+        for stage in CURRICULA[self.curriculum]:
+            frames = int(self.frames * stage[4])
+            out.append((self.world_config(stage), frames))
+            used += frames
+        out.append((self.world_config(), self.frames - used))
+        return out
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        return [f.name for f in fields(cls)]

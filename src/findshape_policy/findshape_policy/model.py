@@ -1,0 +1,192 @@
+"""Policy networks: observation encoder -> instruction gating -> FC -> LSTM -> value + logits.
+
+Interface in the torch-ac spirit::
+
+    dist, value, memory = model(obs, gate, memory)
+
+``obs`` is (B, A, V, V, C) uint8 (B fleets of A agents), ``gate`` is what the instruction
+gives each fleet (B, *model.gate_shape) — or (B, E) pooled instruction embeddings for the
+``concat`` variant, ignored by ``blind`` — and ``memory`` the LSTM state. ``dist`` is a
+Categorical over each agent's actions with "still" masked out, ``value`` is (B, A).
+
+Variants
+- ``gated_attention`` (default): per-agent conv encoder, the gate scales its feature channels
+  (Chaplot et al. 2017), parameters shared by every agent, so any fleet size runs; each
+  agent has its own LSTM state.
+- ``paper``: the paper's centralized model: the agents' views stacked on the channel axis
+  (V, V, C*A) times the spatial gate, flatten -> FC 256 -> LSTM 256 -> per-agent logits and
+  values (one softmax per agent, one value per agent). Fixed fleet size.
+- ``concat``: per-agent conv encoder, a projection of the pooled instruction embedding
+  concatenated to the features.
+- ``blind``: per-agent conv encoder, no instruction at all (an ablation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+from torch.distributions import Categorical
+
+from findshape_sim.constants import NUM_ACTIONS, NUM_CHANNELS, STILL
+
+VARIANTS = ("gated_attention", "paper", "concat", "blind")
+
+# Observation channels -> one-hot planes: type 0..5, color 0..4, agent_dir 0..4, self 0..1.
+# (Agent id and visibility are implied: ids do not matter to a shared policy, and unseen
+# cells have type 0.)
+_ONEHOT_OFFSETS = (0, 6, 11, 16)
+ONEHOT_PLANES = 18
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    variant: str = "gated_attention"
+    num_agents: int = 3
+    view_size: int = 7
+    num_channels: int = NUM_CHANNELS
+    conv_channels: tuple[int, int] = (16, 32)
+    hidden: int = 128  # FC and LSTM width
+    text_dim: int = 384  # instruction encoder width (pooled embedding for concat)
+    concat_dim: int = 32
+    paper_hidden: int = 256
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {self.variant!r}; accepted: {', '.join(VARIANTS)}")
+        object.__setattr__(self, "conv_channels", tuple(self.conv_channels))
+
+    @property
+    def gate_shape(self) -> tuple[int, ...]:
+        """What the language module must produce for this variant (() when unused)."""
+        if self.variant == "gated_attention":
+            return (self.conv_channels[-1],)
+        if self.variant == "paper":
+            return (self.view_size, self.view_size, self.num_channels * self.num_agents)
+        return ()
+
+    @property
+    def uses_gate(self) -> bool:
+        return self.variant in ("gated_attention", "paper")
+
+    @property
+    def lstm_width(self) -> int:
+        return self.paper_hidden if self.variant == "paper" else self.hidden
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["conv_channels"] = list(self.conv_channels)
+        return d
+
+
+def one_hot_cells(obs: torch.Tensor) -> torch.Tensor:
+    """(M, V, V, C) uint8 -> (M, 18, V, V) float one-hot planes (no gradient needed)."""
+    idx = obs[..., :4].long() + torch.tensor(_ONEHOT_OFFSETS, device=obs.device)
+    planes = torch.zeros(*obs.shape[:3], ONEHOT_PLANES, device=obs.device)
+    planes.scatter_(3, idx, 1.0)
+    return planes.permute(0, 3, 1, 2)
+
+
+class AgentEncoder(nn.Module):
+    """One agent's view -> conv feature map (M, K, V-4, V-4)."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        c1, c2 = cfg.conv_channels
+        self.conv = nn.Sequential(
+            nn.Conv2d(ONEHOT_PLANES, c1, 3), nn.ReLU(), nn.Conv2d(c1, c2, 3), nn.ReLU()
+        )
+        self.out_features = c2 * (cfg.view_size - 4) ** 2
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.conv(one_hot_cells(obs))
+
+
+class Memory(nn.Module):
+    """LSTM cell whose state is one (M, 2*H) tensor (h and c side by side)."""
+
+    def __init__(self, inputs: int, width: int) -> None:
+        super().__init__()
+        self.width = width
+        self.cell = nn.LSTMCell(inputs, width)
+
+    def forward(self, x: torch.Tensor, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h, c = self.cell(x, (memory[:, : self.width], memory[:, self.width :]))
+        return h, torch.cat([h, c], dim=1)
+
+
+class FleetPolicy(nn.Module):
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        h = cfg.hidden
+        if cfg.variant == "paper":
+            stacked = cfg.view_size**2 * cfg.num_channels * cfg.num_agents
+            self.scale = nn.Parameter(_channel_scale(cfg), requires_grad=False)
+            self.fc = nn.Sequential(nn.Linear(stacked, cfg.paper_hidden), nn.ReLU())
+            self.memory = Memory(cfg.paper_hidden, cfg.paper_hidden)
+            self.actor = nn.Linear(cfg.paper_hidden, cfg.num_agents * NUM_ACTIONS)
+            self.critic = nn.Linear(cfg.paper_hidden, cfg.num_agents)
+        else:
+            self.encoder = AgentEncoder(cfg)
+            extra = cfg.concat_dim if cfg.variant == "concat" else 0
+            if cfg.variant == "concat":
+                self.text_proj = nn.Sequential(nn.Linear(cfg.text_dim, cfg.concat_dim), nn.ReLU())
+            self.fc = nn.Sequential(nn.Linear(self.encoder.out_features + extra, h), nn.ReLU())
+            self.memory = Memory(h, h)
+            self.actor = nn.Sequential(nn.Linear(h, h), nn.Tanh(), nn.Linear(h, NUM_ACTIONS))
+            self.critic = nn.Sequential(nn.Linear(h, h), nn.Tanh(), nn.Linear(h, 1))
+        mask = torch.zeros(NUM_ACTIONS, dtype=torch.bool)
+        mask[STILL] = True
+        self.register_buffer("masked_actions", mask, persistent=False)
+
+    @property
+    def gate_shape(self) -> tuple[int, ...]:
+        return self.cfg.gate_shape
+
+    def memory_size(self) -> int:
+        return 2 * self.cfg.lstm_width
+
+    def initial_memory(self, fleets: int, agents: int | None = None) -> torch.Tensor:
+        """Zero LSTM state: (fleets*agents, 2H) per-agent, or (fleets, 2H) for ``paper``."""
+        agents = self.cfg.num_agents if agents is None else agents
+        rows = fleets if self.cfg.variant == "paper" else fleets * agents
+        return torch.zeros(rows, self.memory_size())
+
+    def forward(
+        self, obs: torch.Tensor, gate: torch.Tensor | None, memory: torch.Tensor
+    ) -> tuple[Categorical, torch.Tensor, torch.Tensor]:
+        b, a = obs.shape[:2]
+        if self.cfg.variant == "paper":
+            if a != self.cfg.num_agents:
+                raise ValueError(f"the paper model was built for {self.cfg.num_agents} agents")
+            # (B, A, V, V, C) -> (B, V, V, A*C): agent-major on the channel axis.
+            x = obs.permute(0, 2, 3, 1, 4).reshape(b, *self.cfg.gate_shape).float() * self.scale
+            x = (x * gate).reshape(b, -1)
+            out, memory = self.memory(self.fc(x), memory)
+            logits = self.actor(out).view(b, a, NUM_ACTIONS)
+            value = self.critic(out)
+        else:
+            feat = self.encoder(obs.reshape(b * a, *obs.shape[2:]))
+            if self.cfg.variant == "gated_attention":
+                g = gate.repeat_interleave(a, dim=0) if gate.shape[0] == b else gate
+                feat = feat * g[:, :, None, None]
+            feat = feat.flatten(1)
+            if self.cfg.variant == "concat":
+                feat = torch.cat([feat, self.text_proj(gate).repeat_interleave(a, dim=0)], 1)
+            out, memory = self.memory(self.fc(feat), memory)
+            logits = self.actor(out).view(b, a, NUM_ACTIONS)
+            value = self.critic(out).view(b, a)
+        logits = logits.masked_fill(self.masked_actions, float("-inf"))
+        return Categorical(logits=logits, validate_args=False), value, memory
+
+
+def _channel_scale(cfg: ModelConfig) -> torch.Tensor:
+    """Bring the paper model's raw integer channels to [0, 1] (the original fed them raw)."""
+    top = torch.tensor([5.0, 4.0, 4.0, 1.0, float(cfg.num_agents), 1.0])
+    return (1.0 / top).repeat(cfg.num_agents)
+
+
+def count_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters() if p.requires_grad)

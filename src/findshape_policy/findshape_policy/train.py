@@ -1,0 +1,594 @@
+"""Advantage actor-critic (A2C, or PPO's clipped update) for the FindShape fleet.
+
+Read top to bottom: set up -> for each update: collect a rollout -> compute advantages ->
+update -> log -> checkpoint. Experience collection (``collect``) is separate from the
+update (``update``). Run through ``scripts/train.py``; ``torchrun --nproc_per_node N`` makes
+it data-parallel (each rank its own worlds, gradients all-reduced).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from findshape_sim.constants import NUM_ACTIONS
+from findshape_sim.core import BatchedWorld
+from findshape_sim.instructions import load_instructions
+
+from .agent import InstructedPolicy, make_encoder
+from .checkpoint import load_checkpoint, save_checkpoint
+from .config import TrainConfig
+from .distributed import Ranks
+from .model import ModelConfig
+from .optim_state import load_optimizer, save_optimizer
+
+
+@dataclass
+class Rollout:
+    obs: torch.Tensor  # (T, N, A, V, V, C) uint8
+    task: torch.Tensor  # (T, N) long: index of each world's instruction
+    keep: torch.Tensor  # (T, rows) float: 0 where memory resets before step t
+    actions: torch.Tensor  # (T, N, A)
+    logp: torch.Tensor  # (T, N, A)
+    values: torch.Tensor  # (T, N, A)
+    rewards: torch.Tensor  # (T, N, A) scaled, truncation bootstrapped
+    dones: torch.Tensor  # (T, N) float: the episode ended at step t
+    memory0: torch.Tensor  # (rows, M) memory before step 0
+    next_value: torch.Tensor  # (N, A)
+
+
+def encode_instructions(encoder_spec: str, texts: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Token states of every instruction, computed once without gradients."""
+    encoder = make_encoder(encoder_spec)
+    hidden, mask = encoder.encode(texts, grad=False)
+    return hidden.detach().float(), mask.bool()
+
+
+class Trainer:
+    def __init__(self, cfg: TrainConfig) -> None:
+        self.cfg = cfg
+        self.ranks = Ranks.from_env(cfg.device)
+        self.device = self.ranks.device
+        torch.set_num_threads(max(1, cfg.threads))
+        torch.manual_seed(cfg.seed)
+        self.out = Path(cfg.out)
+        self.instructions = load_instructions(cfg.instructions_path)
+        self.texts = [e.instruction for e in self.instructions.entries]
+        self.hidden, self.mask = encode_instructions(cfg.encoder, self.texts)
+        self.hidden, self.mask = self.hidden.to(self.device), self.mask.to(self.device)
+        model_cfg = ModelConfig(
+            variant=cfg.variant,
+            num_agents=cfg.num_agents,
+            view_size=cfg.agent_view_size,
+            hidden=cfg.hidden,
+            text_dim=int(self.hidden.shape[-1]),
+        )
+        self.model = InstructedPolicy(model_cfg).to(self.device)
+        self.ranks.broadcast_parameters(self.model)
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.lr, eps=1e-5)
+        self.frames = 0  # fleet frames on all ranks
+        self.updates = 0
+        self.episodes = 0
+        self.stage = 0
+        if cfg.resume and (self.out / "checkpoint" / "config.json").exists():
+            self._resume()
+        self.recent: deque[dict] = deque(maxlen=400)
+
+    # ------------------------------------------------------------------ state
+    def checkpoint_meta(self, world_cfg) -> dict:
+        return {
+            "model": self.model.config.to_dict(),
+            "gating": self.model.gating_config(),
+            "encoder": self.cfg.encoder,
+            "world": {k: v for k, v in world_cfg.to_dict().items() if k != "rewards"},
+            "train": self.cfg.to_dict(),
+            "instructions": self.instructions.name,
+            "progress": {
+                "frames": self.frames,
+                "agent_frames": self.frames * self.cfg.num_agents,
+                "updates": self.updates,
+                "episodes": self.episodes,
+                "stage": self.stage,
+            },
+        }
+
+    def save(self, world_cfg) -> None:
+        if not self.ranks.is_main:
+            return
+        folder = save_checkpoint(
+            self.out / "checkpoint", self.model.state_dict(), self.checkpoint_meta(world_cfg)
+        )
+        save_optimizer(self.optimizer, folder / "optimizer.safetensors")
+
+    def _resume(self) -> None:
+        ckpt = load_checkpoint(self.out / "checkpoint", expect_variant=self.cfg.variant)
+        self.model.load_state_dict(ckpt.state_dict)
+        load_optimizer(self.optimizer, ckpt.path / "optimizer.safetensors")
+        prog = ckpt.meta["progress"]
+        self.frames, self.updates = prog["frames"], prog["updates"]
+        self.episodes, self.stage = prog["episodes"], prog["stage"]
+
+    # ------------------------------------------------------------------ acting
+    def conditioning(self, tasks: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
+        """Gates (or pooled embeddings) for the distinct instructions among ``tasks``, and
+        each entry's row among them. Only the instructions in play are run through the
+        gating module: attention over every instruction of the set each minibatch would
+        cost more than the policy itself."""
+        unique, inverse = torch.unique(tasks, return_inverse=True)
+        mask = self.mask[unique]
+        length = int(mask.sum(1).max())
+        return self.model.conditioning(self.hidden[unique, :length], mask[:, :length]), inverse
+
+    def _rows(self, worlds: torch.Tensor) -> torch.Tensor:
+        """Memory rows of the given worlds."""
+        if self.model.config.variant == "paper":
+            return worlds
+        a = self.cfg.num_agents
+        return (worlds[:, None] * a + torch.arange(a, device=worlds.device)).reshape(-1)
+
+    @torch.no_grad()
+    def collect(
+        self, world: BatchedWorld, obs: np.ndarray, memory: torch.Tensor, keep: torch.Tensor
+    ) -> tuple[Rollout, np.ndarray, torch.Tensor, torch.Tensor]:
+        cfg, dev = self.cfg, self.device
+        T, N, A = cfg.train_every_n_iters, world.num_worlds, cfg.num_agents
+        gates = GateTable(self)
+        buf_obs = torch.empty((T, N, *obs.shape[1:]), dtype=torch.uint8, device=dev)
+        buf = {
+            k: torch.zeros((T, N, A), device=dev) for k in ("actions", "logp", "values", "rewards")
+        }
+        buf_task = torch.zeros((T, N), dtype=torch.long, device=dev)
+        buf_keep = torch.zeros((T, memory.shape[0]), device=dev)
+        buf_done = torch.zeros((T, N), device=dev)
+        memory0 = (memory * keep[:, None]).clone()
+        for t in range(T):
+            memory = memory * keep[:, None]
+            buf_keep[t] = keep
+            o = torch.from_numpy(obs).to(dev)
+            task = torch.from_numpy(world.task_index).to(dev)
+            dist, value, memory = self.model.policy(o, gates[task], memory)
+            action = dist.sample()
+            buf_obs[t], buf_task[t] = o, task
+            buf["actions"][t], buf["logp"][t], buf["values"][t] = (
+                action,
+                dist.log_prob(action),
+                value,
+            )
+            obs, rewards, terminated, truncated, info = world.step(action.cpu().numpy())
+            r = torch.from_numpy(rewards).to(dev) * cfg.reward_scale
+            done = np.flatnonzero(terminated | truncated)
+            if len(done):
+                cut = np.flatnonzero(truncated)
+                if len(cut):  # a timeout is not terminal: bootstrap from the last observation
+                    pos = np.searchsorted(done, cut)
+                    w = torch.from_numpy(cut).to(dev)
+                    last = torch.from_numpy(info["final_obs"][pos]).to(dev)
+                    _, v_last, _ = self.model.policy(last, gates[task[w]], memory[self._rows(w)])
+                    r[w] += cfg.gamma * v_last
+                for ep in info["episodes"]:
+                    self.recent.append(ep)
+                self.episodes += len(done) * self.ranks.size
+            buf["rewards"][t] = r
+            d = torch.zeros(N, device=dev)
+            d[torch.from_numpy(done).to(dev)] = 1.0
+            buf_done[t] = d
+            keep = torch.ones(memory.shape[0], device=dev)
+            if len(done):
+                keep[self._rows(torch.from_numpy(done).to(dev))] = 0.0
+        o = torch.from_numpy(obs).to(dev)
+        task = torch.from_numpy(world.task_index).to(dev)
+        _, next_value, _ = self.model.policy(o, gates[task], memory * keep[:, None])
+        rollout = Rollout(
+            buf_obs,
+            buf_task,
+            buf_keep,
+            buf["actions"],
+            buf["logp"],
+            buf["values"],
+            buf["rewards"],
+            buf_done,
+            memory0,
+            next_value,
+        )
+        return rollout, obs, memory, keep
+
+    # ------------------------------------------------------------------ learning
+    def advantages(self, ro: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
+        """GAE(lambda) per agent; an episode's end cuts the bootstrap (timeouts were already
+        bootstrapped into their last reward)."""
+        cfg = self.cfg
+        adv = torch.zeros_like(ro.rewards)
+        last = torch.zeros_like(ro.next_value)
+        next_value = ro.next_value
+        for t in reversed(range(ro.rewards.shape[0])):
+            alive = (1.0 - ro.dones[t])[:, None]
+            delta = ro.rewards[t] + cfg.gamma * next_value * alive - ro.values[t]
+            last = delta + cfg.gamma * cfg.gae_lambda * alive * last
+            adv[t] = last
+            next_value = ro.values[t]
+        return adv, adv + ro.values
+
+    def replay(self, ro: Rollout, worlds: torch.Tensor):
+        """Re-run the rollout of the given worlds with gradients (truncated BPTT)."""
+        cond, inverse = self.conditioning(ro.task[:, worlds])
+        rows = self._rows(worlds)
+        memory = ro.memory0[rows]
+        logps, values, entropies = [], [], []
+        for t in range(ro.obs.shape[0]):
+            memory = memory * ro.keep[t, rows][:, None]
+            dist, value, memory = self.model.policy(
+                ro.obs[t, worlds], _pick(cond, inverse[t]), memory
+            )
+            logps.append(dist.log_prob(ro.actions[t, worlds]))
+            values.append(value)
+            entropies.append(dist.entropy())
+        return torch.stack(logps), torch.stack(values), torch.stack(entropies)
+
+    def update(self, ro: Rollout) -> dict:
+        cfg = self.cfg
+        adv, returns = self.advantages(ro)
+        n = ro.obs.shape[1]
+        if cfg.algo == "a2c":
+            epochs, batches = 1, 1
+        else:
+            epochs, batches = cfg.ppo_epochs, min(cfg.ppo_minibatches, n)
+        stats = {"policy": 0.0, "value": 0.0, "entropy": 0.0, "grad_norm": 0.0, "clipfrac": 0.0}
+        count = 0
+        for _ in range(epochs):
+            order = torch.randperm(n, device=self.device)
+            for worlds in order.chunk(batches):
+                logp, value, entropy = self.replay(ro, worlds)
+                a = adv[:, worlds]
+                if cfg.algo == "a2c":
+                    policy_loss = -(a * logp).mean()
+                    clipfrac = torch.zeros(())
+                else:
+                    a = (a - a.mean()) / (a.std() + 1e-8)
+                    ratio = torch.exp(logp - ro.logp[:, worlds])
+                    clipped = ratio.clamp(1 - cfg.ppo_clip, 1 + cfg.ppo_clip)
+                    policy_loss = -torch.min(ratio * a, clipped * a).mean()
+                    clipfrac = ((ratio - 1).abs() > cfg.ppo_clip).float().mean()
+                value_loss = 0.5 * (returns[:, worlds] - value).pow(2).mean()
+                ent = entropy.mean()
+                loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * ent
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                self.ranks.average_gradients(self.model)
+                norm = nn.utils.clip_grad_norm_(self.model.parameters(), cfg.max_grad_norm)
+                self.optimizer.step()
+                for k, v in (
+                    ("policy", policy_loss),
+                    ("value", value_loss),
+                    ("entropy", ent),
+                    ("grad_norm", norm),
+                    ("clipfrac", clipfrac),
+                ):
+                    stats[k] += float(v.detach() if torch.is_tensor(v) else v)
+                count += 1
+        return {k: v / count for k, v in stats.items()}
+
+    # ------------------------------------------------------------------ the loop
+    def episode_stats(self) -> dict:
+        eps = list(self.recent)
+        if not eps:
+            return {
+                "success": float("nan"),
+                "return": float("nan"),
+                "length": float("nan"),
+                "precision": float("nan"),
+            }
+        picks = sum(e["pickups"] for e in eps)
+        return {
+            "success": float(np.mean([e["success"] for e in eps])),
+            "return": float(np.mean([e["team_reward"] for e in eps])),
+            "length": float(np.mean([e["steps"] for e in eps])),
+            "precision": sum(e["target_pickups"] for e in eps) / picks if picks else float("nan"),
+        }
+
+    def run(self) -> Path:
+        cfg = self.cfg
+        self.out.mkdir(parents=True, exist_ok=True)
+        stages = cfg.stages()
+        fig_path = Path(cfg.prob_fig_path or self.out / "log_probs.png")
+        probe_before = action_probabilities(self, stages[-1][0]) if self.ranks.is_main else None
+        logger = RunLogger(self.out, enabled=self.ranks.is_main, resume=cfg.resume)
+        start_frames, t0 = self.frames, time.time()
+        bar = _progress(cfg, self.frames) if self.ranks.is_main else None
+        world_cfg = stages[-1][0]
+        stage_end = 0
+        for index, (world_cfg, budget) in enumerate(stages):
+            stage_end += budget
+            if index < self.stage or self.frames >= stage_end:
+                continue
+            self.stage = index
+            world = BatchedWorld(
+                cfg.num_worlds,
+                world_cfg,
+                self.instructions.tasks,
+                parallel=False,
+                seed=cfg.seed + 7919 * self.ranks.rank + 104729 * index + self.updates,
+            )
+            obs = world.reset()
+            memory = self.model.policy.initial_memory(cfg.num_worlds).to(self.device)
+            keep = torch.ones(memory.shape[0], device=self.device)
+            while self.frames < stage_end and not self._enough_episodes():
+                rollout, obs, memory, keep = self.collect(world, obs, memory, keep)
+                memory = memory.detach()
+                losses = self.update(rollout)
+                self.updates += 1
+                step_frames = cfg.train_every_n_iters * cfg.num_worlds * self.ranks.size
+                self.frames += step_frames
+                fps = (self.frames - start_frames) / max(time.time() - t0, 1e-9)
+                stats = self.episode_stats()
+                logger.log(self, stats, losses, fps, index)
+                if bar is not None:
+                    bar.update(step_frames)
+                    bar.set_postfix(
+                        stage=index,
+                        fps=f"{fps * cfg.num_agents:.0f}",
+                        success=f"{stats['success']:.2f}",
+                        reward=f"{stats['return']:.0f}",
+                    )
+                if self.ranks.is_main and self.updates % cfg.log_every == 0 and bar is None:
+                    print(logger.line(self, stats, losses, fps, index), flush=True)
+                if self.updates % cfg.checkpoint_every == 0:
+                    self.save(world_cfg)
+            if self._enough_episodes():
+                break
+        if bar is not None:
+            bar.close()
+        self.save(world_cfg)
+        if self.ranks.is_main:
+            probe_after = action_probabilities(self, stages[-1][0])
+            plot_action_probabilities(probe_before, probe_after, fig_path)
+            plot_learning_curve(self.out / "progress.csv", self.out / "learning_curve.png")
+            summary = {
+                "frames": self.frames,
+                "agent_frames": self.frames * cfg.num_agents,
+                "updates": self.updates,
+                "episodes": self.episodes,
+                "wall_s": time.time() - t0,
+                "peak_rss_mb": peak_rss_mb(),
+                **{f"final_{k}": v for k, v in self.episode_stats().items()},
+            }
+            (self.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        logger.close()
+        self.ranks.close()
+        return self.out / "checkpoint"
+
+    def _enough_episodes(self) -> bool:
+        return self.cfg.num_episodes > 0 and self.episodes >= self.cfg.num_episodes
+
+
+class GateTable:
+    """Conditioning of each instruction, computed (without gradients) on first use and kept
+    for one rollout, during which the gating weights do not change."""
+
+    def __init__(self, trainer: Trainer) -> None:
+        self.trainer = trainer
+        self.rows: torch.Tensor | None = None
+        self.known = torch.zeros(len(trainer.texts), dtype=torch.bool, device=trainer.device)
+
+    @torch.no_grad()
+    def __getitem__(self, tasks: torch.Tensor) -> torch.Tensor | None:
+        missing = torch.unique(tasks[~self.known[tasks]])
+        if len(missing):
+            cond, _ = self.trainer.conditioning(missing)
+            if cond is None:
+                return None
+            if self.rows is None:
+                self.rows = cond.new_zeros((len(self.known), *cond.shape[1:]))
+            self.rows[missing] = cond
+            self.known[missing] = True
+        return None if self.rows is None else self.rows[tasks]
+
+
+def _pick(cond: torch.Tensor | None, task: torch.Tensor) -> torch.Tensor | None:
+    return None if cond is None else cond[task]
+
+
+def _progress(cfg: TrainConfig, start: int):
+    if not cfg.progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=cfg.frames,
+        initial=start,
+        unit="frame",
+        unit_scale=True,
+        dynamic_ncols=True,
+        mininterval=1.0,
+    )
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process (VmHWM), in MB."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return float("nan")
+
+
+class RunLogger:
+    """progress.csv (one row per update) and TensorBoard scalars, named by area."""
+
+    COLUMNS = (
+        "update",
+        "frames",
+        "agent_frames",
+        "stage",
+        "charts/agent_fps",
+        "charts/success_rate",
+        "charts/episode_return",
+        "charts/episode_length",
+        "charts/precision",
+        "losses/policy",
+        "losses/value",
+        "losses/entropy",
+        "losses/grad_norm",
+        "losses/clipfrac",
+        "charts/rss_mb",
+    )
+
+    def __init__(self, out: Path, enabled: bool, resume: bool) -> None:
+        self.enabled = enabled
+        self.writer = None
+        if not enabled:
+            return
+        path = out / "progress.csv"
+        fresh = not (resume and path.exists())
+        self.file = path.open("w" if fresh else "a", newline="")
+        self.csv = csv.writer(self.file)
+        if fresh:
+            self.csv.writerow(self.COLUMNS)
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self.writer = SummaryWriter(str(out / "tb"))
+        except ImportError:  # tensorboard is optional
+            self.writer = None
+
+    def row(self, tr: Trainer, stats: dict, losses: dict, fps: float, stage: int) -> dict:
+        a = tr.cfg.num_agents
+        return {
+            "update": tr.updates,
+            "frames": tr.frames,
+            "agent_frames": tr.frames * a,
+            "stage": stage,
+            "charts/agent_fps": fps * a,
+            "charts/success_rate": stats["success"],
+            "charts/episode_return": stats["return"],
+            "charts/episode_length": stats["length"],
+            "charts/precision": stats["precision"],
+            "losses/policy": losses["policy"],
+            "losses/value": losses["value"],
+            "losses/entropy": losses["entropy"],
+            "losses/grad_norm": losses["grad_norm"],
+            "losses/clipfrac": losses["clipfrac"],
+            "charts/rss_mb": peak_rss_mb(),
+        }
+
+    def log(self, tr: Trainer, stats: dict, losses: dict, fps: float, stage: int) -> None:
+        if not self.enabled:
+            return
+        row = self.row(tr, stats, losses, fps, stage)
+        self.csv.writerow([_fmt(row[c]) for c in self.COLUMNS])
+        if tr.updates % 10 == 0:
+            self.file.flush()
+        if self.writer is not None:
+            for k, v in row.items():
+                if "/" in k and not (isinstance(v, float) and math.isnan(v)):
+                    self.writer.add_scalar(k, v, row["agent_frames"])
+
+    def line(self, tr: Trainer, stats: dict, losses: dict, fps: float, stage: int) -> str:
+        return (
+            f"U {tr.updates} | F {tr.frames * tr.cfg.num_agents:,}"
+            f" | AFPS {fps * tr.cfg.num_agents:.0f}"
+            f" | stage {stage} | success {stats['success']:.2f} | R {stats['return']:.0f}"
+            f" | len {stats['length']:.0f} | prec {stats['precision']:.2f}"
+            f" | pL {losses['policy']:.3f} vL {losses['value']:.3f} H {losses['entropy']:.2f}"
+        )
+
+    def close(self) -> None:
+        if self.enabled:
+            self.file.close()
+            if self.writer is not None:
+                self.writer.close()
+
+
+def _fmt(v) -> str:
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+@torch.no_grad()
+def action_probabilities(tr: Trainer, world_cfg, worlds: int = 16, steps: int = 200) -> np.ndarray:
+    """Mean action probabilities over agents and steps of a fixed probe rollout (the paper's
+    Figures 4-5), acting with the current policy."""
+    world = BatchedWorld(worlds, world_cfg, tr.instructions.tasks, seed=2024, parallel=False)
+    obs = world.reset()
+    memory = tr.model.policy.initial_memory(worlds).to(tr.device)
+    gates = GateTable(tr)
+    gen = torch.Generator(device="cpu").manual_seed(0)
+    total = torch.zeros(NUM_ACTIONS)
+    for _ in range(steps):
+        task = torch.from_numpy(world.task_index).to(tr.device)
+        dist, _, memory = tr.model.policy(torch.from_numpy(obs).to(tr.device), gates[task], memory)
+        total += dist.probs.mean(dim=(0, 1)).cpu()
+        action = torch.multinomial(
+            dist.probs.reshape(-1, dist.probs.shape[-1]).cpu(), 1, generator=gen
+        ).view(worlds, -1)
+        obs, _, _, _, info = world.step(action.numpy())
+        done = info["done_worlds"]
+        if len(done):
+            memory[tr._rows(torch.from_numpy(done).to(tr.device))] = 0.0
+    return (total / steps).numpy()
+
+
+def plot_action_probabilities(before: np.ndarray, after: np.ndarray, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from findshape_sim.constants import ACTION_NAMES
+
+    names = ACTION_NAMES[1:]
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.bar(x - 0.2, before[1:], 0.4, label="before training")
+    ax.bar(x + 0.2, after[1:], 0.4, label="after training")
+    ax.set_xticks(x, names)
+    ax.set_ylabel("mean probability (over agents, steps)")
+    ax.set_title("Action probabilities ('still' masked)")
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_learning_curve(csv_path: Path, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = list(csv.DictReader(csv_path.open()))
+    if not rows:
+        return
+    x = np.array([float(r["agent_frames"]) for r in rows]) / 1e6
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    for ax, key, label in (
+        (axes[0], "charts/success_rate", "success rate (training episodes)"),
+        (axes[1], "charts/episode_return", "team return (training reward)"),
+    ):
+        y = np.array([float(r[key]) for r in rows])
+        ax.plot(x, y)
+        ax.set_xlabel("agent frames (millions)")
+        ax.set_ylabel(label)
+        stages = [float(r["stage"]) for r in rows]
+        for i in range(1, len(stages)):
+            if stages[i] != stages[i - 1]:
+                ax.axvline(x[i], color="grey", ls="--", lw=0.8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def train(cfg: TrainConfig) -> Path:
+    os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
+    return Trainer(cfg).run()

@@ -1,0 +1,496 @@
+"""The simulator node: one FindShape world, driven over ROS 2 topics.
+
+    python -m findshape_sim.sim_node --ros-args -r __ns:=/fleet -p num_agents:=3
+
+Subscribes ``instruction`` and ``agent_<i>/action``; publishes ``agent_<i>/observation``,
+``status`` and ``render``. Formats and QoS are in ``findshape_sim.ros_common`` and
+docs/ros.md. Until an instruction arrives the world idles and ``status`` says
+"waiting for instruction". Bad input never stops the node: it is logged (rate-limited),
+named in ``status.error``, and the next good input is served.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections import deque
+from collections.abc import Callable
+
+import numpy as np
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import String, UInt8MultiArray
+
+from . import ros_common as rc
+from .config import ConfigError, WorldConfig
+from .core import BatchedWorld
+from .tasks import Task
+
+STEP_MODES = ("lockstep", "rate")
+ON_INSTRUCTION = ("reset", "keep")
+
+
+def parse_instruction(text: str) -> Task:
+    """The grammar's parser (``findshape_sim.grammar``); raises ValueError naming the problem."""
+    from .grammar import parse_instruction as parse
+
+    return parse(text)
+
+
+def _render(world: BatchedWorld, tile: int) -> np.ndarray:
+    try:
+        from .render import render_rgb
+    except ImportError:  # the renderer module is optional for the node
+        return _flat_render(world, tile)
+    return render_rgb(world, 0, tile=tile)
+
+
+_PALETTE = np.array(
+    [[0, 0, 0], [230, 60, 50], [50, 100, 230], [40, 170, 70], [235, 200, 40]], dtype=np.uint8
+)
+
+
+def _flat_render(world: BatchedWorld, tile: int) -> np.ndarray:
+    """A plain fallback picture: walls grey, objects in their color, agents white."""
+    grid, color, occ = world.grid[0], world.color[0], world.occupant[0]
+    img = np.full((*grid.shape, 3), 20, dtype=np.uint8)
+    img[grid == 2] = 110
+    objects = (grid == 3) | (grid == 4)
+    img[objects] = _PALETTE[color[objects]]
+    img[occ > 0] = 255
+    return np.repeat(np.repeat(img, tile, axis=0), tile, axis=1)
+
+
+def _int(desc: str, lo: int, hi: int, read_only: bool = True) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_INTEGER,
+        description=desc,
+        read_only=read_only,
+        integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)],
+    )
+
+
+def _float(desc: str, lo: float, hi: float) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE,
+        description=desc,
+        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)],
+    )
+
+
+def _str(desc: str, choices: tuple[str, ...] | None = None) -> ParameterDescriptor:
+    extra = f" (one of: {', '.join(choices)})" if choices else ""
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_STRING, description=desc + extra, read_only=True
+    )
+
+
+def _bool(desc: str) -> ParameterDescriptor:
+    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc)
+
+
+class SimNode(Node):
+    """Owns ``BatchedWorld(num_worlds=1, auto_reset=False)`` and serves it over topics."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("sim", **kwargs)
+        d = WorldConfig()
+        p = self.declare_parameter
+        p("size", d.size, _int("grid side, border walls included", 4, 255))
+        p("num_agents", d.num_agents, _int("fleet size", 1, 254))
+        p("num_balls", d.num_balls, _int("balls per episode", 0, 10000))
+        p("num_boxes", d.num_boxes, _int("boxes per episode", 0, 10000))
+        p("view_size", d.view_size, _int("side of each agent's window (odd)", 3, 31))
+        p("max_steps", d.max_steps, _int("steps before an episode times out", 1, 1_000_000))
+        p("seed", 0, _int("world seed; -1 draws one", -1, 2**31 - 1))
+        p("step_mode", "lockstep", _str("lockstep: step when every agent answered the current "
+                                        "observation; rate: step at rate_hz", STEP_MODES))
+        p("rate_hz", 10.0, _float("steps per second in rate mode", 0.1, 1000.0))
+        p("max_step_hz", 0.0, _float("lockstep: at most this many steps/s (0 = no cap)",
+                                     0.0, 1000.0))
+        p("action_timeout", 2.0, _float("lockstep: seconds to wait for actions before the "
+                                        "missing ones count as 'still' (0 = wait forever)",
+                                        0.0, 3600.0))
+        p("republish_period", 1.0, _float("lockstep: re-publish the current observation to "
+                                          "agents that have not answered, every this many "
+                                          "seconds (0 = never)", 0.0, 60.0))
+        p("on_instruction", "reset", _str("a new instruction resets the world, or keeps it "
+                                          "and changes only the task", ON_INSTRUCTION))
+        p("auto_reset", True, _bool("start the next episode when one ends"))
+        p("instruction", "", _str("an instruction to start with (optional)"))
+        p("render", True, _bool("publish rendered frames on 'render'"))
+        p("render_hz", 5.0, _float("frames per second on 'render' (0 = one per step)",
+                                   0.0, 60.0))
+        p("render_tile", 16, _int("pixels per grid cell in rendered frames", 4, 64, False))
+        p("status_hz", 1.0, _float("heartbeat status messages per second", 0.1, 100.0))
+        p("log_period", 2.0, _float("seconds between repeated log lines about bad input",
+                                    0.0, 3600.0))
+
+        g = self._param
+        self.config = WorldConfig(
+            size=g("size"), num_agents=g("num_agents"), num_balls=g("num_balls"),
+            num_boxes=g("num_boxes"), view_size=g("view_size"), max_steps=g("max_steps"),
+        )
+        self.step_mode = g("step_mode")
+        if self.step_mode not in STEP_MODES:
+            raise ConfigError(f"step_mode={self.step_mode!r}: accepted {', '.join(STEP_MODES)}")
+        self.on_instruction = g("on_instruction")
+        if self.on_instruction not in ON_INSTRUCTION:
+            raise ConfigError(
+                f"on_instruction={self.on_instruction!r}: accepted {', '.join(ON_INSTRUCTION)}"
+            )
+        seed = g("seed")
+        self.world = BatchedWorld(num_worlds=1, config=self.config, auto_reset=False,
+                                  seed=None if seed < 0 else seed)
+        self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
+        self.num_agents = self.config.num_agents
+
+        # ------------------------------------------------------------ state
+        self.state = rc.WAITING
+        self.task: Task | None = None
+        self.instruction = ""
+        self.episode = -1  # incremented as each episode starts: the first is 0
+        self.collected = 0
+        self.pickups = 0
+        self.episodes_done = 0
+        self.last_episode: dict | None = None
+        self.recent_episodes: deque[dict] = deque(maxlen=8)
+        self.error: str | None = None
+        self.error_count = 0
+        self.run_id = os.urandom(4).hex()
+        self._pending: tuple[Task, str] | None = None
+        self._actions: list[int | None] = [None] * self.num_agents
+        self._obs_time = 0.0  # when the current observation was published
+        self._step_time = 0.0
+        self._republish_time = 0.0
+        self._status_time = 0.0
+        self._status_dirty = True
+
+        # ------------------------------------------------------------ topics
+        self.obs_pubs = [
+            self.create_publisher(UInt8MultiArray, rc.observation_topic(i), rc.observation_qos())
+            for i in range(self.num_agents)
+        ]
+        self.status_pub = self.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+        self.render_pub = None
+        if g("render"):
+            from sensor_msgs.msg import Image
+
+            self.render_pub = self.create_publisher(Image, rc.RENDER_TOPIC, rc.render_qos())
+        # raw: a malformed message must not raise inside the executor
+        self.create_subscription(String, rc.INSTRUCTION_TOPIC, self._on_instruction_raw,
+                                 rc.instruction_qos(), raw=True)
+        for i in range(self.num_agents):
+            self.create_subscription(String, rc.action_topic(i), self._action_cb(i),
+                                     rc.action_qos(), raw=True)
+
+        # ------------------------------------------------------------ timers
+        self.create_timer(0.01, self._guard(self._service))
+        self.create_timer(1.0 / g("status_hz"), self._guard(self._heartbeat))
+        if self.step_mode == "rate":
+            self.create_timer(1.0 / g("rate_hz"), self._guard(self._rate_step))
+        render_hz = g("render_hz")
+        if self.render_pub is not None and render_hz > 0:
+            self.create_timer(1.0 / render_hz, self._guard(self._publish_render))
+
+        self.get_logger().info(
+            f"sim ready: {self.config.size}x{self.config.size}, {self.num_agents} agents, "
+            f"{self.step_mode} steps, waiting for instruction on "
+            f"{self.resolve_topic_name(rc.INSTRUCTION_TOPIC)}"
+        )
+        if g("instruction"):
+            self._on_instruction(g("instruction"))
+        self._publish_status()
+
+    # ---------------------------------------------------------------- helpers
+    def _param(self, name: str):
+        return self.get_parameter(name).value
+
+    def _guard(self, fn: Callable) -> Callable:
+        """A callback that logs its exceptions instead of ending the executor's spin."""
+
+        def wrapped(*args):
+            try:
+                fn(*args)
+            except Exception as e:  # keep the node alive; say what broke
+                self._report("internal", f"internal error in {fn.__name__}: "
+                             f"{type(e).__name__}: {e}")
+
+        wrapped.__name__ = fn.__name__
+        return wrapped
+
+    def _report(self, key: str, message: str) -> None:
+        """Bad input: a rate-limited log line and the status's ``error``."""
+        self.error = message
+        self.error_count += 1
+        self._status_dirty = True
+        self.rlog.warn(key, message)
+
+    @property
+    def stamp(self) -> rc.Stamp:
+        return rc.Stamp(max(self.episode, 0), int(self.world.steps[0]))
+
+    # ---------------------------------------------------------------- instructions
+    def _on_instruction_raw(self, raw: bytes) -> None:
+        try:
+            msg = deserialize_message(raw, String)
+        except Exception:
+            self._report("instruction", f"malformed instruction message ({len(raw)} bytes) "
+                         "is not a std_msgs/String; ignored")
+            return
+        self._on_instruction(msg.data)
+
+    def _on_instruction(self, text: str) -> None:
+        if not text.strip():
+            self._report("instruction", "empty instruction ignored; say e.g. "
+                         "'collect the red boxes and the blue balls'")
+            return
+        if len(text) > rc.MAX_INSTRUCTION_CHARS:
+            self._report("instruction", f"instruction of {len(text)} characters ignored "
+                         f"(at most {rc.MAX_INSTRUCTION_CHARS}): {rc.clip_text(text, 40)}")
+            return
+        try:
+            task = parse_instruction(text)
+            self.world._check_task(task)  # fits this world: target count, balls/boxes present
+        except (ValueError, TypeError) as e:
+            self._report("instruction", f"cannot use instruction {rc.clip_text(text)}: {e}")
+            return
+        # Apply at the next service tick: a flood of instructions costs one reset per tick.
+        self._pending = (task, text)
+
+    def _apply_instruction(self, task: Task, text: str) -> None:
+        if task.instruction != text:
+            task = Task(task.targets, text)
+        old = self.task
+        self.task, self.instruction = task, text
+        self.error = None
+        keep = self.on_instruction == "keep" and self.state == rc.RUNNING and old is not None
+        if keep:
+            w = self.world
+            w.world_tasks[0] = task
+            w._pinned[0] = task
+            w.targets[0] = task.as_array(w.max_targets)
+            objects = (w.grid[0] == 3) | (w.grid[0] == 4)
+            left = sum(task.matches(int(c), int(s))
+                       for c, s in zip(w.color[0][objects], w.grid[0][objects], strict=True))
+            w.remaining[0] = left
+            self.collected = 0
+            if left:
+                self.get_logger().info(f"task now {task.describe()!r} (world kept)")
+                self._status_dirty = True
+                return
+            self.get_logger().info("no object matches the new task; starting a new episode")
+        self.world.set_task(0, task, reset=False)
+        self.get_logger().info(f"instruction {rc.clip_text(text)}: collect {task.describe()}")
+        self._start_episode()
+
+    # ---------------------------------------------------------------- episodes
+    def _start_episode(self) -> None:
+        self.world.reset_worlds(np.array([0]))
+        self.episode += 1
+        self.collected = 0
+        self.pickups = 0
+        self.state = rc.RUNNING
+        self._publish_observations()
+        self._status_dirty = True
+        if self.render_pub is not None and self._param("render_hz") == 0:
+            self._publish_render()
+
+    def _step(self) -> None:
+        actions = np.array([[0 if a is None else a for a in self._actions]], dtype=np.int64)
+        self._actions = [None] * self.num_agents
+        _, _, terminated, truncated, info = self.world.step(actions)
+        self._step_time = time.monotonic()
+        picked = info["picked"][0]
+        self.collected += int((picked == 1).sum())
+        self.pickups += int((picked != 0).sum())
+        if self.render_pub is not None and self._param("render_hz") == 0:
+            self._publish_render()
+        if terminated[0] or truncated[0]:
+            self._end_episode(bool(terminated[0]))
+        else:
+            self._publish_observations()
+            self._status_dirty = True
+        self._publish_status()
+
+    def _end_episode(self, success: bool) -> None:
+        self.episodes_done += 1
+        self.last_episode = {
+            "episode": self.episode,
+            "instruction": self.instruction,
+            "steps": int(self.world.steps[0]),
+            "collected": self.collected,
+            "pickups": self.pickups,
+            "success": success,
+        }
+        self.recent_episodes.append(self.last_episode)
+        self.get_logger().info(
+            f"episode {self.episode} {'succeeded' if success else 'timed out'} after "
+            f"{self.last_episode['steps']} steps, {self.collected} collected"
+        )
+        if self._param("auto_reset"):
+            self._publish_status_now(rc.DONE, success)
+            self._start_episode()
+        else:
+            self.state = rc.DONE
+            self._status_dirty = True
+
+    # ---------------------------------------------------------------- actions
+    def _action_cb(self, agent: int) -> Callable[[bytes], None]:
+        def callback(raw: bytes) -> None:
+            try:
+                self._on_action(agent, raw)
+            except Exception as e:  # keep spinning whatever arrives
+                self._report(f"action{agent}", f"agent {agent}: action ignored: "
+                             f"{type(e).__name__}: {e}")
+
+        return callback
+
+    def _on_action(self, agent: int, raw: bytes) -> None:
+        try:
+            text = deserialize_message(raw, String).data
+        except Exception:
+            self._report(f"action{agent}", f"agent {agent}: malformed action message "
+                         f"({len(raw)} bytes) is not a std_msgs/String; ignored")
+            return
+        try:
+            code, stamp = rc.parse_action(text)
+        except rc.ActionMessageError as e:
+            self._report(f"action{agent}", f"agent {agent}: {e}")
+            return
+        if self.state != rc.RUNNING:
+            self.rlog.info(f"idle{agent}", f"agent {agent}: action {rc.clip_text(text, 30)} "
+                           f"ignored: no episode running ({self.state})")
+            return
+        current = self.stamp
+        if stamp is not None:
+            stale = (stamp.episode != current.episode if self.step_mode == "rate"
+                     else stamp != current)
+            if stale:
+                when = "stale" if stamp < current else "future"
+                self._report(f"stale{agent}", f"agent {agent}: {when} action "
+                             f"{rc.clip_text(text, 30)} ignored; current observation is "
+                             f"{current}")
+                return
+        self._actions[agent] = code
+        if self.step_mode == "lockstep" and all(a is not None for a in self._actions):
+            cap = self._param("max_step_hz")
+            if cap <= 0 or time.monotonic() - self._step_time >= 1.0 / cap:
+                self._step()
+
+    def _rate_step(self) -> None:
+        if self.state == rc.RUNNING:
+            self._step()
+
+    # ---------------------------------------------------------------- timers
+    def _service(self) -> None:
+        if self._pending is not None:
+            task, text = self._pending
+            self._pending = None
+            self._apply_instruction(task, text)
+        now = time.monotonic()
+        if self.state == rc.RUNNING and self.step_mode == "lockstep":
+            ready = all(a is not None for a in self._actions)
+            cap = self._param("max_step_hz")
+            if ready and (cap <= 0 or now - self._step_time >= 1.0 / cap):
+                self._step()
+            else:
+                timeout = self._param("action_timeout")
+                if timeout > 0 and now - self._obs_time >= timeout:
+                    missing = [i for i, a in enumerate(self._actions) if a is None]
+                    self.rlog.info("timeout", f"no action from agents {missing} for "
+                                   f"{self.stamp} within {timeout:g} s; they stay still")
+                    self._step()
+                else:
+                    period = self._param("republish_period")
+                    if period > 0 and now - self._republish_time >= period:
+                        self._publish_observations(only_missing=True)
+        if self._status_dirty and now - self._status_time >= 0.05:
+            self._publish_status()
+
+    def _heartbeat(self) -> None:
+        self._publish_status()
+
+    # ---------------------------------------------------------------- publishing
+    def _publish_observations(self, only_missing: bool = False) -> None:
+        stamp = self.stamp
+        obs = self.world.obs[0]
+        for i, pub in enumerate(self.obs_pubs):
+            if only_missing and self._actions[i] is not None:
+                continue
+            pub.publish(rc.obs_to_msg(obs[i], stamp))
+        now = time.monotonic()
+        self._republish_time = now
+        if not only_missing:
+            self._obs_time = now
+
+    def _status_dict(self, state: str | None = None, success: bool | None = None) -> dict:
+        state = state or self.state
+        task = self.task
+        messages = {
+            rc.WAITING: "waiting for instruction",
+            rc.RUNNING: f"collecting {task.describe()}" if task else "",
+            rc.DONE: "episode over; waiting for instruction",
+        }
+        if state == rc.DONE and self.last_episode is not None:
+            success = self.last_episode["success"]
+        return rc.make_status(
+            state=state,
+            message=messages[state],
+            instruction=self.instruction,
+            instruction_id=rc.instruction_id(self.instruction) if self.instruction else "",
+            task=[t.to_json() for t in task.targets] if task else [],
+            task_text=task.describe() if task else "",
+            episode=max(self.episode, 0),
+            step=int(self.world.steps[0]),
+            max_steps=self.config.max_steps,
+            targets_left=int(self.world.remaining[0]) if task else 0,
+            collected=self.collected,
+            pickups=self.pickups,
+            success=success,
+            last_episode=self.last_episode,
+            recent_episodes=list(self.recent_episodes),
+            episodes_done=self.episodes_done,
+            run_id=self.run_id,
+            num_agents=self.num_agents,
+            step_mode=self.step_mode,
+            error=self.error,
+            error_count=self.error_count,
+        )
+
+    def _publish_status(self) -> None:
+        self.status_pub.publish(rc.status_to_msg(self._status_dict()))
+        self._status_time = time.monotonic()
+        self._status_dirty = False
+
+    def _publish_status_now(self, state: str, success: bool) -> None:
+        self.status_pub.publish(rc.status_to_msg(self._status_dict(state, success)))
+
+    def _publish_render(self) -> None:
+        if self.render_pub is None or self.render_pub.get_subscription_count() == 0:
+            return
+        if self.state == rc.WAITING:
+            return
+        rgb = _render(self.world, int(self._param("render_tile")))
+        self.render_pub.publish(
+            rc.rgb_to_image(rgb, "world", self.get_clock().now().to_msg())
+        )
+
+    def status(self) -> dict:
+        """The status the node would publish now (for tests and tools)."""
+        return json.loads(json.dumps(self._status_dict(), default=str))
+
+
+def main(args=None) -> int:
+    return rc.run_node(SimNode, args)
+
+
+if __name__ == "__main__":
+    rc.init_node_process(main)

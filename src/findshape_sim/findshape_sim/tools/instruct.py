@@ -1,0 +1,79 @@
+"""Send one instruction to a running suite and show how the simulator took it.
+
+    python -m findshape_sim.tools.instruct "collect the red boxes and the blue balls"
+    python -m findshape_sim.tools.instruct --namespace /fleet --no-confirm "balls"
+
+Same as ``ros2 topic pub --once /fleet/instruction std_msgs/msg/String "{data: '...'}"``
+(reliable, volatile, depth 10), but waits for a subscriber first and then for the status.
+Exit code 0 when the simulator took the instruction, 1 when it refused it (the reason is
+printed), 2 when no simulator answered.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import ros_common as rc
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m findshape_sim.tools.instruct",
+                                     description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("instruction")
+    parser.add_argument("--namespace", default=rc.DEFAULT_NAMESPACE)
+    parser.add_argument("--wait", type=float, default=10.0,
+                        help="seconds to wait for a subscriber, then for the status")
+    parser.add_argument("--no-confirm", action="store_true",
+                        help="publish and exit without waiting for the status")
+    args = parser.parse_args(rc.node_args() if argv is None else argv)
+
+    import rclpy
+
+    from .client import FleetClient
+
+    rclpy.init()
+    client = FleetClient(namespace=args.namespace, node_name="instruct")
+    try:
+        topic = client.resolve_topic_name(rc.INSTRUCTION_TOPIC)
+        if not client.wait_for_subscribers(1, args.wait):
+            print(f"no subscriber on {topic} after {args.wait:g} s; is the suite running "
+                  f"under {args.namespace}?", file=sys.stderr)
+            return 2
+        before = client.status_count
+        errors_before = (client.status or {}).get("error_count", 0)
+        client.send_instruction(args.instruction)
+        print(f"published on {topic}: {rc.clip_text(args.instruction)}")
+        if args.no_confirm:
+            client.spin_for(0.3)  # let reliable delivery finish before the process ends
+            return 0
+        wanted = rc.instruction_id(args.instruction)
+
+        def answered():
+            s = client.status
+            if s is None or client.status_count == before:
+                return None
+            if s.get("instruction_id") == wanted:
+                return "ok"
+            if (s.get("error_count", 0) > errors_before
+                    and rc.clip_text(args.instruction, 30)[:30] in (s.get("error") or "")):
+                return "error"
+            return None
+
+        outcome = client.wait_for(answered, args.wait)
+        if outcome == "ok":
+            print(f"sim: {client.status['message']} (episode {client.status['episode']})")
+            return 0
+        if outcome == "error":
+            print(f"sim refused it: {client.status['error']}", file=sys.stderr)
+            return 1
+        print(f"no status from the sim within {args.wait:g} s", file=sys.stderr)
+        return 2
+    finally:
+        client.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    rc.init_node_process(main)

@@ -1,0 +1,139 @@
+"""Helpers for the ROS tests: node processes, an in-test policy, waiting on conditions.
+
+Every test uses its own namespace, so tests in one DDS domain (conftest.py picks a random
+``ROS_DOMAIN_ID`` and localhost-only discovery) never see each other's topics.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+
+import rclpy
+from rclpy.node import Node
+from std_msgs.msg import String, UInt8MultiArray
+
+from findshape_sim import ros_common as rc
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def fresh_namespace(prefix: str = "t") -> str:
+    return f"/{prefix}_{uuid.uuid4().hex[:8]}"
+
+
+class NodeProcess:
+    """``python -m MODULE --ros-args -r __ns:=NS -p k:=v ...`` with its output in a file."""
+
+    def __init__(self, module: str, namespace: str, params: dict | None = None,
+                 extra: list[str] | None = None, args: list[str] | None = None) -> None:
+        self.log = tempfile.NamedTemporaryFile("w+", suffix=".log", delete=False)  # noqa: SIM115
+        cmd = [sys.executable, "-m", module, *(args or [])]
+        if module.endswith("_node") or params or extra:
+            cmd += ["--ros-args", "-r", f"__ns:={namespace}"]
+            for key, value in (params or {}).items():
+                cmd += ["-p", f"{key}:={_param(value)}"]
+            cmd += extra or []
+        self.cmd = cmd
+        self.proc = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT,
+                                     cwd=ROOT, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def output(self) -> str:
+        return Path(self.log.name).read_text(errors="replace")
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> tuple[int, str]:
+        if self.alive():
+            self.proc.send_signal(sig)
+        try:
+            code = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            code = self.proc.wait()
+        out = self.output()
+        os.unlink(self.log.name)
+        return code, out
+
+
+def _param(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def start_sim(namespace: str, **params) -> NodeProcess:
+    base = {"action_timeout": 5.0, "render": False, "log_period": 0.5}
+    base.update(params)
+    return NodeProcess("findshape_sim.sim_node", namespace, base)
+
+
+def assert_clean_exit(code: int, out: str) -> None:
+    assert code == 0, out[-3000:]
+    assert "Traceback" not in out, out[-3000:]
+
+
+class ScriptedPolicy(Node):
+    """Answers each observation with ``choose(agent, stamp)`` (an action name, or None to
+    stay silent), stamped with the observation it answers."""
+
+    def __init__(self, num_agents: int, namespace: str,
+                 choose: Callable[[int, rc.Stamp], str | None] | None = None,
+                 name: str = "test_policy") -> None:
+        super().__init__(name, namespace=namespace)
+        self.choose = choose or (lambda agent, stamp: "left")
+        self.seen: list[tuple[int, rc.Stamp]] = []
+        self.answered: dict[int, rc.Stamp] = {}
+        self.pubs = [self.create_publisher(String, rc.action_topic(i), rc.action_qos())
+                     for i in range(num_agents)]
+        for i in range(num_agents):
+            self.create_subscription(UInt8MultiArray, rc.observation_topic(i),
+                                     lambda m, i=i: self._on_obs(i, m), rc.observation_qos())
+
+    def _on_obs(self, agent: int, msg: UInt8MultiArray) -> None:
+        obs, stamp = rc.msg_to_obs(msg)
+        assert obs.dtype.name == "uint8" and obs.ndim == 3
+        self.seen.append((agent, stamp))
+        action = self.choose(agent, stamp)
+        if action is not None:
+            self.pubs[agent].publish(String(data=rc.format_action(action, stamp)))
+            self.answered[agent] = stamp
+
+
+def spin_until(nodes, predicate: Callable[[], object], timeout: float) -> object:
+    """Spin the given nodes until ``predicate()`` is truthy; return its last value."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    exe = SingleThreadedExecutor()
+    for n in nodes:
+        exe.add_node(n)
+    try:
+        end = time.monotonic() + timeout
+        value = predicate()
+        while not value and time.monotonic() < end:
+            exe.spin_once(timeout_sec=0.02)
+            value = predicate()
+        return value
+    finally:
+        for n in nodes:
+            exe.remove_node(n)
+        exe.shutdown()
+
+
+def ros_context():
+    """A pytest fixture body: rclpy up for a module."""
+    rclpy.init()
+    try:
+        yield
+    finally:
+        rclpy.try_shutdown()

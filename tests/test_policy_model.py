@@ -1,0 +1,146 @@
+"""Policy network: shapes, masking, memory resets, learning on a fixed batch, checkpoints."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from findshape_policy.agent import InstructedPolicy
+from findshape_policy.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from findshape_policy.model import VARIANTS, FleetPolicy, ModelConfig
+from findshape_sim import BatchedWorld, Target, Task
+from findshape_sim.constants import NUM_ACTIONS, STILL
+
+torch.set_num_threads(1)
+TASKS = [Task((Target.from_names("red", "box"),), "collect the red boxes")]
+
+
+def _obs(n: int = 4, seed: int = 0) -> torch.Tensor:
+    world = BatchedWorld(n, tasks=TASKS, seed=seed)
+    return torch.from_numpy(world.reset().copy())
+
+
+def _condition(cfg: ModelConfig, n: int) -> torch.Tensor | None:
+    if cfg.uses_gate:
+        return torch.rand(n, *cfg.gate_shape)
+    if cfg.variant == "concat":
+        return torch.rand(n, cfg.text_dim)
+    return None
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_shapes_and_still_is_masked(variant: str) -> None:
+    cfg = ModelConfig(variant=variant)
+    model = FleetPolicy(cfg)
+    obs = _obs(4)
+    dist, value, memory = model(obs, _condition(cfg, 4), model.initial_memory(4))
+    assert dist.probs.shape == (4, 3, NUM_ACTIONS)
+    assert value.shape == (4, 3)
+    assert memory.shape == model.initial_memory(4).shape
+    assert torch.all(dist.probs[..., STILL] == 0)
+    assert torch.allclose(dist.probs.sum(-1), torch.ones(4, 3))
+    assert not torch.any(dist.sample() == STILL)
+
+
+def test_per_agent_variant_runs_any_fleet_size() -> None:
+    cfg = ModelConfig(variant="gated_attention", num_agents=3)
+    model = FleetPolicy(cfg)
+    world = BatchedWorld(2, tasks=TASKS, seed=1, config=_world(num_agents=7))
+    obs = torch.from_numpy(world.reset().copy())
+    dist, value, _ = model(obs, _condition(cfg, 2), model.initial_memory(2, 7))
+    assert dist.probs.shape == (2, 7, NUM_ACTIONS) and value.shape == (2, 7)
+
+
+def _world(**kw):
+    from findshape_sim import WorldConfig
+
+    return WorldConfig(**kw)
+
+
+def test_memory_carries_information_and_zero_memory_resets() -> None:
+    cfg = ModelConfig()
+    model = FleetPolicy(cfg)
+    obs, gate = _obs(2), torch.rand(2, *cfg.gate_shape)
+    _, v0, mem = model(obs, gate, model.initial_memory(2))
+    _, v1, _ = model(obs, gate, mem)
+    _, v2, _ = model(obs, gate, mem * 0.0)
+    assert not torch.allclose(v0, v1)  # the state changed the output
+    assert torch.allclose(v0, v2)  # a reset state is the initial state
+
+
+def test_loss_falls_on_a_fixed_batch() -> None:
+    torch.manual_seed(0)
+    cfg = ModelConfig()
+    model = InstructedPolicy(cfg)
+    obs = _obs(8, seed=3)
+    hidden, mask = torch.randn(8, 5, cfg.text_dim), torch.ones(8, 5, dtype=torch.bool)
+    target = torch.randint(1, NUM_ACTIONS, (8, 3))
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+
+    def loss() -> torch.Tensor:
+        gate = model.conditioning(hidden, mask)
+        dist, _, _ = model.policy(obs, gate, model.policy.initial_memory(8))
+        return -dist.log_prob(target).mean()
+
+    first = float(loss())
+    gating_before = model.gating.fc2.weight.detach().clone()
+    for _ in range(60):
+        opt.zero_grad()
+        loss().backward()
+        opt.step()
+    assert float(loss()) < 0.5 * first
+    assert not torch.allclose(gating_before, model.gating.fc2.weight)  # the gate learned
+
+
+def test_checkpoint_round_trip_and_mismatches(tmp_path) -> None:
+    model = InstructedPolicy(ModelConfig())
+    meta = {"model": model.config.to_dict(), "gating": model.gating_config(), "encoder": "x"}
+    folder = save_checkpoint(tmp_path / "ck", model.state_dict(), meta)
+    ckpt = load_checkpoint(folder)
+    again = InstructedPolicy(ckpt.model_config, ckpt.gating_config)
+    again.load_state_dict(ckpt.state_dict)
+    for (k, a), b in zip(model.state_dict().items(), again.state_dict().values()):
+        assert torch.equal(a, b), k
+    assert set(ckpt.gating_state_dict()) == set(model.gating.state_dict())
+
+    with pytest.raises(CheckpointError, match="expected 'paper'"):
+        load_checkpoint(folder, expect_variant="paper")
+    with pytest.raises(CheckpointError, match="missing"):
+        load_checkpoint(tmp_path / "nowhere")
+
+    bigger = json.loads((folder / "config.json").read_text())
+    bigger["model"]["hidden"] = 64
+    (folder / "config.json").write_text(json.dumps(bigger))
+    with pytest.raises(CheckpointError, match="shape"):
+        load_checkpoint(folder)
+
+    (folder / "config.json").write_text(json.dumps(meta | {"format": "findshape-policy",
+                                                           "version": 1}))
+    data = (folder / "model.safetensors").read_bytes()
+    (folder / "model.safetensors").write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="truncated"):
+        load_checkpoint(folder)
+    (folder / "config.json").write_text("{not json")
+    with pytest.raises(CheckpointError, match="JSON"):
+        load_checkpoint(folder)
+
+
+def test_checkpoint_of_another_variant_is_named(tmp_path) -> None:
+    paper = InstructedPolicy(ModelConfig(variant="paper"))
+    meta = {"model": ModelConfig().to_dict(), "gating": paper.gating_config()}
+    folder = save_checkpoint(tmp_path / "ck", paper.state_dict(), meta)
+    with pytest.raises(CheckpointError, match="gated_attention"):
+        load_checkpoint(folder)
+
+
+def test_loading_never_unpickles(tmp_path) -> None:
+    model = InstructedPolicy(ModelConfig())
+    meta = {"model": model.config.to_dict(), "gating": model.gating_config()}
+    folder = save_checkpoint(tmp_path / "ck", model.state_dict(), meta)
+    assert not any(p.suffix in (".pt", ".pkl", ".bin") for p in folder.iterdir())
+    head = (folder / "model.safetensors").read_bytes()[:8]
+    assert int.from_bytes(head, "little") > 0  # safetensors header length, not a pickle
+    assert np.frombuffer(head, dtype=np.uint8)[0] != 0x80  # pickle protocol marker
