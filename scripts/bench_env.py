@@ -7,7 +7,8 @@ Contenders, each on the paper's world (20x20 with walls, 3 agents, 7x7 views, 10
 10 boxes, 200 steps an episode), full observations computed every step, resets included:
 
 * ``batched``: ``findshape_sim.BatchedWorld`` at N = 1, 64, 256, 1024 worlds (it
-  auto-resets inside ``step``; N >= core.PARALLEL_THRESHOLD runs its numba prange kernels),
+  auto-resets inside ``step``; from N = core.PARALLEL_THRESHOLD up it picks its numba
+  prange kernels; the JSON's ``batched_kernels`` says which ran),
   on the tasks of ``load_instructions("paper")``;
 * ``single_gym``: one ``gymnasium.make("FindShape20x20-v0")`` env, as users get it
   (gymnasium's default wrappers included), reset by the loop when an episode ends;
@@ -46,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from findshape_sim import BatchedWorld, Target, Task, WorldConfig
+from findshape_sim import BatchedWorld, Target, Task, WorldConfig, core
 from findshape_sim.constants import NUM_ACTIONS
 
 BATCHED_NS = (1, 64, 256, 1024)
@@ -100,6 +101,7 @@ class Contender:
     agents_per_step: int
     close: Callable[[], None] = lambda: None
     rates: list[float] = field(default_factory=list)
+    notes: dict = field(default_factory=dict)
 
     def time_once(self, seconds: float) -> float:
         """Run chunks until ``seconds`` pass; record and return agent-steps/s."""
@@ -157,7 +159,15 @@ def prepare_batched(
             step(actions[i])
         return chunk
 
-    return Contender(f"batched N={num_worlds}", run_chunk, num_worlds * cfg.num_agents)
+    from findshape_sim import _kernels as kern
+
+    parallel = world._advance_kernel is kern.advance_parallel
+    return Contender(
+        f"batched N={num_worlds}",
+        run_chunk,
+        num_worlds * cfg.num_agents,
+        notes={"kernels": "parallel" if parallel else "serial"},
+    )
 
 
 def measure_batched(
@@ -495,7 +505,8 @@ def run_bench(
             c.close()
     for c in contenders.values():
         spread = f"(repeats {min(c.rates):,.0f} .. {max(c.rates):,.0f})"
-        log(f"{c.name:<15s} {c.best:>14,.0f} agent-steps/s  {spread}")
+        kernels = f", {c.notes['kernels']} kernels" if "kernels" in c.notes else ""
+        log(f"{c.name:<15s} {c.best:>14,.0f} agent-steps/s  {spread}{kernels}")
 
     batched = {str(n): contenders[f"batched:{n}"].best for n in ns}
     batched_repeats = {str(n): contenders[f"batched:{n}"].rates for n in ns}
@@ -508,11 +519,13 @@ def run_bench(
     notes["load_average_before"] = load_before
     notes["load_average_after"] = list(os.getloadavg())
     notes["numba_threading_layer"] = _threading_layer()
+    notes["core_parallel_threshold"] = getattr(core, "PARALLEL_THRESHOLD", None)
     result: dict = {
         "seconds_per_contender": seconds,
         "repeats": repeats,
         "batched_agent_steps_per_s": batched,
         "batched_repeats": batched_repeats,
+        "batched_kernels": {str(n): contenders[f"batched:{n}"].notes["kernels"] for n in ns},
         "batched_best_n": int(best_n) if best_n is not None else None,
         "batched_best_agent_steps_per_s": best,
         "single_gym_agent_steps_per_s": single,

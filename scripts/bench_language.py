@@ -213,7 +213,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--original-limit-mb", type=float, default=3072)
     parser.add_argument("--finetune-steps", type=int, default=ROLLOUT)
     parser.add_argument("--instructions", type=int, default=300, help="distinct, for latency")
-    parser.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch intra-op threads (default 1: on a shared 2-core machine 2 OpenMP threads "
+        "thrash as soon as anything else runs, 2-8x slower)",
+    )
     args = parser.parse_args(argv)
 
     t0 = time.perf_counter()

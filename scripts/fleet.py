@@ -196,6 +196,7 @@ class FleetRun:
         signal.signal(signal.SIGTERM, self._on_signal)
 
         import rclpy
+        from rclpy.logging import LoggingSeverity
         from rclpy.signals import SignalHandlerOptions
 
         from findshape_sim import ros_common as rc
@@ -215,6 +216,7 @@ class FleetRun:
             Path(args.record).parent.mkdir(parents=True, exist_ok=True)
             self.recorder = BagRecorder(args.record, suite_topic_types(args.num_agents),
                                         namespace=args.namespace)
+            self.recorder.get_logger().set_level(LoggingSeverity.WARN)  # we say it ourselves
             self.executor.add_node(self.recorder)
         if args.gif:
             from sensor_msgs.msg import Image
@@ -290,11 +292,14 @@ class FleetRun:
             if "language" in names and endpoints("pub", rc.GATING_TOPIC) < 1:
                 waiting.append("language")
             if self.recorder is not None:
-                for topic in (rc.STATUS_TOPIC, rc.observation_topic(0)):
-                    sub = self.recorder.subscription(node.resolve_topic_name(topic))
-                    if "sim" in names and sub is not None and sub.get_publisher_count() < 1:
-                        waiting.append("recorder")
-                        break
+                topics = [rc.STATUS_TOPIC] if "sim" in names else []
+                for i in range(args.num_agents):
+                    topics += [rc.observation_topic(i)] if "sim" in names else []
+                    topics += [rc.action_topic(i)] if "policy" in names else []
+                if "language" in names:
+                    topics.append(rc.GATING_TOPIC)
+                if not all(self.recorder.matched(node.resolve_topic_name(t)) for t in topics):
+                    waiting.append("recorder")
             return waiting
 
         last_print = t0
@@ -342,7 +347,8 @@ class FleetRun:
             print(f"sim: {err[:300]}", flush=True)
         for ep in status.get("recent_episodes") or []:
             key = (self.run_id or "", int(ep["episode"]))
-            if key in self.printed:
+            if key in self.printed or (self.args.episodes
+                                       and len(self.results) >= self.args.episodes):
                 continue
             self.printed.add(key)
             self.results.append(ep)

@@ -7,7 +7,12 @@ torchrun --nproc_per_node 2 scripts/train.py --frames 2000000 --out runs/ddp
 
 from __future__ import annotations
 
+import os
 import sys
+
+# Before torch loads OpenMP: idle worker threads sleep instead of spinning, which matters on
+# a small machine shared with the world kernels or other jobs.
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 
 def main(argv: list[str] | None = None) -> int:

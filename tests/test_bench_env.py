@@ -57,6 +57,8 @@ def test_json_schema_core_only(bench, tmp_path):
     assert result.keys() >= REQUIRED_KEYS
     assert set(result["batched_agent_steps_per_s"]) == {"1", "4"}
     assert all(_positive(v) for v in result["batched_agent_steps_per_s"].values())
+    assert set(result["batched_kernels"]) == {"1", "4"}
+    assert set(result["batched_kernels"].values()) <= {"serial", "parallel"}
     assert result["batched_best_n"] in (1, 4)
     assert result["batched_best_agent_steps_per_s"] == max(
         result["batched_agent_steps_per_s"].values()

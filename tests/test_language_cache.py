@@ -23,7 +23,7 @@ def test_hits_skip_the_encoder(enc):
     cache.get("  red   box ")  # same key after whitespace normalisation
     cache.get_batch(["blue ball", "red box"])
     assert enc.calls == calls + 1 and (cache.hits, cache.misses) == (4, 2)
-    assert "red\tbox" in cache and len(cache) == 2
+    assert "red\tbox" in cache and len(cache) == 2 and "" not in cache
 
 
 def test_entries_are_trimmed_detached_cpu_and_match_the_encoder(enc):

@@ -26,17 +26,17 @@ def test_gate_shapes(cache, shape):
     assert out.shape == (3, *shape) and ((out > 0) & (out < 1)).all()
 
 
-@pytest.mark.parametrize("train", [False, True])
-def test_padding_does_not_change_the_gate(cache, train):
+@pytest.mark.parametrize("mode", ["train", "eval", "inference"])  # inference: MHA fast path
+def test_padding_does_not_change_the_gate(cache, mode):
     torch.manual_seed(0)
-    gating = GatingModule(32, (7, 7, 18), hidden=64).train(train)
-    alone = gating(*cache.get_batch([SHORT]))
+    gating = GatingModule(32, (7, 7, 18), hidden=64).train(mode == "train")
     hidden, mask = cache.get_batch([SHORT, LONG])
     assert not mask[0].all()
-    batched = gating(hidden, mask)[0]
-    torch.testing.assert_close(batched, alone[0], atol=1e-6, rtol=0)
-    hidden[0][~mask[0]] = 1e3  # garbage in the padding is ignored too
-    torch.testing.assert_close(gating(hidden, mask)[0], alone[0], atol=1e-6, rtol=0)
+    with torch.inference_mode(mode == "inference"):
+        alone = gating(*cache.get_batch([SHORT]))[0]
+        torch.testing.assert_close(gating(hidden, mask)[0], alone, atol=1e-6, rtol=0)
+        hidden[0][~mask[0]] = 1e3  # garbage in the padding is ignored too
+        torch.testing.assert_close(gating(hidden, mask)[0], alone, atol=1e-6, rtol=0)
 
 
 class _ToyPolicy(nn.Module):

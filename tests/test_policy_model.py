@@ -102,7 +102,7 @@ def test_checkpoint_round_trip_and_mismatches(tmp_path) -> None:
     ckpt = load_checkpoint(folder)
     again = InstructedPolicy(ckpt.model_config, ckpt.gating_config)
     again.load_state_dict(ckpt.state_dict)
-    for (k, a), b in zip(model.state_dict().items(), again.state_dict().values()):
+    for (k, a), b in zip(model.state_dict().items(), again.state_dict().values(), strict=True):
         assert torch.equal(a, b), k
     assert set(ckpt.gating_state_dict()) == set(model.gating.state_dict())
 
@@ -117,8 +117,9 @@ def test_checkpoint_round_trip_and_mismatches(tmp_path) -> None:
     with pytest.raises(CheckpointError, match="shape"):
         load_checkpoint(folder)
 
-    (folder / "config.json").write_text(json.dumps(meta | {"format": "findshape-policy",
-                                                           "version": 1}))
+    (folder / "config.json").write_text(
+        json.dumps(meta | {"format": "findshape-policy", "version": 1})
+    )
     data = (folder / "model.safetensors").read_bytes()
     (folder / "model.safetensors").write_bytes(data[: len(data) // 2])
     with pytest.raises(CheckpointError, match="truncated"):

@@ -17,6 +17,7 @@ from typing import Any, Protocol
 import torch
 
 from .encoder import normalize_batch
+from .text import InstructionTextError, normalize_instruction
 
 
 class _Encoder(Protocol):
@@ -41,8 +42,11 @@ class EmbeddingCache:
     def __len__(self) -> int:
         return len(self._store)
 
-    def __contains__(self, text: str) -> bool:
-        return normalize_batch([text])[0] in self._store
+    def __contains__(self, text: object) -> bool:
+        try:
+            return normalize_instruction(text) in self._store
+        except InstructionTextError:
+            return False
 
     def clear(self) -> None:
         with self._lock:
@@ -85,7 +89,7 @@ class EmbeddingCache:
             hidden, mask = self.encoder.encode(missing, grad=False)
             with self._lock:
                 for i, key in enumerate(missing):
-                    entry = hidden[i][mask[i]].detach().to("cpu", torch.float32).clone()
+                    entry = hidden[i][mask[i]].detach().to("cpu", torch.float32)  # a copy
                     found[key] = entry
                     self._store[key] = entry
                     self._store.move_to_end(key)

@@ -107,7 +107,7 @@ def _load_pretrained(name_or_path: str | None) -> tuple[Any, nn.Module, str]:
             tokenizer = AutoTokenizer.from_pretrained(ident, local_files_only=local_only)
             model = AutoModel.from_pretrained(ident, local_files_only=local_only)
             return tokenizer, model, ident
-        except (OSError, ValueError, KeyError, ImportError) as exc:  # transformers' "not found"
+        except Exception as exc:  # missing files, unknown model type, corrupt/LFS-pointer weights
             tried.append(f"{what}: {_first_line(exc)}")
             last = exc
     tried += notes

@@ -47,9 +47,9 @@ class TrainConfig:
     num_boxes: int = 10
     curriculum: str = "default"
     # --- budget and scale --------------------------------------------------------------
-    frames: int = 10_000_000  # fleet frames (world steps summed over worlds), all ranks
+    frames: int = 2_400_000  # fleet frames (world steps summed over worlds), all ranks
     num_worlds: int = 64
-    threads: int = 2
+    threads: int = 1  # torch threads; more only on an idle machine (OpenMP spins under load)
     device: str = "auto"
     # --- model --------------------------------------------------------------------------
     variant: str = "gated_attention"
@@ -69,7 +69,7 @@ class TrainConfig:
     ppo_clip: float = 0.2
     # --- output -------------------------------------------------------------------------
     out: str = "runs/train"
-    checkpoint_every: int = 50  # updates
+    checkpoint_every: int = 20  # updates
     resume: bool = False
     log_every: int = 10  # console line every N updates
     progress: bool = True

@@ -58,6 +58,19 @@ class Ranks:
             g.copy_(flat[offset : offset + g.numel()].view_as(g))
             offset += g.numel()
 
+    gathered_checksums: list[float] | None = None
+
+    def checksums(self, model: nn.Module) -> list[float]:
+        """Every rank's parameter checksum (collective: all ranks must call it). Equal
+        values mean the ranks stayed in step."""
+        mine = torch.stack([p.detach().double().sum() for p in model.parameters()]).sum()
+        if self.size <= 1:
+            return [float(mine)]
+        out = [torch.zeros_like(mine) for _ in range(self.size)]
+        dist.all_gather(out, mine)
+        self.gathered_checksums = [float(t) for t in out]
+        return self.gathered_checksums
+
     def close(self) -> None:
         if self.size > 1 and dist.is_initialized():
             dist.barrier()

@@ -12,6 +12,7 @@ import csv
 import json
 import math
 import os
+import signal
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -155,7 +156,7 @@ class Trainer:
             memory = memory * keep[:, None]
             buf_keep[t] = keep
             o = torch.from_numpy(obs).to(dev)
-            task = torch.from_numpy(world.task_index).to(dev)
+            task = torch.from_numpy(world.task_index.copy()).to(dev)
             dist, value, memory = self.model.policy(o, gates[task], memory)
             action = dist.sample()
             buf_obs[t], buf_task[t] = o, task
@@ -249,11 +250,13 @@ class Trainer:
             for worlds in order.chunk(batches):
                 logp, value, entropy = self.replay(ro, worlds)
                 a = adv[:, worlds]
+                # Normalised advantages keep the policy gradient from drowning in the entropy
+                # bonus when rewards are rare (a +1000 pickup is most steps' only signal).
+                a = (a - a.mean()) / (a.std() + 1e-8)
                 if cfg.algo == "a2c":
                     policy_loss = -(a * logp).mean()
                     clipfrac = torch.zeros(())
                 else:
-                    a = (a - a.mean()) / (a.std() + 1e-8)
                     ratio = torch.exp(logp - ro.logp[:, worlds])
                     clipped = ratio.clamp(1 - cfg.ppo_clip, 1 + cfg.ppo_clip)
                     policy_loss = -torch.min(ratio * a, clipped * a).mean()
@@ -321,7 +324,7 @@ class Trainer:
             obs = world.reset()
             memory = self.model.policy.initial_memory(cfg.num_worlds).to(self.device)
             keep = torch.ones(memory.shape[0], device=self.device)
-            while self.frames < stage_end and not self._enough_episodes():
+            while self.frames < stage_end and not self._enough_episodes() and not _STOP:
                 rollout, obs, memory, keep = self.collect(world, obs, memory, keep)
                 memory = memory.detach()
                 losses = self.update(rollout)
@@ -343,11 +346,13 @@ class Trainer:
                     print(logger.line(self, stats, losses, fps, index), flush=True)
                 if self.updates % cfg.checkpoint_every == 0:
                     self.save(world_cfg)
-            if self._enough_episodes():
+            if self._enough_episodes() or _STOP:
                 break
         if bar is not None:
             bar.close()
         self.save(world_cfg)
+        if self.ranks.size > 1 and self.ranks.is_main:
+            self.ranks.checksums(self.model)
         if self.ranks.is_main:
             probe_after = action_probabilities(self, stages[-1][0])
             plot_action_probabilities(probe_before, probe_after, fig_path)
@@ -362,6 +367,10 @@ class Trainer:
                 **{f"final_{k}": v for k, v in self.episode_stats().items()},
             }
             (self.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+            if self.ranks.size > 1:
+                summary["rank_checksums"] = self.ranks.gathered_checksums
+        elif self.ranks.size > 1:
+            self.ranks.checksums(self.model)
         logger.close()
         self.ranks.close()
         return self.out / "checkpoint"
@@ -589,6 +598,23 @@ def plot_learning_curve(csv_path: Path, path: Path) -> None:
     plt.close(fig)
 
 
+_STOP = False
+
+
+def _request_stop(signum, frame) -> None:
+    """SIGTERM/SIGINT: finish the current update, then save and write the figures."""
+    global _STOP
+    if _STOP:
+        raise KeyboardInterrupt
+    _STOP = True
+    print(f"\nsignal {signum}: stopping after this update (again to abort)", flush=True)
+
+
 def train(cfg: TrainConfig) -> Path:
     os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
-    return Trainer(cfg).run()
+    previous = {s: signal.signal(s, _request_stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        return Trainer(cfg).run()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)

@@ -147,6 +147,8 @@ class BagRecorder(Node):
             self.create_timer(0.5, self._discover)
         if flush_period > 0:
             self.create_timer(flush_period, self.flush)
+        self._announced: set[str] = set()
+        self._announce_timer = self.create_timer(0.1, self._announce)
 
     # ------------------------------------------------------------------ topics
     def _subscribe(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
@@ -178,6 +180,20 @@ class BagRecorder(Node):
             offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
             if offered:
                 self._subscribe(topic, types[0], compatible_qos(offered))
+
+    def _announce(self) -> None:
+        """Log each topic once its first publisher is matched: from then on nothing it
+        publishes is missed."""
+        for topic, sub in self._subs.items():
+            if topic not in self._announced and sub.get_publisher_count() > 0:
+                self._announced.add(topic)
+                self.get_logger().info(f"recording {topic} ({self._types[topic]}) from "
+                                       f"{sub.get_publisher_count()} publisher(s)")
+
+    def matched(self, topic: str) -> bool:
+        """Whether the subscription to ``topic`` (fully qualified) has a matched publisher."""
+        sub = self._subs.get(topic)
+        return sub is not None and sub.get_publisher_count() > 0
 
     def recorded_topics(self) -> list[str]:
         return sorted(self._subs)

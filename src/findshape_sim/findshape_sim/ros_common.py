@@ -514,9 +514,9 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as e:  # a config error at start-up: one line, not a traceback
-        from .config import ConfigError
+        from rclpy.exceptions import NameValidationException, ParameterException
 
-        if not isinstance(e, (ConfigError, ValueError)):
+        if not isinstance(e, (ValueError, ParameterException, NameValidationException)):
             raise
         print(f"error: {e}", file=sys.stderr)
         code = 2

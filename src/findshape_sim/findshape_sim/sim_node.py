@@ -77,10 +77,14 @@ def _int(desc: str, lo: int, hi: int, read_only: bool = True) -> ParameterDescri
     )
 
 
-def _float(desc: str, lo: float, hi: float) -> ParameterDescriptor:
+def _float(desc: str, lo: float, hi: float, read_only: bool = True) -> ParameterDescriptor:
+    """A double; dynamically typed so that ``-p rate_hz:=20`` (an integer) is accepted too
+    (``SimNode._param`` converts it and checks the range)."""
     return ParameterDescriptor(
         type=ParameterType.PARAMETER_DOUBLE,
-        description=desc,
+        description=f"{desc} [{lo:g} .. {hi:g}]",
+        read_only=read_only,
+        dynamic_typing=True,
         floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)],
     )
 
@@ -92,8 +96,9 @@ def _str(desc: str, choices: tuple[str, ...] | None = None) -> ParameterDescript
     )
 
 
-def _bool(desc: str) -> ParameterDescriptor:
-    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc)
+def _bool(desc: str, read_only: bool = True) -> ParameterDescriptor:
+    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc,
+                               read_only=read_only)
 
 
 class SimNode(Node):
@@ -102,7 +107,14 @@ class SimNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("sim", **kwargs)
         d = WorldConfig()
-        p = self.declare_parameter
+        self._float_ranges: dict[str, tuple[float, float]] = {}
+
+        def p(name: str, default, descriptor: ParameterDescriptor) -> None:
+            if descriptor.floating_point_range:
+                r = descriptor.floating_point_range[0]
+                self._float_ranges[name] = (r.from_value, r.to_value)
+            self.declare_parameter(name, default, descriptor)
+
         p("size", d.size, _int("grid side, border walls included", 4, 255))
         p("num_agents", d.num_agents, _int("fleet size", 1, 254))
         p("num_balls", d.num_balls, _int("balls per episode", 0, 10000))
@@ -114,16 +126,16 @@ class SimNode(Node):
                                         "observation; rate: step at rate_hz", STEP_MODES))
         p("rate_hz", 10.0, _float("steps per second in rate mode", 0.1, 1000.0))
         p("max_step_hz", 0.0, _float("lockstep: at most this many steps/s (0 = no cap)",
-                                     0.0, 1000.0))
+                                     0.0, 1000.0, read_only=False))
         p("action_timeout", 2.0, _float("lockstep: seconds to wait for actions before the "
                                         "missing ones count as 'still' (0 = wait forever)",
-                                        0.0, 3600.0))
+                                        0.0, 3600.0, read_only=False))
         p("republish_period", 1.0, _float("lockstep: re-publish the current observation to "
                                           "agents that have not answered, every this many "
-                                          "seconds (0 = never)", 0.0, 60.0))
+                                          "seconds (0 = never)", 0.0, 60.0, read_only=False))
         p("on_instruction", "reset", _str("a new instruction resets the world, or keeps it "
                                           "and changes only the task", ON_INSTRUCTION))
-        p("auto_reset", True, _bool("start the next episode when one ends"))
+        p("auto_reset", True, _bool("start the next episode when one ends", read_only=False))
         p("instruction", "", _str("an instruction to start with (optional)"))
         p("render", True, _bool("publish rendered frames on 'render'"))
         p("render_hz", 5.0, _float("frames per second on 'render' (0 = one per step)",
@@ -134,6 +146,8 @@ class SimNode(Node):
                                     0.0, 3600.0))
 
         g = self._param
+        for name in self._float_ranges:  # check every number now, used or not
+            g(name)
         self.config = WorldConfig(
             size=g("size"), num_agents=g("num_agents"), num_balls=g("num_balls"),
             num_boxes=g("num_boxes"), view_size=g("view_size"), max_steps=g("max_steps"),
@@ -211,7 +225,15 @@ class SimNode(Node):
 
     # ---------------------------------------------------------------- helpers
     def _param(self, name: str):
-        return self.get_parameter(name).value
+        value = self.get_parameter(name).value
+        rng = self._float_ranges.get(name)
+        if rng is not None:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{name}={value!r}: expected a number in {rng[0]:g}..{rng[1]:g}")
+            value = float(value)
+            if not rng[0] <= value <= rng[1]:
+                raise ConfigError(f"{name}={value:g} out of range {rng[0]:g}..{rng[1]:g}")
+        return value
 
     def _guard(self, fn: Callable) -> Callable:
         """A callback that logs its exceptions instead of ending the executor's spin."""

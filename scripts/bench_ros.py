@@ -1,0 +1,451 @@
+#!/usr/bin/env python3
+"""Latency and throughput of the ROS 2 node suite, in one run.
+
+    python scripts/bench_ros.py [--json OUT] [--seconds S] [--checkpoint PATH]
+                                [--fleets 3,30] [--instructions K]
+
+Measures, each with real processes talking over Fast DDS on localhost:
+
+* ``pingpong``: the floor. Two rclpy processes echo a std_msgs/String (SingleThreadedExecutor,
+  the executor the nodes use). ``pingpong_ms_median`` is the median full round trip (two
+  one-way hops); ``pingpong_one_way_ms_median`` is half of it.
+* per fleet (3 agents on the paper's 20x20 world; 30 agents on 40x40 with 40 balls and
+  40 boxes): ``findshape_sim.sim_node`` in lockstep (no step cap), the language node and the
+  policy node, started as processes the way ``scripts/fleet.py`` starts them, and one probe
+  node in this process:
+
+  - ``lockstep_steps_per_s``: sim steps per second over ``--seconds`` (from the sim's
+    status: episode ends and resets included), the probe subscribed to status only;
+  - ``obs_to_action_ms_median`` / ``_p99``: for each observation, the time from the probe
+    receiving it to the probe receiving the action stamped with the same step (the probe
+    gets the observation when the policy does, give or take the DDS hop to a second
+    reader, so this is observation publish -> action receipt minus about one one-way hop);
+    the probe watches every agent for 3 agents and agents 0, N/2 and N-1 for 30 (watching
+    all 60 topics from Python would load the 2-core machine more than the suite does);
+  - ``instruction_to_gate_ms_median``: publish an instruction the language node has not
+    seen -> receive the gate stamped with its id (the encoder runs); ``_cached`` the same
+    for an instruction it has seen. Each instruction also restarts the sim's episode.
+
+The checkpoint: ``--checkpoint``, else the shipped one, else an untrained one in a temporary
+folder with the real default encoder (latency does not depend on training).
+
+Bars (this project's 2-core machine): 3 agents median obs -> action <= 5 ms and lockstep
+>= 100 steps/s; 30 agents lockstep >= 20 steps/s. The load average before and after each
+part is in the JSON; the machine is shared, so compare runs made under similar load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(101, 200)))
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
+
+ROOT = Path(__file__).resolve().parents[1]
+BARS = {
+    "agents_3": {"obs_to_action_ms_median": ("<=", 5.0), "lockstep_steps_per_s": (">=", 100.0)},
+    "agents_30": {"lockstep_steps_per_s": (">=", 20.0)},
+}
+FLEETS = {
+    3: {"size": 20, "num_agents": 3, "num_balls": 10, "num_boxes": 10},
+    30: {"size": 40, "num_agents": 30, "num_balls": 40, "num_boxes": 40},
+}
+COLORS = ("red", "blue", "green", "yellow")
+SHAPES = ("boxes", "balls")
+
+
+def instructions(k: int, salt: int) -> list[str]:
+    """k distinct instructions the grammar accepts (different per ``salt``)."""
+    singles = [f"{c} {s}" for c in COLORS for s in SHAPES]
+    pool = [f"collect the {a}" for a in singles]
+    pool += [f"collect the {a} and the {b}" for a in singles for b in singles if a != b]
+    random.Random(salt).shuffle(pool)
+    return pool[:k]
+
+
+def percentile(values: list[float], q: float) -> float:
+    if not values:
+        return float("nan")
+    import numpy as np
+
+    return float(np.percentile(np.asarray(values, dtype=float), q))
+
+
+def load() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+# ----------------------------------------------------------------------------- processes
+class Proc:
+    def __init__(self, cmd: list[str], name: str) -> None:
+        self.name = name
+        self.log = tempfile.NamedTemporaryFile("w+", suffix=f".{name}.log", delete=False)  # noqa: SIM115
+        self.proc = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+
+    def output(self) -> str:
+        return Path(self.log.name).read_text(errors="replace")
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> int:
+        if self.alive():
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            code = self.proc.wait(20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            code = self.proc.wait()
+        os.unlink(self.log.name)
+        return code
+
+
+def node_proc(module: str, ns: str, params: dict, name: str) -> Proc:
+    cmd = [sys.executable, "-m", module, "--ros-args", "-r", f"__ns:={ns}"]
+    for key, value in params.items():
+        text = ("true" if value else "false") if isinstance(value, bool) else str(value)
+        cmd += ["-p", f"{key}:={text}"]
+    return Proc(cmd, name)
+
+
+def spin_until(executor, predicate: Callable[[], object], timeout: float) -> object:
+    end = time.monotonic() + timeout
+    value = predicate()
+    while not value and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.005)
+        value = predicate()
+    return value
+
+
+# ----------------------------------------------------------------------------- ping-pong
+def pong_main(ns: str) -> int:
+    """The echo side: every String on ``ping`` goes back on ``pong``."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from std_msgs.msg import String
+
+    rclpy.init()
+    node = rclpy.create_node("pong", namespace=ns)
+    pub = node.create_publisher(String, "pong", 10)
+    node.create_subscription(String, "ping", pub.publish, 10)
+    exe = SingleThreadedExecutor()
+    exe.add_node(node)
+    try:
+        exe.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def bench_pingpong(rounds: int) -> dict:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+
+    ns = f"/bench_pp_{uuid.uuid4().hex[:6]}"
+    child = Proc([sys.executable, str(Path(__file__).resolve()), "--pong", ns], "pong")
+    node = rclpy.create_node("ping", namespace=ns)
+    got: list[str] = []
+    pub = node.create_publisher(String, "ping", 10)
+    node.create_subscription(String, "pong", lambda m: got.append(m.data), 10)
+    exe = SingleThreadedExecutor()
+    exe.add_node(node)
+    rtts: list[float] = []
+    try:
+        ready = spin_until(exe, lambda: pub.get_subscription_count() >= 1
+                           and node.count_publishers(ns + "/pong") >= 1, 60)
+        if not ready:
+            raise RuntimeError("pong process did not come up:\n" + child.output()[-2000:])
+        for i in range(rounds + 20):
+            tag = str(i)
+            start = time.perf_counter()
+            pub.publish(String(data=tag))
+            if not spin_until(exe, lambda tag=tag: got and got[-1] == tag, 5):
+                continue
+            if i >= 20:  # warm-up first
+                rtts.append((time.perf_counter() - start) * 1000)
+    finally:
+        exe.shutdown()
+        node.destroy_node()
+        child.stop()
+    med = percentile(rtts, 50)
+    return {"pingpong_ms_median": med, "pingpong_one_way_ms_median": med / 2,
+            "pingpong_ms_p99": percentile(rtts, 99), "pingpong_rounds": len(rtts)}
+
+
+# ----------------------------------------------------------------------------- one fleet
+class Probe:
+    """The bench's node: instruction publisher, status/gating watcher, obs/action timer."""
+
+    def __init__(self, ns: str, num_agents: int) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import Float32MultiArray, String
+
+        from findshape_sim import ros_common as rc
+
+        self.rc = rc
+        self.node = rclpy.create_node("bench_probe", namespace=ns)
+        self.exe = SingleThreadedExecutor()
+        self.exe.add_node(self.node)
+        self.num_agents = num_agents
+        self.instr = self.node.create_publisher(String, rc.INSTRUCTION_TOPIC,
+                                                rc.instruction_qos())
+        self.status: dict | None = None
+        self.steps_total = 0
+        self._last: tuple[int, int] | None = None  # (episode, step) of the last status seen
+        self.node.create_subscription(String, rc.STATUS_TOPIC, self._on_status,
+                                      rc.status_sub_qos(), raw=True)
+        self.gates: dict[str, float] = {}
+        self.node.create_subscription(Float32MultiArray, rc.GATING_TOPIC, self._on_gate,
+                                      rc.gating_qos())
+        self.obs_seen: dict[tuple[int, str], float] = {}
+        self.latencies: list[float] = []
+        self._subs: list = []
+
+    def _on_status(self, raw: bytes) -> None:
+        from rclpy.serialization import deserialize_message
+        from std_msgs.msg import String
+
+        st = json.loads(deserialize_message(raw, String).data)
+        self.status = st
+        ep, step = int(st["episode"]), int(st["step"])
+        if self._last is not None:
+            last_ep, last_step = self._last
+            if ep == last_ep:
+                self.steps_total += max(0, step - last_step)
+            else:  # the rest of the episode(s) we did not see, then this one's steps
+                done = st.get("last_episode") or {}
+                if done.get("episode") == last_ep:
+                    self.steps_total += max(0, int(done["steps"]) - last_step)
+                self.steps_total += step
+        self._last = (ep, step)
+
+    def _on_gate(self, msg) -> None:
+        _, _, stamp = self.rc.msg_to_gating(msg)
+        if stamp is not None and stamp not in self.gates:
+            self.gates[stamp] = time.perf_counter()
+
+    def watch_latency(self, agents: list[int]) -> None:
+        from std_msgs.msg import String, UInt8MultiArray
+
+        rc = self.rc
+        for i in agents:
+            self._subs.append(self.node.create_subscription(
+                UInt8MultiArray, rc.observation_topic(i), lambda m, i=i: self._on_obs(i, m),
+                rc.observation_qos()))
+            self._subs.append(self.node.create_subscription(
+                String, rc.action_topic(i), lambda m, i=i: self._on_action(i, m),
+                rc.action_qos()))
+
+    def unwatch(self) -> None:
+        for sub in self._subs:
+            self.node.destroy_subscription(sub)
+        self._subs.clear()
+
+    def _on_obs(self, agent: int, msg) -> None:
+        now = time.perf_counter()
+        label = msg.layout.dim[0].label if msg.layout.dim else ""
+        self.obs_seen.setdefault((agent, label[len("stamp/"):]), now)
+
+    def _on_action(self, agent: int, msg) -> None:
+        now = time.perf_counter()
+        _, _, stamp = msg.data.partition("@")
+        start = self.obs_seen.pop((agent, stamp), None)
+        if start is not None:
+            self.latencies.append((now - start) * 1000)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.exe.spin_once(timeout_sec=0.005)
+
+    def close(self) -> None:
+        self.exe.shutdown()
+        self.node.destroy_node()
+
+
+def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) -> dict:
+    from std_msgs.msg import String
+
+    from findshape_sim import ros_common as rc
+
+    ns = f"/bench_{n}_{uuid.uuid4().hex[:6]}"
+    world = FLEETS[n]
+    out: dict = {"world": dict(world), "load_before": load()}
+    sim = node_proc("findshape_sim.sim_node", ns, {
+        **world, "step_mode": "lockstep", "render": False, "action_timeout": 5.0,
+        "status_hz": 1.0, "log_period": 5.0}, "sim")
+    lang = node_proc("findshape_language.language_node", ns,
+                     {"checkpoint": checkpoint, "log_period": 5.0}, "language")
+    pol = node_proc("findshape_policy.policy_node", ns,
+                    {"checkpoint": checkpoint, "num_agents": n, "log_period": 5.0}, "policy")
+    procs = [sim, lang, pol]
+    probe = Probe(ns, n)
+    try:
+        def up() -> bool:
+            for p in procs:
+                if not p.alive():
+                    raise RuntimeError(f"{p.name} exited:\n{p.output()[-3000:]}")
+            return ("policy ready" in pol.output() and "language ready" in lang.output()
+                    and probe.instr.get_subscription_count() >= 2 and probe.status is not None)
+
+        if not spin_until(probe.exe, up, 120):
+            raise RuntimeError("the suite did not come up:\n" + "\n".join(
+                p.output()[-1500:] for p in procs))
+        texts = instructions(k_instructions + 1, salt=n)
+        probe.instr.publish(String(data=texts[0]))
+        if not spin_until(probe.exe, lambda: probe.steps_total > 20, 60):
+            raise RuntimeError("no lockstep steps:\n" + "\n".join(
+                p.output()[-1500:] for p in procs))
+        probe.spin_for(1.0)  # warm-up
+
+        # lockstep throughput, probe on status only
+        out["load_lockstep"] = load()
+        s0, t0 = probe.steps_total, time.perf_counter()
+        probe.spin_for(seconds)
+        out["lockstep_steps_per_s"] = (probe.steps_total - s0) / (time.perf_counter() - t0)
+
+        # observation -> action latency
+        agents = list(range(n)) if n <= 3 else sorted({0, n // 2, n - 1})
+        probe.watch_latency(agents)
+        probe.spin_for(0.5)
+        probe.latencies.clear()
+        probe.spin_for(seconds)
+        probe.unwatch()
+        lat = probe.latencies
+        out.update(obs_to_action_ms_median=percentile(lat, 50),
+                   obs_to_action_ms_p99=percentile(lat, 99), obs_to_action_samples=len(lat),
+                   latency_agents_probed=agents)
+
+        # instruction -> gate (new instructions: the encoder runs; then a cached one)
+        def gate_latency(text: str) -> float | None:
+            gid = rc.instruction_id(text)
+            probe.gates.pop(gid, None)
+            start = time.perf_counter()
+            probe.instr.publish(String(data=text))
+            if not spin_until(probe.exe, lambda: gid in probe.gates, 10):
+                return None
+            ms = (probe.gates[gid] - start) * 1000
+            probe.spin_for(0.2)
+            return ms
+
+        fresh = [ms for t in texts[1:] if (ms := gate_latency(t)) is not None]
+        cached = [ms for t in texts[1:] if (ms := gate_latency(t)) is not None]
+        out.update(instruction_to_gate_ms_median=percentile(fresh, 50),
+                   instruction_to_gate_cached_ms_median=percentile(cached, 50),
+                   instruction_to_gate_samples=len(fresh))
+        out["load_after"] = load()
+        out["errors"] = [p.name for p in procs if not p.alive()]
+    finally:
+        probe.close()
+        codes = {p.name: p.stop() for p in procs}
+    out["exit_codes"] = codes
+    return out
+
+
+# ----------------------------------------------------------------------------- main
+def default_checkpoint(tmp: Path) -> tuple[str, str]:
+    from findshape_policy.checkpoint import DEFAULT_DIR
+    from findshape_policy.untrained import make_untrained_checkpoint
+
+    if (DEFAULT_DIR / "config.json").is_file():
+        return "default", "shipped"
+    path = make_untrained_checkpoint(tmp / "untrained", encoder="default", num_agents=3)
+    return str(path), "untrained, default encoder (the shipped one is not installed)"
+
+
+def check_bars(results: dict) -> list[str]:
+    lines = []
+    for fleet, bars in BARS.items():
+        for key, (op, bar) in bars.items():
+            value = results.get(fleet, {}).get(key)
+            if value is None:
+                continue
+            ok = value <= bar if op == "<=" else value >= bar
+            lines.append(f"{'PASS' if ok else 'FAIL'} {fleet}.{key} = {value:.2f} "
+                         f"(bar {op} {bar:g})")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--json", type=Path, help="write the results here")
+    p.add_argument("--seconds", type=float, default=5.0, help="length of each timed part")
+    p.add_argument("--checkpoint", help="policy checkpoint (default: shipped, else untrained)")
+    p.add_argument("--fleets", default="3,30", help="fleet sizes to run, from: 3, 30")
+    p.add_argument("--instructions", type=int, default=10,
+                   help="new instructions timed for instruction -> gate")
+    p.add_argument("--pingpong-rounds", type=int, default=300)
+    p.add_argument("--pong", metavar="NS", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.pong:
+        return pong_main(args.pong)
+    fleets = [int(x) for x in args.fleets.split(",") if x.strip()]
+    unknown = [f for f in fleets if f not in FLEETS]
+    if unknown:
+        p.error(f"--fleets: unknown sizes {unknown}; choose from {sorted(FLEETS)}")
+
+    import rclpy
+
+    results: dict = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                                 "python": platform.python_version(),
+                                 "load_average": load()}}
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.checkpoint:
+            ckpt, kind = args.checkpoint, "given"
+        else:
+            ckpt, kind = default_checkpoint(Path(tmp))
+        results["checkpoint"] = {"path": ckpt, "kind": kind}
+        rclpy.init()
+        try:
+            results.update(bench_pingpong(args.pingpong_rounds))
+            print(f"pingpong: median round trip {results['pingpong_ms_median']:.3f} ms "
+                  f"(one way {results['pingpong_one_way_ms_median']:.3f} ms)", flush=True)
+            for n in fleets:
+                r = bench_fleet(n, ckpt, args.seconds, args.instructions)
+                results[f"agents_{n}"] = r
+                print(f"agents_{n}: obs->action median {r['obs_to_action_ms_median']:.2f} ms, "
+                      f"p99 {r['obs_to_action_ms_p99']:.2f} ms; lockstep "
+                      f"{r['lockstep_steps_per_s']:.1f} steps/s; instruction->gate "
+                      f"{r['instruction_to_gate_ms_median']:.1f} ms (cached "
+                      f"{r['instruction_to_gate_cached_ms_median']:.1f} ms); load "
+                      f"{r['load_before']} -> {r['load_after']}", flush=True)
+        finally:
+            rclpy.try_shutdown()
+    results["machine"]["load_average_after"] = load()
+    results["bars"] = check_bars(results)
+    for line in results["bars"]:
+        print(line)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        sys.exit(130)

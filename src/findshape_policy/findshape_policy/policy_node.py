@@ -1,0 +1,424 @@
+"""The policy node: one action per agent per observation, from a trained checkpoint.
+
+    python -m findshape_policy.policy_node --ros-args -r __ns:=/fleet \\
+        -p checkpoint:=default -p num_agents:=3
+
+Subscribes ``gating`` (the language node's gate, transient_local), every
+``agent_<i>/observation`` and ``status`` (optional, ``follow_status``); publishes
+``agent_<i>/action`` as ``"<action>@<episode>/<step>"``, naming the observation it answers
+(formats: ``findshape_sim.ros_common``). Each agent keeps its LSTM memory (one memory for
+the centralized ``paper`` variant); it is zeroed when a new gate comes into use and, per
+agent, when an observation of a new episode arrives.
+
+Acting
+- Per-agent variants (gated_attention, concat, blind): an agent is answered as soon as its
+  observation is in; the observations that arrived together (whatever the executor has
+  taken before the node's flush callback runs) are batched into one forward pass. Nothing
+  waits for a missing agent.
+- ``paper`` (centralized): waits until every agent's observation of the same step is in,
+  then answers all of them at once; older partial steps are dropped.
+- Before any usable gate, observations are kept (the newest per agent) and answered as soon
+  as a gate arrives.
+- An observation with the stamp already answered (the sim re-publishes while waiting, e.g.
+  when our first action went out before the sim's subscription matched) gets the same
+  action again, without stepping the memory. An older stamp is stale: ignored with a log
+  line, unless stale stamps keep coming for ``stale_reset`` seconds (a sim restarted
+  without a status topic), or the status's ``run_id`` changes: then the agent starts over.
+
+Which gate: the newest valid one on ``gating``; with ``follow_status`` (default) the gate
+whose instruction id is the sim status's ``instruction_id`` when the node has it, so a gate
+for an instruction the sim refused is not used. A gate is valid when its layout is the
+checkpoint's (``condition_labels`` and ``condition_shape``) and its values are finite.
+
+Bad input on any topic (undecodable bytes, wrong layout, wrong sizes, out-of-range cell
+codes, stale stamps) is dropped with a rate-limited log line; the node keeps serving.
+
+The acting path is ``LeanPolicy``: the same tensors and operations as ``FleetPolicy``'s
+forward pass without its value head and Categorical, under ``torch.inference_mode`` with one
+torch thread by default (``threads``): on a shared 2-core machine torch's default thread
+pool made ``FleetRuntime.act`` cost ~45 ms; this path takes well under a millisecond.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
+from torch.nn.functional import conv2d, linear, relu
+
+from findshape_language.language_node import (
+    bool_param,
+    condition_labels,
+    float_param,
+    int_param,
+    load_bundle,
+    set_torch_threads,
+    str_param,
+)
+from findshape_sim import ros_common as rc
+from findshape_sim.constants import NUM_ACTIONS, STILL
+
+from .model import _ONEHOT_OFFSETS, ONEHOT_PLANES, FleetPolicy
+from .runtime import FleetRuntime
+
+# Channels the one-hot encoder reads and how many codes each has (type, color, dir, self).
+_CELL_LIMITS = np.array([6, 5, 5, 2], dtype=np.uint8)
+MAX_GATES = 64
+
+
+class LeanPolicy:
+    """``FleetPolicy.forward`` for acting: logits only, a few agents at a time.
+
+    ``set_condition`` once per gate (for ``concat`` the text projection is computed there);
+    ``step(obs, memory)`` with obs (n, V, V, C) uint8 and memory (n, 2H) returns
+    (logits (n, 5) with "still" masked, new memory). Call under ``torch.inference_mode``.
+    """
+
+    def __init__(self, policy: FleetPolicy) -> None:
+        self.cfg = cfg = policy.cfg
+        self.variant = cfg.variant
+        self.width = cfg.lstm_width
+        cell = policy.memory.cell
+        self.lstm = (cell.weight_ih, cell.weight_hh, cell.bias_ih, cell.bias_hh)
+        if self.variant == "paper":
+            self.scale = policy.scale.detach()
+            self.fc = (policy.fc[0].weight, policy.fc[0].bias)
+            self.actor = (policy.actor.weight, policy.actor.bias)
+        else:
+            conv = policy.encoder.conv
+            self.conv = ((conv[0].weight, conv[0].bias), (conv[2].weight, conv[2].bias))
+            self.fc = (policy.fc[0].weight, policy.fc[0].bias)
+            self.actor = (policy.actor[0].weight, policy.actor[0].bias,
+                          policy.actor[2].weight, policy.actor[2].bias)
+            self.text_proj = getattr(policy, "text_proj", None)
+            self.offsets = torch.tensor(_ONEHOT_OFFSETS, dtype=torch.long)
+        self.gate: torch.Tensor | None = None
+        self.extra: torch.Tensor | None = None
+
+    def set_condition(self, condition: np.ndarray | None) -> None:
+        with torch.inference_mode():
+            c = None if condition is None else torch.from_numpy(
+                np.array(condition, dtype=np.float32))
+            if self.variant == "gated_attention":
+                self.gate = c.view(1, -1, 1, 1)
+            elif self.variant == "paper":
+                self.gate = self.scale * c
+            elif self.variant == "concat":
+                self.extra = self.text_proj(c[None])
+
+    def step(self, obs: torch.Tensor, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h0, c0 = memory[:, : self.width], memory[:, self.width :]
+        if self.variant == "paper":
+            v = self.cfg.view_size
+            x = obs.permute(1, 2, 0, 3).reshape(v, v, -1).float() * self.gate
+            x = relu(linear(x.reshape(1, -1), *self.fc))
+            h, c = torch.lstm_cell(x, (h0, c0), *self.lstm)
+            logits = linear(h, *self.actor).view(-1, NUM_ACTIONS)
+        else:
+            n, v = obs.shape[0], obs.shape[1]
+            idx = obs[..., :4].long() + self.offsets
+            planes = torch.zeros(n, v, v, ONEHOT_PLANES)
+            planes.scatter_(3, idx, 1.0)
+            x = planes.permute(0, 3, 1, 2)
+            (w1, b1), (w2, b2) = self.conv
+            x = relu(conv2d(relu(conv2d(x, w1, b1)), w2, b2))
+            if self.variant == "gated_attention":
+                x = x * self.gate
+            x = x.flatten(1)
+            if self.variant == "concat":
+                x = torch.cat([x, self.extra.expand(n, -1)], 1)
+            x = relu(linear(x, *self.fc))
+            h, c = torch.lstm_cell(x, (h0, c0), *self.lstm)
+            a1w, a1b, a2w, a2b = self.actor
+            logits = linear(torch.tanh(linear(h, a1w, a1b)), a2w, a2b)
+        logits[:, STILL] = float("-inf")
+        return logits, torch.cat([h, c], 1)
+
+
+class PolicyNode(Node):
+    """Answers every agent's observation with an action (see the module doc)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("policy", **kwargs)
+        p = self.declare_parameter
+        p("checkpoint", "default", str_param("policy checkpoint folder, or 'default' for the "
+                                             "shipped one"))
+        p("num_agents", 0, int_param("fleet size (0 = the checkpoint's)", 0, 254))
+        p("greedy", False, bool_param("take the most likely action instead of sampling"))
+        p("seed", 0, int_param("sampling seed", 0, 2**31 - 1))
+        p("threads", 1, int_param("torch threads (1 suits a shared machine)", 1, 256))
+        p("follow_status", True, bool_param("use the gate of the instruction the sim's status "
+                                            "names when it is known"))
+        p("stale_reset", 2.0, float_param("seconds of only-stale observations for an agent "
+                                          "before it starts over (a restarted sim)",
+                                          0.0, 3600.0))
+        p("log_period", 2.0, float_param("seconds between repeated log lines about bad input",
+                                         0.0, 3600.0))
+        g = self._param
+        set_torch_threads(g("threads"))
+        self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
+        self.bundle = load_bundle(g("checkpoint"))
+        cfg = self.bundle.config
+        self.num_agents = int(g("num_agents")) or cfg.num_agents
+        self.runtime = FleetRuntime(self.bundle, self.num_agents, greedy=g("greedy"),
+                                    seed=g("seed"))
+        self.lean = LeanPolicy(self.bundle.model.policy)
+        self.paper = cfg.variant == "paper"
+        self.needs_gate = cfg.variant != "blind"
+        self.gate_shape = tuple(self.bundle.condition_shape)
+        self.gate_labels = condition_labels(cfg.variant, self.gate_shape)
+        self.obs_shape = (cfg.view_size, cfg.view_size, cfg.num_channels)
+        self.follow_status = bool(g("follow_status"))
+        self.stale_reset = float(g("stale_reset"))
+
+        a = self.num_agents
+        self.pending: list[tuple[np.ndarray, rc.Stamp | None] | None] = [None] * a
+        self.answered: list[tuple[rc.Stamp, int] | None] = [None] * a
+        self.episode: list[int | None] = [None] * a  # episode each agent's memory belongs to
+        self.stale_since: list[float | None] = [None] * a
+        self.gates: OrderedDict[str, np.ndarray] = OrderedDict()
+        self.latest_gate: str | None = None
+        self.status_instruction: str | None = None
+        self.run_id: str | None = None
+        self.active_gate: str | None = None
+        if not self.needs_gate:
+            self.active_gate = "none"
+            self.lean.set_condition(None)
+        # counters (tests and tools read them)
+        self.actions_sent = 0
+        self.forward_passes = 0
+        self.bad_inputs = 0
+        self.last_error: str | None = None
+        self._flush_queued = False
+
+        self.action_pubs = [self.create_publisher(String, rc.action_topic(i), rc.action_qos())
+                            for i in range(a)]
+        # raw subscriptions: bytes that do not decode must not raise inside the executor
+        self.create_subscription(Float32MultiArray, rc.GATING_TOPIC, self._guard(self._on_gate),
+                                 rc.gating_qos(), raw=True)
+        if self.follow_status:
+            self.create_subscription(String, rc.STATUS_TOPIC, self._guard(self._on_status),
+                                     rc.status_qos(), raw=True)
+        for i in range(a):
+            self.create_subscription(UInt8MultiArray, rc.observation_topic(i),
+                                     self._guard(self._obs_cb(i)), rc.observation_qos(),
+                                     raw=True)
+        self.flush_gc = self.create_guard_condition(self._guard(self._flush))
+        self.get_logger().info(
+            f"policy ready: checkpoint {self.bundle.checkpoint.path} ({cfg.variant}), "
+            f"{a} agents, {'greedy' if self.runtime.greedy else 'sampling'}, "
+            f"{torch.get_num_threads()} torch thread(s); waiting for "
+            f"{self.resolve_topic_name(rc.GATING_TOPIC) if self.needs_gate else 'observations'}"
+        )
+
+    # ---------------------------------------------------------------- helpers
+    def _param(self, name: str):
+        return self.get_parameter(name).value
+
+    def _guard(self, fn: Callable) -> Callable:
+        """A callback that logs its exceptions instead of ending the executor's spin."""
+
+        def wrapped(*args):
+            try:
+                fn(*args)
+            except Exception as e:  # keep the node alive; say what broke
+                self._bad("internal", f"internal error in {getattr(fn, '__name__', fn)}: "
+                          f"{type(e).__name__}: {e}")
+
+        return wrapped
+
+    def _bad(self, key: str, message: str) -> None:
+        self.bad_inputs += 1
+        self.last_error = message
+        self.rlog.warn(key, message)
+
+    # ---------------------------------------------------------------- gate
+    def _on_gate(self, raw: bytes) -> None:
+        try:
+            msg = deserialize_message(raw, Float32MultiArray)
+            arr, labels, stamp = rc.msg_to_gating(msg)
+        except Exception as e:
+            self._bad("gate", f"gate ignored: not a usable Float32MultiArray "
+                      f"({type(e).__name__}: {e})")
+            return
+        if arr.shape != self.gate_shape or labels != self.gate_labels:
+            got = dict(zip(labels, arr.shape, strict=True))
+            want = dict(zip(self.gate_labels, self.gate_shape, strict=True))
+            self._bad("gate", f"gate ignored: layout {got}, this policy expects {want}")
+            return
+        if not np.isfinite(arr).all():
+            self._bad("gate", "gate ignored: it holds NaN or infinite values")
+            return
+        gid = stamp or "anon-" + hashlib.sha1(arr.tobytes()).hexdigest()[:12]
+        self.gates[gid] = np.array(arr, dtype=np.float32)
+        self.gates.move_to_end(gid)
+        while len(self.gates) > MAX_GATES:
+            self.gates.popitem(last=False)
+        self.latest_gate = gid
+        self._select_gate()
+
+    def _on_status(self, raw: bytes) -> None:
+        try:
+            status = rc.msg_to_status(deserialize_message(raw, String))
+            iid, run_id = status.get("instruction_id") or None, status.get("run_id")
+        except Exception as e:
+            self._bad("status", f"status ignored: not a JSON object ({type(e).__name__}: {e})")
+            return
+        if run_id and self.run_id and run_id != self.run_id:
+            self.get_logger().info(f"sim restarted (run {self.run_id} -> {run_id}): every "
+                                   "agent starts over")
+            self._start_over(range(self.num_agents))
+        self.run_id = run_id or self.run_id
+        if iid != self.status_instruction:
+            self.status_instruction = iid
+            self._select_gate()
+
+    def _select_gate(self) -> None:
+        gid = self.latest_gate
+        if self.follow_status and self.status_instruction in self.gates:
+            gid = self.status_instruction
+        if gid is None or gid == self.active_gate:
+            return
+        self.lean.set_condition(self.gates[gid])
+        self.runtime.reset_memory()
+        self.get_logger().info(f"gate {gid} in use{'' if self.active_gate is None else ' (new)'}"
+                               "; memory reset")
+        self.active_gate = gid
+        self._flush()
+
+    def _start_over(self, agents) -> None:
+        for i in agents:
+            self.answered[i] = None
+            self.episode[i] = None
+            self.stale_since[i] = None
+        self.runtime.reset_memory(list(agents))
+
+    # ---------------------------------------------------------------- observations
+    def _obs_cb(self, agent: int) -> Callable[[bytes], None]:
+        def on_observation(raw: bytes) -> None:
+            self._on_obs(agent, raw)
+
+        return on_observation
+
+    def _on_obs(self, agent: int, raw: bytes) -> None:
+        try:
+            obs, stamp = rc.msg_to_obs(deserialize_message(raw, UInt8MultiArray))
+        except Exception as e:
+            self._bad(f"obs{agent}", f"agent {agent}: observation ignored ({type(e).__name__}: "
+                      f"{e})")
+            return
+        if obs.shape != self.obs_shape:
+            self._bad(f"obs{agent}", f"agent {agent}: observation of shape {obs.shape} ignored; "
+                      f"this policy sees {self.obs_shape} windows")
+            return
+        if (obs[..., :4] >= _CELL_LIMITS).any():
+            self._bad(f"obs{agent}", f"agent {agent}: observation ignored: cell codes out of "
+                      f"range (type<6, color<5, agent_dir<5, self<2)")
+            return
+        if stamp is not None and not self._fresh(agent, stamp):
+            return
+        self.pending[agent] = (obs, stamp)
+        if self.active_gate is None:
+            self.rlog.info("nogate", f"observations arriving but no gate yet on "
+                           f"{self.resolve_topic_name(rc.GATING_TOPIC)}; they wait for one")
+            return
+        if self.paper:
+            self._act_paper()
+        elif all(p is not None for p in self.pending):
+            self._act([i for i in range(self.num_agents)])
+        elif not self._flush_queued:
+            self._flush_queued = True
+            self.flush_gc.trigger()
+
+    def _fresh(self, agent: int, stamp: rc.Stamp) -> bool:
+        """False for a stamp already answered (the answer is re-sent) or stale."""
+        done = self.answered[agent]
+        if done is None:
+            return True
+        if stamp == done[0]:
+            self.action_pubs[agent].publish(String(data=rc.format_action(done[1], stamp)))
+            self.rlog.info(f"dup{agent}", f"agent {agent}: observation {stamp} again; re-sent "
+                           f"{rc.action_name(done[1])!r}")
+            return False
+        if stamp > done[0]:
+            self.stale_since[agent] = None
+            return True
+        now = time.monotonic()
+        since = self.stale_since[agent]
+        if since is None:
+            self.stale_since[agent] = since = now
+        if now - since >= self.stale_reset:
+            self.get_logger().warning(f"agent {agent}: observation stamps went back from "
+                                      f"{done[0]} to {stamp} for {now - since:.1f} s; starting "
+                                      "over (sim restarted?)")
+            self._start_over([agent])
+            return True
+        self._bad(f"stale{agent}", f"agent {agent}: stale observation {stamp} ignored (already "
+                  f"answered {done[0]})")
+        return False
+
+    def _flush(self) -> None:
+        self._flush_queued = False
+        if self.active_gate is None:
+            return
+        if self.paper:
+            self._act_paper()
+            return
+        ready = [i for i, p in enumerate(self.pending) if p is not None]
+        if ready:
+            self._act(ready)
+
+    def _act_paper(self) -> None:
+        stamps = [p[1] for p in self.pending if p is not None]
+        known = [s for s in stamps if s is not None]
+        newest = max(known) if known else None
+        for i, p in enumerate(self.pending):  # a newer step makes older partial ones moot
+            if p is not None and p[1] is not None and newest is not None and p[1] < newest:
+                self.pending[i] = None
+        complete = all(p is not None for p in self.pending)
+        if complete and len({p[1] for p in self.pending}) == 1:
+            self._act(list(range(self.num_agents)))
+
+    def _act(self, agents: list[int]) -> None:
+        batch = [self.pending[i] for i in agents]
+        for i in agents:
+            self.pending[i] = None
+        rows = agents
+        for i, (_, stamp) in zip(agents, batch, strict=True):
+            if stamp is not None and stamp.episode != self.episode[i]:
+                self.runtime.reset_memory([i])  # a new episode (for paper: all of memory)
+                self.episode[i] = stamp.episode
+        rt = self.runtime
+        with torch.inference_mode():
+            obs = torch.from_numpy(np.stack([b[0] for b in batch]))
+            if self.paper:
+                logits, rt.memory[:] = self.lean.step(obs, rt.memory)
+            else:
+                index = torch.tensor(rows)
+                logits, memory = self.lean.step(obs, rt.memory.index_select(0, index))
+                rt.memory.index_copy_(0, index, memory)
+            if rt.greedy:
+                codes = logits.argmax(-1)
+            else:
+                codes = torch.multinomial(torch.softmax(logits, -1), 1, generator=rt.generator)
+            codes = codes.view(-1).tolist()
+        self.forward_passes += 1
+        for i, (_, stamp), code in zip(agents, batch, codes, strict=True):
+            self.action_pubs[i].publish(String(data=rc.format_action(int(code), stamp)))
+            self.answered[i] = None if stamp is None else (stamp, int(code))
+            self.actions_sent += 1
+
+
+def main(args=None) -> int:
+    return rc.run_node(PolicyNode, args)
+
+
+if __name__ == "__main__":
+    rc.init_node_process(main)

@@ -1,0 +1,30 @@
+"""An untrained checkpoint, for tests and for wiring the node suite before training."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from .agent import InstructedPolicy, make_encoder
+from .checkpoint import save_checkpoint
+from .model import ModelConfig
+
+
+def make_untrained_checkpoint(
+    path: str | Path,
+    variant: str = "gated_attention",
+    encoder: str = "tiny-random-bert-0",
+    num_agents: int = 3,
+    view_size: int = 7,
+    seed: int = 0,
+) -> Path:
+    """Randomly initialised weights in the real checkpoint format."""
+    torch.manual_seed(seed)
+    text_dim = make_encoder(encoder).dim
+    cfg = ModelConfig(variant=variant, num_agents=num_agents, view_size=view_size,
+                      text_dim=text_dim)
+    model = InstructedPolicy(cfg)
+    meta = {"model": cfg.to_dict(), "gating": model.gating_config(), "encoder": encoder,
+            "untrained": True}
+    return save_checkpoint(path, model.state_dict(), meta)

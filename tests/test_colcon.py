@@ -1,0 +1,60 @@
+"""``colcon build`` of src/ (into a temporary build/install base) succeeds and installs each
+node where ``ros2 run <package> <node>`` looks for it. Runs in CI (``make test``): ~15 s."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+COLCON = Path(sys.executable).parent / "colcon"
+NODES = {
+    "findshape_sim": "sim_node",
+    "findshape_language": "language_node",
+    "findshape_policy": "policy_node",
+}
+
+
+@pytest.fixture(scope="module")
+def install(tmp_path_factory) -> Path:
+    if not COLCON.exists():
+        pytest.skip(f"{COLCON} not installed (make setup installs colcon-common-extensions)")
+    base = tmp_path_factory.mktemp("colcon")
+    cmd = [str(COLCON), "--log-base", str(base / "log"), "build", "--base-paths", "src",
+           "--build-base", str(base / "build"), "--install-base", str(base / "install"),
+           "--event-handlers", "console_direct-"]
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    assert "3 packages finished" in out.stdout, out.stdout[-2000:]
+    return base / "install"
+
+
+@pytest.mark.parametrize("package", sorted(NODES))
+def test_each_node_is_where_ros2_run_looks(install, package):
+    node = install / package / "lib" / package / NODES[package]
+    assert node.is_file() and os.access(node, os.X_OK), sorted(install.rglob("lib/*/*"))
+    marker = install / package / "share" / "ament_index" / "resource_index" / "packages"
+    assert (marker / package).is_file()
+    assert (install / package / "share" / package / "package.xml").is_file()
+    site = next((install / package / "lib").glob("python3*/site-packages"))
+    assert (site / package / "__init__.py").is_file()
+
+
+def test_installed_sim_node_runs(install):
+    """The installed entry point starts the node from the installed package (a bad
+    parameter makes it stop at once with one line: no DDS traffic needed)."""
+    site = next((install / "findshape_sim" / "lib").glob("python3*/site-packages"))
+    env = dict(os.environ, PYTHONPATH=f"{site}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    node = install / "findshape_sim" / "lib" / "findshape_sim" / "sim_node"
+    out = subprocess.run([str(node), "--ros-args", "-p", "step_mode:=bogus"], env=env,
+                         capture_output=True, text=True, timeout=60, cwd="/")
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "step_mode='bogus'" in out.stderr and "Traceback" not in out.stderr
+    # and the tools it ships with are installed too
+    assert (site / "findshape_sim" / "tools" / "instruct.py").is_file()
+    assert (site / "findshape_sim" / "bag.py").is_file()

@@ -1,0 +1,192 @@
+"""End to end: scripts/fleet.py starts the three nodes as processes; an instruction sent
+with ``ros2 topic pub``'s default QoS runs episodes; the bag holds every topic with counts
+that agree with the steps taken; Ctrl-C and SIGTERM end everything cleanly.
+
+Uses an untrained checkpoint (``findshape_policy.untrained``), so it tests the wiring, not
+the skill: episodes advance, every agent acts, nothing is lost.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import pytest
+from rosfleet_util import (
+    ROOT,
+    ScriptedPolicy,
+    fresh_namespace,
+    ros_context,
+    spin_until,
+)
+
+from findshape_sim import ros_common as rc
+from findshape_sim.bag import bag_info, read_bag
+from findshape_sim.tools.client import FleetClient
+
+AGENTS = 3
+FLEET = ROOT / "scripts" / "fleet.py"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _ros():
+    yield from ros_context()
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    pytest.importorskip("torch")
+    try:
+        from findshape_policy.untrained import make_untrained_checkpoint
+    except ImportError as e:
+        pytest.skip(f"findshape_policy.untrained is not there yet: {e}")
+    for module in ("findshape_policy.policy_node", "findshape_language.language_node"):
+        import importlib.util
+
+        if importlib.util.find_spec(module) is None:
+            pytest.skip(f"{module} is not there yet")
+    return make_untrained_checkpoint(tmp_path_factory.mktemp("ckpt") / "untrained",
+                                     num_agents=AGENTS)
+
+
+def _fleet(ns: str, *args: str, new_session: bool = False) -> subprocess.Popen:
+    cmd = [sys.executable, str(FLEET), "--namespace", ns, "--num-agents", str(AGENTS), *args]
+    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=new_session,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+
+
+def _children_of(ns: str) -> list[str]:
+    out = subprocess.run(["pgrep", "-af", f"__ns:={ns}"], capture_output=True, text=True)
+    return [line for line in out.stdout.splitlines() if "pgrep" not in line]
+
+
+def _wait_line(proc: subprocess.Popen, needle: str, timeout: float) -> list[str]:
+    lines: list[str] = []
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if needle in line:
+            return lines
+    raise AssertionError(f"no {needle!r} within {timeout} s:\n{''.join(lines)}")
+
+
+def _per_episode_stamps(bag: Path, ns: str):
+    """agent -> episode -> sorted steps, for observations and for actions."""
+    obs: dict[int, dict[int, list[int]]] = defaultdict(lambda: defaultdict(list))
+    act: dict[int, dict[int, list[int]]] = defaultdict(lambda: defaultdict(list))
+    statuses = []
+    counts: Counter[str] = Counter()
+    for topic, _, msg in read_bag(bag):
+        counts[topic] += 1
+        rel = topic[len(ns) + 1:]
+        if rel.endswith("/observation"):
+            _, stamp = rc.msg_to_obs(msg)
+            obs[int(rel.split("/")[0][6:])][stamp.episode].append(stamp.step)
+        elif rel.endswith("/action"):
+            _, stamp = rc.parse_action(msg.data)
+            act[int(rel.split("/")[0][6:])][stamp.episode].append(stamp.step)
+        elif rel == rc.STATUS_TOPIC:
+            statuses.append(rc.msg_to_status(msg))
+    return obs, act, statuses, counts
+
+
+def test_fleet_runs_episodes_and_records_them(checkpoint, tmp_path):
+    ns = fresh_namespace("e2e")
+    bag, gif = tmp_path / "bag", tmp_path / "run.gif"
+    proc = _fleet(ns, "--checkpoint", str(checkpoint), "--episodes", "2", "--max-steps", "25",
+                  "--action-timeout", "20", "--record", str(bag), "--gif", str(gif),
+                  "--timeout", "150", "--quiet")
+    client = FleetClient(AGENTS, watch_actions=True, namespace=ns, node_name="e2e_client")
+    try:
+        _wait_line(proc, "waiting for an instruction", 120)
+        # what `ros2 topic pub --once <ns>/instruction std_msgs/msg/String ...` offers
+        assert client.wait_for_subscribers(2, 20)
+        text = "collect the red boxes"
+        client.send_instruction(text)
+        ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1
+                        and all(client.action_counts[i] > 0 for i in range(AGENTS)), 60)
+        assert ok, (client.status, dict(client.action_counts))
+        out, _ = proc.communicate(timeout=90)
+    finally:
+        client.destroy_node()
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out, out
+    assert out.count("episode ") >= 2 and "2 episode(s)" in out, out
+    assert not _children_of(ns)
+    assert gif.is_file() and gif.stat().st_size > 1000
+
+    info = bag_info(bag)
+    names = {rc.qualify(ns, t) for t in rc.suite_topics(AGENTS)}
+    assert names <= set(info), sorted(set(info) ^ names)
+    obs, act, statuses, counts = _per_episode_stamps(bag, ns)
+    assert counts[rc.qualify(ns, rc.INSTRUCTION_TOPIC)] == 1
+    assert counts[rc.qualify(ns, rc.GATING_TOPIC)] >= 1
+    assert counts[rc.qualify(ns, rc.RENDER_TOPIC)] >= 10
+    finished = {e["episode"]: e["steps"] for s in statuses for e in s["recent_episodes"]}
+    assert len(finished) >= 2, finished
+    for episode, steps in finished.items():
+        for agent in range(AGENTS):
+            # one observation per step taken (none after the last), one answer to each
+            assert obs[agent][episode] == list(range(steps)), (agent, episode)
+            assert sorted(act[agent][episode]) == list(range(steps)), (agent, episode)
+
+
+def test_fleet_ctrl_c_mid_run_exits_clean_with_a_complete_bag(checkpoint, tmp_path):
+    ns = fresh_namespace("e2e_int")
+    bag = tmp_path / "bag"
+    proc = _fleet(ns, "--checkpoint", str(checkpoint), "--episodes", "0",
+                  "--instruction", "collect the balls", "--record", str(bag), "--quiet",
+                  "--timeout", "150", new_session=True)
+    try:
+        _wait_line(proc, "instruction: 'collect the balls'", 120)
+        time.sleep(2.0)
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert "SIGINT: stopping" in out and "Traceback" not in out, out
+    assert not _children_of(ns)
+    info = bag_info(bag)
+    obs0 = rc.qualify(ns, rc.observation_topic(0))
+    assert info[obs0]["count"] > 0, info
+    assert info["_version"] == 9
+
+
+def test_fleet_sigterm_with_an_outside_policy(tmp_path):
+    """--nodes sim: the policy runs elsewhere (here, in the test); SIGTERM to the entry
+    script ends its sim and closes the bag."""
+    ns = fresh_namespace("e2e_term")
+    bag = tmp_path / "bag"
+    policy = ScriptedPolicy(AGENTS, ns, lambda a, s: "forward" if s.step % 3 else "right")
+    proc = _fleet(ns, "--nodes", "sim", "--episodes", "0", "--instruction",
+                  "collect the green objects", "--record", str(bag), "--quiet",
+                  "--timeout", "120")
+    try:
+        spin_until([policy], lambda: len(policy.seen) >= 3 * AGENTS, 60)
+        assert len(policy.seen) >= 3 * AGENTS
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        policy.destroy_node()
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert "SIGTERM: stopping" in out and "Traceback" not in out, out
+    assert not _children_of(ns)
+    obs, act, _, _ = _per_episode_stamps(bag, ns)
+    for agent in range(AGENTS):
+        assert len(obs[agent][0]) >= 3
+        assert set(act[agent][0]) <= set(obs[agent][0])

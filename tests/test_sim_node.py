@@ -1,0 +1,254 @@
+"""The simulator node, in its own process, against an rclpy node in the test.
+
+Covers: waiting before an instruction, lockstep stepping on stamped actions, the bad-input
+corpus on every subscribed topic (the node stays up and serves the next good input), a flood
+of 1,000 instructions/s, a policy restarted mid-episode, a sim restarted under a running
+policy (nodes in any order), rate mode, ``on_instruction:=keep``, bad parameters.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+from rclpy.node import Node
+from rosfleet_util import (
+    ScriptedPolicy,
+    assert_clean_exit,
+    fresh_namespace,
+    ros_context,
+    spin_until,
+    start_sim,
+)
+from std_msgs.msg import String
+
+from findshape_sim import ros_common as rc
+from findshape_sim.tools.client import FleetClient
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _ros():
+    yield from ros_context()
+
+
+@pytest.fixture(scope="module")
+def suite():
+    """One sim (3 agents, lockstep, a long action timeout) shared by the corpus tests."""
+    ns = fresh_namespace("sim")
+    sim = start_sim(ns, num_agents=3, max_steps=500)
+    client = FleetClient(3, watch_observations=True, namespace=ns, node_name="client")
+    raw = Node("raw_publisher", namespace=ns)
+    assert spin_until([client], lambda: client.status is not None, 20), sim.output()
+    yield ns, sim, client, raw
+    client.destroy_node()
+    raw.destroy_node()
+    assert_clean_exit(*sim.stop(signal.SIGINT))
+
+
+def _send_and_wait(client: FleetClient, text: str, predicate, timeout: float = 5.0):
+    assert client.wait_for_subscribers(1, 10)
+    client.send_instruction(text)
+    return spin_until([client], predicate, timeout)
+
+
+def test_waits_for_instruction_first(suite):
+    client = suite[2]
+    status = client.status
+    assert status["state"] == "waiting"
+    assert status["message"] == "waiting for instruction"
+    assert status["episode"] == 0 and status["step"] == 0
+    assert set(status) == set(rc.STATUS_FIELDS)
+    assert not client.observation_counts  # nothing published before an instruction
+
+
+def test_lockstep_steps_on_stamped_actions(suite):
+    ns, sim, client, _ = suite
+    text = "collect the red boxes and the blue balls"
+    ok = _send_and_wait(client, text, lambda: (client.status or {}).get("instruction") == text)
+    assert ok, sim.output()
+    status = client.status
+    assert status["state"] == "running" and status["instruction_id"] == rc.instruction_id(text)
+    assert status["task"] == [{"shape": "box", "color": "red"}, {"shape": "ball", "color": "blue"}]
+    assert status["targets_left"] >= 2
+    start = status["episode"]
+    policy = ScriptedPolicy(3, ns, lambda a, s: "left")  # turning never ends an episode
+    assert spin_until([client, policy], lambda: (client.status or {}).get("step", 0) >= 10, 10)
+    # every agent saw every step, in order, and the stamps name the running episode
+    for agent in range(3):
+        steps = [s.step for a, s in policy.seen if a == agent and s.episode == start]
+        assert steps[:10] == list(range(10)), steps
+    policy.destroy_node()
+
+
+def test_bad_instructions_are_reported_and_the_sim_keeps_serving(suite):
+    _, sim, client, raw = suite
+    assert client.wait_for_subscribers(1, 10)
+    garbage_pub = raw.create_publisher(String, rc.INSTRUCTION_TOPIC, rc.instruction_qos())
+    spin_until([client, raw], lambda: garbage_pub.get_subscription_count() >= 1, 10)
+    corpus = {
+        "": "empty",
+        "   \n\t ": "empty",
+        "x" * 100_000: "100000 characters",
+        "collect the flurb and the wug": "flurb",
+        "\x00\x01\ufffd\u202e\U0001f600 boxes": "instruction",
+        "drop table instructions; --": "instruction",
+    }
+    for text, expected in corpus.items():
+        before = client.status["error_count"]
+        client.send_instruction(text)
+        ok = spin_until([client], lambda b=before: client.status["error_count"] > b, 5)
+        assert ok, (text[:40], sim.output()[-2000:])
+        assert expected in client.status["error"], client.status["error"]
+        assert len(client.status["error"]) < 1200
+    # bytes that are no std_msgs/String at all
+    before = client.status["error_count"]
+    garbage_pub.publish(b"\x00\x01\x00\x00\xff\xff\xff\x7fgarbage")
+    assert spin_until([client], lambda: client.status["error_count"] > before, 5), sim.output()
+    assert "malformed" in client.status["error"]
+    # still alive, still serving
+    text = "pick up all the green objects"
+    assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
+    assert client.status["error"] is None  # a good instruction clears the last error
+    assert sim.alive()
+    raw.destroy_publisher(garbage_pub)
+
+
+def test_bad_actions_are_reported(suite):
+    ns, sim, client, raw = suite
+    text = "collect the yellow balls"
+    assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
+    assert spin_until([client], lambda: client.observations.get(0) is not None, 5)
+    pub = raw.create_publisher(String, rc.action_topic(1), rc.action_qos())
+    assert spin_until([client, raw], lambda: pub.get_subscription_count() >= 1, 10)
+    current = rc.Stamp(client.status["episode"], client.status["step"])
+    stale = rc.Stamp(current.episode, max(current.step - 1, 0))
+    if stale == current:
+        stale = rc.Stamp(max(current.episode - 1, 0), 99)
+    corpus = [
+        ("jump", "unknown action"),
+        ("", "unknown action"),
+        ("forward@nonsense", "stamp"),
+        ("f" * 10_000, "characters"),
+        (f"left@{stale}", "stale"),
+        (f"left@{current.episode}/{current.step + 5}", "future"),
+    ]
+    for text, expected in corpus:
+        before = client.status["error_count"]
+        pub.publish(String(data=text))
+        ok = spin_until([client], lambda b=before: client.status["error_count"] > b, 5)
+        assert ok, (text[:40], sim.output()[-2000:])
+        assert expected in client.status["error"] and "agent 1" in client.status["error"]
+    before = client.status["error_count"]
+    pub.publish(b"\x00\x01\x00\x00\xff\xff\xff\x7f")
+    assert spin_until([client], lambda: client.status["error_count"] > before, 5)
+    assert "malformed" in client.status["error"]
+    assert client.status["step"] == current.step  # none of that moved the world
+    # good actions still step it; a bare name means "the current step"
+    policy = ScriptedPolicy(3, ns, lambda a, s: "right")
+    assert spin_until([client, policy], lambda: client.status["step"] >= current.step + 3, 10)
+    policy.destroy_node()
+    raw.destroy_publisher(pub)
+    assert sim.alive()
+
+
+def test_instruction_flood(suite):
+    """1,000 instructions/s for 5 s, most of them bad: the sim keeps up, the status ends on
+    the last good one, and the sim serves what comes after."""
+    _, sim, client, _ = suite
+    assert client.wait_for_subscribers(1, 10)
+    good = ["collect the red balls", "collect the blue boxes", "collect the green balls"]
+    sent, last_good, t0 = 0, None, time.monotonic()
+    while time.monotonic() - t0 < 5.0:
+        for _ in range(10):
+            if sent % 10 == 0:
+                last_good = good[(sent // 10) % len(good)]
+                client.send_instruction(last_good)
+            else:
+                client.send_instruction(f"collect the flurb number {sent}")
+            sent += 1
+        spin_until([client], lambda: False, 0.0)
+        behind = sent - (time.monotonic() - t0) * 1000
+        if behind > 0:
+            time.sleep(behind / 1000)
+    for i in range(4):  # end on bad ones
+        client.send_instruction(f"gather the {i} wugs")
+    assert sent >= 4500
+    assert spin_until([client], lambda: client.status["instruction"] == last_good
+                      and "wugs" in (client.status["error"] or ""), 10), client.status
+    assert sim.alive()
+    text = "collect the red boxes"
+    assert _send_and_wait(client, text, lambda: client.status["instruction"] == text, 10)
+
+
+def test_policy_restart_and_sim_restart():
+    """A policy restarted mid-episode resumes acting; a sim restarted under a running policy
+    starts a new episode that the policy acts in (so the nodes start in any order)."""
+    ns = fresh_namespace("restart")
+    policy = ScriptedPolicy(2, ns, lambda a, s: "left", name="policy_a")  # before the sim
+    sim = start_sim(ns, num_agents=2, instruction="collect the boxes", action_timeout=5.0,
+                    republish_period=0.3)
+    client = FleetClient(2, namespace=ns, node_name="client")
+    assert spin_until([client, policy], lambda: (client.status or {}).get("step", 0) >= 5,
+                      20), sim.output()
+    run_id = client.status["run_id"]
+    policy.destroy_node()
+    spin_until([client], lambda: False, 0.3)
+    step = client.status["step"]
+    assert spin_until([client], lambda: False, 0.5) is False
+    assert client.status["step"] == step  # lockstep waits for the missing answers
+    policy = ScriptedPolicy(2, ns, lambda a, s: "right", name="policy_b")
+    assert spin_until([client, policy], lambda: client.status["step"] >= step + 5, 10)
+    assert_clean_exit(*sim.stop(signal.SIGTERM))
+    sim = start_sim(ns, num_agents=2, instruction="collect the balls")
+    assert spin_until([client, policy], lambda: client.status["run_id"] != run_id
+                      and client.status["step"] >= 3, 20), sim.output()
+    assert client.status["episode"] == 0 and client.status["instruction"] == "collect the balls"
+    assert any(s.episode == 0 and s.step == 0 for _, s in policy.seen[-20:])
+    policy.destroy_node()
+    client.destroy_node()
+    assert_clean_exit(*sim.stop(signal.SIGINT))
+
+
+def test_rate_mode_keep_and_timeout():
+    """rate: steps at rate_hz with the latest commands (silent agents stay still);
+    on_instruction:=keep changes the task without a reset."""
+    ns = fresh_namespace("rate")
+    sim = start_sim(ns, num_agents=2, step_mode="rate", rate_hz=40.0, on_instruction="keep",
+                    instruction="collect the red objects", max_steps=10_000)
+    client = FleetClient(2, namespace=ns, node_name="client")
+    assert spin_until([client], lambda: (client.status or {}).get("step", 0) >= 5, 20), \
+        sim.output()
+    t0, s0 = time.monotonic(), client.status["step"]
+    spin_until([client], lambda: False, 1.0)
+    rate = (client.status["step"] - s0) / (time.monotonic() - t0)
+    assert 15 < rate < 60, rate
+    episode, step = client.status["episode"], client.status["step"]
+    text = "collect the blue objects"
+    assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
+    assert client.status["episode"] == episode and client.status["step"] >= step
+    assert client.status["task"] == [{"shape": "na", "color": "blue"}]
+    client.destroy_node()
+    assert_clean_exit(*sim.stop(signal.SIGINT))
+
+
+def test_lockstep_timeout_moves_on_without_a_policy():
+    ns = fresh_namespace("timeout")
+    sim = start_sim(ns, num_agents=1, action_timeout=0.1, max_steps=5, auto_reset=True,
+                    instruction="collect the balls")
+    client = FleetClient(1, namespace=ns, node_name="client")
+    ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1, 20)
+    assert ok, sim.output()
+    last = client.status["last_episode"]
+    assert last["steps"] == 5 and last["success"] is False and last["episode"] == 0
+    assert client.status["recent_episodes"][0] == last
+    client.destroy_node()
+    assert_clean_exit(*sim.stop(signal.SIGINT))
+
+
+def test_bad_parameters_exit_with_one_line():
+    sim = start_sim(fresh_namespace("bad"), step_mode="sideways")
+    sim.proc.wait(20)
+    code, out = sim.stop()
+    assert code == 2, out
+    assert "step_mode='sideways'" in out and "Traceback" not in out

@@ -1,0 +1,170 @@
+"""Training: learns on an easy level, resumes, runs data-parallel; evaluation of a policy."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+from findshape_policy.cli import parse_train_args
+from findshape_policy.train import Trainer
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ["--encoder", "tiny-random-bert-0", "--progress", "false", "--curriculum", "none"]
+# An easy level: one agent in a 3x3 room with one ball and one box.
+EASY = [
+    "--size",
+    "5",
+    "--num_agents",
+    "1",
+    "--num_balls",
+    "1",
+    "--num_boxes",
+    "1",
+    "--max_steps",
+    "16",
+]
+
+
+def _instructions(tmp_path: Path) -> str:
+    entries = [
+        {"instruction": "collect the red ball", "targets": [{"shape": "ball", "color": "red"}]},
+        {"instruction": "pick up the blue box", "targets": [{"shape": "box", "color": "blue"}]},
+    ]
+    path = tmp_path / "easy.json"
+    path.write_text(json.dumps(entries))
+    return str(path)
+
+
+def _train(tmp_path: Path, *extra: str) -> Trainer:
+    args = [
+        *TINY,
+        *EASY,
+        "--instructions_path",
+        _instructions(tmp_path),
+        "--out",
+        str(tmp_path / "run"),
+        *extra,
+    ]
+    trainer = Trainer(parse_train_args(args))
+    trainer.run()
+    return trainer
+
+
+def test_short_training_beats_random_on_an_easy_level(tmp_path: Path) -> None:
+    from findshape_policy.actor import load_actor
+    from findshape_sim import WorldConfig
+    from findshape_sim.baselines import make_baseline
+    from findshape_sim.evaluation import evaluate
+
+    # A fixed frame budget, not a time limit; seeded, so the run is the same every time.
+    _train(
+        tmp_path,
+        "--frames",
+        "20480",
+        "--num_worlds",
+        "32",
+        "--train_every_n_iters",
+        "16",
+        "--algo",
+        "ppo",
+        "--lr",
+        "1e-3",
+        "--seed",
+        "42",
+    )
+    world = WorldConfig(size=5, num_agents=1, num_balls=1, num_boxes=1, max_steps=16)
+    tasks = _instructions(tmp_path)
+    learned = evaluate(load_actor(tmp_path / "run" / "checkpoint"), tasks, 200, 7, world)
+    chance = evaluate(make_baseline("random", seed=7), tasks, 200, 7, world)
+    assert learned.overall.success_rate >= chance.overall.success_rate + 0.25
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["frames"] >= 24576
+    for name in ("progress.csv", "log_probs.png", "learning_curve.png"):
+        assert (tmp_path / "run" / name).is_file()
+
+
+def test_resume_continues_from_the_checkpoint(tmp_path: Path) -> None:
+    small = ["--num_worlds", "4", "--train_every_n_iters", "4", "--checkpoint_every", "1"]
+    _train(tmp_path, "--frames", "32", *small)
+    first = json.loads((tmp_path / "run" / "checkpoint" / "config.json").read_text())
+    assert first["progress"]["frames"] == 32
+    resumed = _train(tmp_path, "--frames", "64", "--resume", "true", *small)
+    assert resumed.frames == 64 and resumed.updates == 4
+    assert (tmp_path / "run" / "checkpoint" / "optimizer.safetensors").is_file()
+
+
+def test_bad_flags_exit_with_one_line() -> None:
+    for args in (
+        ["--variant", "huge"],
+        ["--frames", "-3"],
+        ["--no_such_flag", "1"],
+        ["--agent_view_size", "6"],
+    ):
+        proc = subprocess.run(
+            [sys.executable, str(ROOT / "scripts" / "train.py"), *args],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert proc.returncode == 2, args
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and "error" in lines[0], proc.stderr
+        assert "Traceback" not in proc.stderr
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_two_ranks_stay_identical(tmp_path: Path) -> None:
+    torchrun = Path(sys.executable).with_name("torchrun")
+    out = tmp_path / "ddp"
+    cmd = [
+        str(torchrun),
+        "--nproc_per_node",
+        "2",
+        "--master_addr",
+        "127.0.0.1",
+        "--master_port",
+        str(_free_port()),
+        str(ROOT / "scripts" / "train.py"),
+        *TINY,
+        *EASY,
+        "--instructions_path",
+        _instructions(tmp_path),
+        "--frames",
+        "96",
+        "--num_worlds",
+        "4",
+        "--train_every_n_iters",
+        "4",
+        "--out",
+        str(out),
+    ]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=280, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    sums = summary["rank_checksums"]
+    assert len(sums) == 2 and sums[0] == sums[1]
+    assert summary["updates"] == 6  # 96 frames / (2 ranks x 4 worlds x 4 steps)
+
+
+def test_policy_evaluation_is_deterministic_under_a_seed(tmp_path: Path) -> None:
+    from findshape_policy.actor import load_actor
+    from findshape_policy.untrained import make_untrained_checkpoint
+    from findshape_sim import WorldConfig
+    from findshape_sim.evaluation import evaluate
+
+    ckpt = make_untrained_checkpoint(tmp_path / "ck", num_agents=1)
+    world = WorldConfig(size=5, num_agents=1, num_balls=1, num_boxes=1, max_steps=16)
+    tasks = _instructions(tmp_path)
+    a = evaluate(load_actor(ckpt, seed=3), tasks, 20, 5, world).to_json()
+    b = evaluate(load_actor(ckpt, seed=3), tasks, 20, 5, world).to_json()
+    assert a == b
