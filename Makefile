@@ -34,7 +34,7 @@ train: setup
 	$(PY) scripts/train.py $(ARGS)
 
 evaluate: setup
-	$(PY) scripts/evaluate.py $(ARGS)
+	$(PY) scripts/results.py $(ARGS)
 
 bench-setup: setup
 	$(PY) -m pip install -q --no-deps -r requirements-bench.txt

@@ -404,16 +404,12 @@ def test_every_target_has_an_object_at_reset(size, balls, boxes):
         assert not missing_targets(world, n)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "core bug: _kernels._reset satisfies targets greedily in order; an any-shape target "
-        "('blue objects') may reserve the only ball a later 'red balls' target needed"
-    ),
-)
 def test_every_any_shape_target_has_an_object_at_reset_in_a_small_world():
+    # An any-shape target must not take the only ball a color-and-shape target needs.
     blue_objects_and_red_balls = task(("blue", None), ("red", "ball"))
     for world, n in reset_many(5, 1, 1, [blue_objects_and_red_balls]):
+        assert not missing_targets(world, n)
+    for world, n in reset_many(6, 2, 2, RESET_TASKS):
         assert not missing_targets(world, n)
 
 

@@ -11,10 +11,10 @@ the centralized ``paper`` variant); it is zeroed when a new gate comes into use 
 agent, when an observation of a new episode arrives.
 
 Acting
-- Per-agent variants (gated_attention, concat, blind): an agent is answered as soon as its
-  observation is in; the observations that arrived together (whatever the executor has
-  taken before the node's flush callback runs) are batched into one forward pass. Nothing
-  waits for a missing agent.
+- Per-agent variants (gated_attention, concat, blind): when every agent's observation is
+  in they are answered in one forward pass; otherwise those that are in are answered
+  together ``batch_wait`` (1 ms) after the first of them arrived, whatever the others do
+  (0: each agent is answered on arrival). Nothing waits longer for a missing agent.
 - ``paper`` (centralized): waits until every agent's observation of the same step is in,
   then answers all of them at once; older partial steps are dropped.
 - Before any usable gate, observations are kept (the newest per agent) and answered as soon
@@ -159,6 +159,11 @@ class PolicyNode(Node):
         p("stale_reset", 2.0, float_param("seconds of only-stale observations for an agent "
                                           "before it starts over (a restarted sim)",
                                           0.0, 3600.0))
+        p("batch_wait", 0.001, float_param("per-agent variants: seconds an observation waits for "
+                                           "the other agents' before a partial batch is acted "
+                                           "on (0 = act on each at once)", 0.0, 1.0, True))
+        p("executor", "events", str_param("events (rclpy's EventsExecutor, less overhead per "
+                                          "message) or single (SingleThreadedExecutor)"))
         p("log_period", 2.0, float_param("seconds between repeated log lines about bad input",
                                          0.0, 3600.0))
         g = self._param
@@ -196,7 +201,6 @@ class PolicyNode(Node):
         self.forward_passes = 0
         self.bad_inputs = 0
         self.last_error: str | None = None
-        self._flush_queued = False
 
         self.action_pubs = [self.create_publisher(String, rc.action_topic(i), rc.action_qos())
                             for i in range(a)]
@@ -210,7 +214,11 @@ class PolicyNode(Node):
             self.create_subscription(UInt8MultiArray, rc.observation_topic(i),
                                      self._guard(self._obs_cb(i)), rc.observation_qos(),
                                      raw=True)
-        self.flush_gc = self.create_guard_condition(self._guard(self._flush))
+        # a partial batch is flushed by this timer (EventsExecutor has no guard conditions)
+        self.batch_wait = float(g("batch_wait"))
+        self.flush_timer = self.create_timer(max(self.batch_wait, 1e-4),
+                                             self._guard(self._flush))
+        self.flush_timer.cancel()
         self.get_logger().info(
             f"policy ready: checkpoint {self.bundle.checkpoint.path} ({cfg.variant}), "
             f"{a} agents, {'greedy' if self.runtime.greedy else 'sampling'}, "
@@ -331,11 +339,12 @@ class PolicyNode(Node):
             return
         if self.paper:
             self._act_paper()
+        elif self.batch_wait <= 0:
+            self._act([agent])
         elif all(p is not None for p in self.pending):
-            self._act([i for i in range(self.num_agents)])
-        elif not self._flush_queued:
-            self._flush_queued = True
-            self.flush_gc.trigger()
+            self._act(list(range(self.num_agents)))
+        elif self.flush_timer.is_canceled():
+            self.flush_timer.reset()
 
     def _fresh(self, agent: int, stamp: rc.Stamp) -> bool:
         """False for a stamp already answered (the answer is re-sent) or stale."""
@@ -365,7 +374,7 @@ class PolicyNode(Node):
         return False
 
     def _flush(self) -> None:
-        self._flush_queued = False
+        self.flush_timer.cancel()
         if self.active_gate is None:
             return
         if self.paper:
@@ -416,8 +425,42 @@ class PolicyNode(Node):
             self.actions_sent += 1
 
 
+def spin(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """``ros_common.run_node`` with the executor the node's ``executor`` parameter names,
+    driven by ``spin_once`` (on Jazzy the EventsExecutor's ``spin`` does not return when a
+    signal shuts the context down). Exit 0 on Ctrl-C/SIGTERM, 2 (one line) on a bad
+    parameter or checkpoint."""
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=list(sys.argv if args is None else args))
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        kind = node.get_parameter("executor").value
+        if kind not in ("events", "single"):
+            raise ValueError(f"executor={kind!r}: accepted events, single")
+        exe = rc.make_executor() if kind == "events" else SingleThreadedExecutor()
+        exe.add_node(node)
+        while rclpy.ok():
+            exe.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as e:  # CheckpointError, ConfigError, a bad parameter: one line
+        print(f"error: {e}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
 def main(args=None) -> int:
-    return rc.run_node(PolicyNode, args)
+    return spin(PolicyNode, args)
 
 
 if __name__ == "__main__":

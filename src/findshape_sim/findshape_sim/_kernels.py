@@ -11,8 +11,10 @@ State layout (N worlds, A agents, H = W = size):
 
 from __future__ import annotations
 
+import os
 import types
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -33,6 +35,12 @@ from .constants import (
     TURN_RIGHT,
     WALL,
 )
+
+# numba's default OpenMP layer spins idle workers; on a small machine shared with torch, other
+# processes or ROS executors that stalls everyone (a parallel step took 20 ms instead of 2 ms
+# under load). The workqueue layer sleeps. An explicit NUMBA_THREADING_LAYER still wins.
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "workqueue"
 
 # Reward vector indices (config.RewardConfig.as_array).
 R_TARGET, R_PARTIAL, R_OTHER, R_MOVE, R_BUMP, R_EMPTY_PICKUP, R_TURN, R_STILL = range(8)

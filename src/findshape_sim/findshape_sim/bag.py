@@ -3,7 +3,7 @@
 The bag is what ``ros2 bag record -s mcap`` writes on Jazzy: a folder with ``<name>.mcap``
 and ``metadata.yaml`` (rosbag2 metadata version 9), one connection per topic carrying the
 QoS its publishers offered. Messages are stored as received (CDR), stamped with the receive
-time.
+time, in zstd-compressed MCAP chunks (``--no-compress``: plain).
 
     python -m findshape_sim.bag record out/bag --namespace /fleet     # until Ctrl-C
     python -m findshape_sim.bag info out/bag
@@ -122,16 +122,19 @@ class BagRecorder(Node):
         topics: Mapping[str, tuple[str, QoSProfile]] | None = None,
         discover: bool = True,
         flush_period: float = 1.0,
+        compress: bool = True,
         node_name: str = "recorder",
         **kwargs: Any,
     ) -> None:
         super().__init__(node_name, **kwargs)
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
         from rosbags.typesys import Stores, get_typestore
 
         self.path = Path(path)
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        if compress:  # zstd MCAP chunks (rosbag2's "zstd_fast" preset): frames shrink ~50x
+            self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self.writer.open()
         self.counts: Counter[str] = Counter()
         self._connections: dict[str, Any] = {}
@@ -290,7 +293,7 @@ def repair(src: str | Path, dst: str | Path) -> dict[str, int]:
     from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
     from rosbags.rosbag2.metadata import parse_qos
     from rosbags.typesys import Stores, get_typestore
 
@@ -300,6 +303,7 @@ def repair(src: str | Path, dst: str | Path) -> dict[str, int]:
         raise FileNotFoundError(f"no .mcap file in {src}")
     typestore = get_typestore(Stores.ROS2_JAZZY)
     writer = Writer(Path(dst), version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     writer.open()
     schemas: dict[int, Schema] = {}
     channels: dict[int, Any] = {}
@@ -338,7 +342,8 @@ def repair(src: str | Path, dst: str | Path) -> dict[str, int]:
 def _record_main(args: argparse.Namespace) -> int:
     def make() -> BagRecorder:
         topics = suite_topic_types(args.num_agents) if args.num_agents else None
-        node = BagRecorder(args.path, topics, namespace=args.namespace)
+        node = BagRecorder(args.path, topics, compress=not args.no_compress,
+                           namespace=args.namespace)
         node.get_logger().info(f"recording {args.namespace}/* to {args.path} (Ctrl-C to stop)")
         return node
 
@@ -356,6 +361,8 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("--num-agents", type=int, default=0,
                      help="subscribe to the suite's topics for N agents at once (0: only "
                           "discover topics as they appear)")
+    rec.add_argument("--no-compress", action="store_true",
+                     help="store MCAP chunks uncompressed (default: zstd chunks)")
     info = sub.add_parser("info", help="topics, counts and QoS of a bag")
     info.add_argument("path")
     fix = sub.add_parser("repair", help="rebuild a bag from a killed recorder's .mcap")
