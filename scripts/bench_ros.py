@@ -6,9 +6,11 @@
 
 Measures, each with real processes talking over Fast DDS on localhost:
 
-* ``pingpong``: the floor. Two rclpy processes echo a std_msgs/String (SingleThreadedExecutor,
-  the executor the nodes use). ``pingpong_ms_median`` is the median full round trip (two
-  one-way hops); ``pingpong_one_way_ms_median`` is half of it.
+* ``pingpong``: the floor. Two rclpy processes echo a std_msgs/String.
+  ``pingpong_ms_median`` is the median *full round trip* (two one-way hops) with
+  SingleThreadedExecutor at both ends (what the sim and language nodes spin);
+  ``pingpong_one_way_ms_median`` is half of it; ``pingpong_events_ms_median`` the round trip
+  with EventsExecutor at both ends (what the policy node spins).
 * per fleet (3 agents on the paper's 20x20 world; 30 agents on 40x40 with 40 balls and
   40 boxes): ``findshape_sim.sim_node`` in lockstep (no step cap), the language node and the
   policy node, started as processes the way ``scripts/fleet.py`` starts them, and one probe
@@ -135,20 +137,29 @@ def spin_until(executor, predicate: Callable[[], object], timeout: float) -> obj
 
 
 # ----------------------------------------------------------------------------- ping-pong
-def pong_main(ns: str) -> int:
+def make_executor(kind: str):
+    from rclpy.executors import SingleThreadedExecutor
+
+    from findshape_sim import ros_common as rc
+
+    return rc.make_executor() if kind == "events" else SingleThreadedExecutor()
+
+
+def pong_main(ns: str, kind: str) -> int:
     """The echo side: every String on ``ping`` goes back on ``pong``."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from std_msgs.msg import String
 
     rclpy.init()
     node = rclpy.create_node("pong", namespace=ns)
     pub = node.create_publisher(String, "pong", 10)
     node.create_subscription(String, "ping", pub.publish, 10)
-    exe = SingleThreadedExecutor()
+    exe = make_executor(kind)
     exe.add_node(node)
     try:
-        exe.spin()
+        while rclpy.ok():
+            exe.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -157,18 +168,20 @@ def pong_main(ns: str) -> int:
     return 0
 
 
-def bench_pingpong(rounds: int) -> dict:
+def bench_pingpong(rounds: int, kind: str = "single") -> dict:
+    """Median round trip of a String between this process and an echo process, both
+    spinning the ``kind`` executor (single: SingleThreadedExecutor, events: EventsExecutor)."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import String
 
     ns = f"/bench_pp_{uuid.uuid4().hex[:6]}"
-    child = Proc([sys.executable, str(Path(__file__).resolve()), "--pong", ns], "pong")
+    child = Proc([sys.executable, str(Path(__file__).resolve()), "--pong", ns,
+                  "--pong-executor", kind], "pong")
     node = rclpy.create_node("ping", namespace=ns)
     got: list[str] = []
     pub = node.create_publisher(String, "ping", 10)
     node.create_subscription(String, "pong", lambda m: got.append(m.data), 10)
-    exe = SingleThreadedExecutor()
+    exe = make_executor(kind)
     exe.add_node(node)
     rtts: list[float] = []
     try:
@@ -188,9 +201,7 @@ def bench_pingpong(rounds: int) -> dict:
         exe.shutdown()
         node.destroy_node()
         child.stop()
-    med = percentile(rtts, 50)
-    return {"pingpong_ms_median": med, "pingpong_one_way_ms_median": med / 2,
-            "pingpong_ms_p99": percentile(rtts, 99), "pingpong_rounds": len(rtts)}
+    return {"median": percentile(rtts, 50), "p99": percentile(rtts, 99), "rounds": len(rtts)}
 
 
 # ----------------------------------------------------------------------------- one fleet
@@ -199,14 +210,13 @@ class Probe:
 
     def __init__(self, ns: str, num_agents: int) -> None:
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import Float32MultiArray, String
 
         from findshape_sim import ros_common as rc
 
         self.rc = rc
         self.node = rclpy.create_node("bench_probe", namespace=ns)
-        self.exe = SingleThreadedExecutor()
+        self.exe = rc.make_executor()  # the EventsExecutor: its own overhead hardly counts
         self.exe.add_node(self.node)
         self.num_agents = num_agents
         self.instr = self.node.create_publisher(String, rc.INSTRUCTION_TOPIC,
@@ -219,7 +229,7 @@ class Probe:
         self.gates: dict[str, float] = {}
         self.node.create_subscription(Float32MultiArray, rc.GATING_TOPIC, self._on_gate,
                                       rc.gating_qos())
-        self.obs_seen: dict[tuple[int, str], float] = {}
+        self.obs_seen: dict[tuple[int, bytes], float] = {}
         self.latencies: list[float] = []
         self._subs: list = []
 
@@ -253,24 +263,30 @@ class Probe:
         for i in agents:
             self._subs.append(self.node.create_subscription(
                 UInt8MultiArray, rc.observation_topic(i), lambda m, i=i: self._on_obs(i, m),
-                rc.observation_qos()))
+                rc.observation_qos(), raw=True))
             self._subs.append(self.node.create_subscription(
                 String, rc.action_topic(i), lambda m, i=i: self._on_action(i, m),
-                rc.action_qos()))
+                rc.action_qos(), raw=True))
 
     def unwatch(self) -> None:
         for sub in self._subs:
             self.node.destroy_subscription(sub)
         self._subs.clear()
 
-    def _on_obs(self, agent: int, msg) -> None:
+    # Raw CDR, read in place (little-endian CDR, what Fast DDS sends): an observation starts
+    # with its dim count and the first dim's label, "stamp/<episode>/<step>"; an action is
+    # one string "<name>@<episode>/<step>".
+    def _on_obs(self, agent: int, raw: bytes) -> None:
         now = time.perf_counter()
-        label = msg.layout.dim[0].label if msg.layout.dim else ""
-        self.obs_seen.setdefault((agent, label[len("stamp/"):]), now)
+        n = int.from_bytes(raw[8:12], "little")
+        label = raw[12 : 12 + n - 1]
+        if label.startswith(b"stamp/"):
+            self.obs_seen.setdefault((agent, label[6:]), now)
 
-    def _on_action(self, agent: int, msg) -> None:
+    def _on_action(self, agent: int, raw: bytes) -> None:
         now = time.perf_counter()
-        _, _, stamp = msg.data.partition("@")
+        n = int.from_bytes(raw[4:8], "little")
+        stamp = raw[8 : 8 + n - 1].partition(b"@")[2]
         start = self.obs_seen.pop((agent, stamp), None)
         if start is not None:
             self.latencies.append((now - start) * 1000)
@@ -399,9 +415,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="new instructions timed for instruction -> gate")
     p.add_argument("--pingpong-rounds", type=int, default=300)
     p.add_argument("--pong", metavar="NS", help=argparse.SUPPRESS)
+    p.add_argument("--pong-executor", default="single", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.pong:
-        return pong_main(args.pong)
+        return pong_main(args.pong, args.pong_executor)
     fleets = [int(x) for x in args.fleets.split(",") if x.strip()]
     unknown = [f for f in fleets if f not in FLEETS]
     if unknown:
@@ -420,9 +437,16 @@ def main(argv: list[str] | None = None) -> int:
         results["checkpoint"] = {"path": ckpt, "kind": kind}
         rclpy.init()
         try:
-            results.update(bench_pingpong(args.pingpong_rounds))
-            print(f"pingpong: median round trip {results['pingpong_ms_median']:.3f} ms "
-                  f"(one way {results['pingpong_one_way_ms_median']:.3f} ms)", flush=True)
+            single = bench_pingpong(args.pingpong_rounds, "single")
+            events = bench_pingpong(args.pingpong_rounds, "events")
+            results.update(
+                pingpong_ms_median=single["median"],
+                pingpong_one_way_ms_median=single["median"] / 2,
+                pingpong_ms_p99=single["p99"], pingpong_rounds=single["rounds"],
+                pingpong_events_ms_median=events["median"], pingpong_events_ms_p99=events["p99"])
+            print(f"pingpong: median round trip {single['median']:.3f} ms (one way "
+                  f"{single['median'] / 2:.3f} ms) SingleThreadedExecutor; "
+                  f"{events['median']:.3f} ms EventsExecutor", flush=True)
             for n in fleets:
                 r = bench_fleet(n, ckpt, args.seconds, args.instructions)
                 results[f"agents_{n}"] = r

@@ -55,7 +55,7 @@ def test_bad_env_options():
         FindShapeEnv(instructions=[])
     with pytest.raises(TypeError, match="Task or an instruction string"):
         FindShapeEnv(instructions=[42])
-    with pytest.raises(ConfigError, match="names 1 ball target\(s\) but the world holds num_balls=0"):
+    with pytest.raises(ConfigError, match=r"1 ball target\(s\) but the world holds num_balls=0"):
         FindShapeEnv(num_balls=0, instructions=[Task((Target.from_names("red", "ball"),))])
     env = FindShapeEnv(**SMALL, instructions=[RED_BOXES])
     with pytest.raises(TypeError, match="options\\['task'\\] must be a Task"):

@@ -19,7 +19,7 @@ import pytest
 import torch
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosfleet_util import (
     NodeProcess,
     assert_clean_exit,
@@ -31,7 +31,13 @@ from rosfleet_util import (
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String, UInt8MultiArray
 
 from findshape_policy.checkpoint import CheckpointError
-from findshape_policy.policy_node import LeanPolicy, PolicyNode
+from findshape_policy.policy_node import (
+    LeanPolicy,
+    PolicyNode,
+    action_cdr,
+    parse_observation_cdr,
+    plain_kernels,
+)
 from findshape_policy.runtime import PolicyBundle
 from findshape_policy.untrained import make_untrained_checkpoint
 from findshape_sim import ros_common as rc
@@ -72,11 +78,28 @@ def test_lean_policy_matches_the_model(checkpoints, variant):
         with torch.no_grad():
             c = None if variant == "blind" else torch.from_numpy(cond)[None]
             dist, _, memory = policy(torch.from_numpy(obs)[None], c, memory)
-        with torch.inference_mode():
+        with torch.inference_mode(), plain_kernels():  # as the node runs it
             logits, lean_memory = lean.step(torch.from_numpy(obs), lean_memory)
         assert torch.allclose(torch.softmax(logits, -1), dist.probs[0], atol=1e-5)
         assert torch.allclose(lean_memory, memory, atol=1e-5)
         assert float(torch.softmax(logits, -1)[:, 0].max()) == 0.0  # "still" masked
+
+
+def test_fast_observation_parser_matches_the_generic_one():
+    rng = np.random.default_rng(1)
+    for v in (3, 7, 9):
+        obs = rng.integers(0, 5, (v, v, 6)).astype(np.uint8)
+        for stamp in (rc.Stamp(0, 0), rc.Stamp(12, 345), rc.Stamp(10**11, 7)):
+            raw = serialize_message(rc.obs_to_msg(obs, stamp))
+            got = parse_observation_cdr(raw, (v, v, 6))
+            assert got is not None and np.array_equal(got[0], obs) and got[1] == stamp
+            assert parse_observation_cdr(raw, (v, v, 5)) is None
+            assert all(parse_observation_cdr(raw[:cut], (v, v, 6)) is None
+                       for cut in range(0, len(raw), 5))
+    # what the fast path does not take goes the generic way (no stamp, other labels)
+    assert parse_observation_cdr(serialize_message(rc.obs_to_msg(obs)), (9, 9, 6)) is None
+    for text in ("forward@3/17", "left", ""):
+        assert deserialize_message(action_cdr(text), String).data == text
 
 
 # ----------------------------------------------------------------------------- in-process

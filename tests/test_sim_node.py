@@ -179,6 +179,10 @@ def test_instruction_flood(suite):
     assert sim.alive()
     text = "collect the red boxes"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text, 10)
+    # the log stayed readable: rate-limited lines, each saying how many it stood for
+    lines = [x for x in sim.output().splitlines() if "flurb number" in x]
+    assert 0 < len(lines) < 40, len(lines)
+    assert any("similar in the last" in x for x in lines)
 
 
 def test_policy_restart_and_sim_restart():

@@ -22,6 +22,10 @@ setup(
     entry_points={
         "console_scripts": [
             "sim_node = findshape_sim.sim_node:main",
+            "instruct = findshape_sim.tools.instruct:main",
+            "echo = findshape_sim.tools.echo:main",
+            "bag_to_gif = findshape_sim.tools.bag_to_gif:main",
+            "bag = findshape_sim.bag:main",
         ],
     },
 )

@@ -58,5 +58,5 @@ class PolicyActor:
 
 
 def load_actor(path: str | Path = "default", greedy: bool = False, seed: int = 0) -> PolicyActor:
-    torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
+    torch.set_num_threads(1)  # small batches: more threads only add OpenMP waits
     return PolicyActor(PolicyBundle.load(path), greedy=greedy, seed=seed)

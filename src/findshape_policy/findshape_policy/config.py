@@ -8,12 +8,14 @@ from findshape_sim.config import RewardConfig, WorldConfig
 
 # Training rewards. The paper's +100 for an object that matches only a target's color or
 # only its shape pays the fleet for wrong pickups, which works against "collect exactly what
-# you are told"; training therefore charges for wrong pickups instead. Evaluation reports
-# the paper's reward (the world default) next to success and precision.
+# you are told"; training therefore charges for wrong pickups instead. The charge must make a
+# blind pickup a loss: with about a quarter of the objects being targets, -200 still paid
+# (+1000 x 0.27 - 200 x 0.73 > 0) and a first run learned to pick up everything (precision
+# 0.5). Evaluation reports the paper's reward (the world default) next to success and precision.
 TRAINING_REWARDS = RewardConfig(
     target_pickup=1000.0,
-    partial_pickup=-200.0,
-    other_pickup=-200.0,
+    partial_pickup=-600.0,
+    other_pickup=-600.0,
     move=0.0,
     bump=-5.0,
     empty_pickup=-5.0,
@@ -47,7 +49,7 @@ class TrainConfig:
     num_boxes: int = 10
     curriculum: str = "default"
     # --- budget and scale --------------------------------------------------------------
-    frames: int = 2_400_000  # fleet frames (world steps summed over worlds), all ranks
+    frames: int = 1_600_000  # fleet frames (world steps summed over worlds), all ranks
     num_worlds: int = 64
     threads: int = 1  # torch threads; more only on an idle machine (OpenMP spins under load)
     device: str = "auto"

@@ -34,14 +34,18 @@ Bad input on any topic (undecodable bytes, wrong layout, wrong sizes, out-of-ran
 codes, stale stamps) is dropped with a rate-limited log line; the node keeps serving.
 
 The acting path is ``LeanPolicy``: the same tensors and operations as ``FleetPolicy``'s
-forward pass without its value head and Categorical, under ``torch.inference_mode`` with one
-torch thread by default (``threads``): on a shared 2-core machine torch's default thread
-pool made ``FleetRuntime.act`` cost ~45 ms; this path takes well under a millisecond.
+forward pass without its value head and Categorical, under ``torch.inference_mode``, with
+oneDNN off for the tiny convolutions and one torch thread by default (``threads``): on a
+shared 2-core machine torch's default two-thread pool made ``FleetRuntime.act`` cost ~45 ms
+a call; this path takes ~0.5 ms for 3 agents.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import re
+import struct
 import time
 from collections import OrderedDict
 from collections.abc import Callable
@@ -71,6 +75,71 @@ from .runtime import FleetRuntime
 # Channels the one-hot encoder reads and how many codes each has (type, color, dir, self).
 _CELL_LIMITS = np.array([6, 5, 5, 2], dtype=np.uint8)
 MAX_GATES = 64
+
+# ----------------------------------------------------------------------------- raw CDR
+# rclpy's deserialize_message + from_multiarray cost ~0.2 ms per observation (a Python
+# object per dim); reading the bytes in place costs ~10 us. The fast path accepts only the
+# exact layout ros_common.obs_to_msg writes, in little-endian CDR (what Fast DDS sends);
+# anything else goes the generic way, which also words the errors.
+_CDR_LE = b"\x00\x01\x00\x00"
+_U32 = struct.Struct("<I")
+_U32X2 = struct.Struct("<II")
+_OBS_LABELS = (b"row", b"col", b"channel")
+_STAMP = re.compile(rb"stamp/(\d{1,12})/(\d{1,12})")
+
+
+def parse_observation_cdr(raw: bytes, shape: tuple[int, int, int]):
+    """(obs (V, V, C) uint8 read-only view, Stamp) from a serialized UInt8MultiArray with the
+    layout ``obs_to_msg`` writes for ``shape``; None for anything else."""
+    try:
+        if raw[:4] != _CDR_LE or _U32.unpack_from(raw, 4)[0] != 4:
+            return None
+        pos, labels, sizes = 8, [], []
+        for _ in range(4):
+            n = _U32.unpack_from(raw, pos)[0]
+            pos += 4
+            if not 0 < n <= 64:
+                return None
+            labels.append(raw[pos : pos + n - 1])
+            pos += n + (-(pos + n - 4)) % 4  # CDR aligns the next u32 (from the payload start)
+            sizes.append(_U32X2.unpack_from(raw, pos)[0])
+            pos += 8
+        offset, count = _U32X2.unpack_from(raw, pos)
+        pos += 8
+        need = shape[0] * shape[1] * shape[2]
+        if (tuple(labels[1:]) != _OBS_LABELS or sizes[0] != 1 or tuple(sizes[1:]) != shape
+                or offset != 0 or count < need or pos + need > len(raw)):
+            return None
+        m = _STAMP.fullmatch(labels[0])
+        if m is None:
+            return None
+        obs = np.frombuffer(raw, np.uint8, need, pos).reshape(shape)
+        return obs, rc.Stamp(int(m.group(1)), int(m.group(2)))
+    except struct.error:
+        return None
+
+
+def action_cdr(text: str) -> bytes:
+    """A serialized std_msgs/String (publishing bytes skips rclpy's message conversion)."""
+    data = text.encode()
+    return _CDR_LE + _U32.pack(len(data) + 1) + data + b"\x00"
+
+
+_STATUS_FIELD = {k: re.compile(rb'"' + k.encode() + rb'"\s*:\s*"([0-9a-fA-F]*)"')
+                 for k in ("instruction_id", "run_id")}
+
+
+@contextlib.contextmanager
+def plain_kernels():
+    """oneDNN off for the duration: its conv2d costs twice the plain kernel on 7x7 windows
+    (measured 312 vs 120 us for 3 agents). Not ``mkldnn.flags()``, which warns about TF32."""
+    mkldnn = torch.backends.mkldnn
+    previous = mkldnn.enabled
+    mkldnn.enabled = False
+    try:
+        yield
+    finally:
+        mkldnn.enabled = previous
 
 
 class LeanPolicy:
@@ -273,12 +342,19 @@ class PolicyNode(Node):
         self._select_gate()
 
     def _on_status(self, raw: bytes) -> None:
-        try:
-            status = rc.msg_to_status(deserialize_message(raw, String))
-            iid, run_id = status.get("instruction_id") or None, status.get("run_id")
-        except Exception as e:
-            self._bad("status", f"status ignored: not a JSON object ({type(e).__name__}: {e})")
-            return
+        # The sim publishes a status every step: look for the two fields in the bytes (a
+        # JSON string value cannot hold an unescaped quote, so the keys match only as keys).
+        found = [_STATUS_FIELD[k].search(raw) for k in ("instruction_id", "run_id")]
+        if all(found):
+            iid, run_id = (found[0].group(1).decode() or None), found[1].group(1).decode()
+        else:
+            try:
+                status = rc.msg_to_status(deserialize_message(raw, String))
+                iid, run_id = status.get("instruction_id") or None, status.get("run_id")
+            except Exception as e:
+                self._bad("status", f"status ignored: not a JSON object "
+                          f"({type(e).__name__}: {e})")
+                return
         if run_id and self.run_id and run_id != self.run_id:
             self.get_logger().info(f"sim restarted (run {self.run_id} -> {run_id}): every "
                                    "agent starts over")
@@ -316,12 +392,16 @@ class PolicyNode(Node):
         return on_observation
 
     def _on_obs(self, agent: int, raw: bytes) -> None:
-        try:
-            obs, stamp = rc.msg_to_obs(deserialize_message(raw, UInt8MultiArray))
-        except Exception as e:
-            self._bad(f"obs{agent}", f"agent {agent}: observation ignored ({type(e).__name__}: "
-                      f"{e})")
-            return
+        fast = parse_observation_cdr(raw, self.obs_shape)
+        if fast is not None:
+            obs, stamp = fast
+        else:
+            try:
+                obs, stamp = rc.msg_to_obs(deserialize_message(raw, UInt8MultiArray))
+            except Exception as e:
+                self._bad(f"obs{agent}", f"agent {agent}: observation ignored "
+                          f"({type(e).__name__}: {e})")
+                return
         if obs.shape != self.obs_shape:
             self._bad(f"obs{agent}", f"agent {agent}: observation of shape {obs.shape} ignored; "
                       f"this policy sees {self.obs_shape} windows")
@@ -352,7 +432,7 @@ class PolicyNode(Node):
         if done is None:
             return True
         if stamp == done[0]:
-            self.action_pubs[agent].publish(String(data=rc.format_action(done[1], stamp)))
+            self.action_pubs[agent].publish(action_cdr(rc.format_action(done[1], stamp)))
             self.rlog.info(f"dup{agent}", f"agent {agent}: observation {stamp} again; re-sent "
                            f"{rc.action_name(done[1])!r}")
             return False
@@ -405,7 +485,7 @@ class PolicyNode(Node):
                 self.runtime.reset_memory([i])  # a new episode (for paper: all of memory)
                 self.episode[i] = stamp.episode
         rt = self.runtime
-        with torch.inference_mode():
+        with torch.inference_mode(), plain_kernels():
             obs = torch.from_numpy(np.stack([b[0] for b in batch]))
             if self.paper:
                 logits, rt.memory[:] = self.lean.step(obs, rt.memory)
@@ -420,7 +500,7 @@ class PolicyNode(Node):
             codes = codes.view(-1).tolist()
         self.forward_passes += 1
         for i, (_, stamp), code in zip(agents, batch, codes, strict=True):
-            self.action_pubs[i].publish(String(data=rc.format_action(int(code), stamp)))
+            self.action_pubs[i].publish(action_cdr(rc.format_action(int(code), stamp)))
             self.answered[i] = None if stamp is None else (stamp, int(code))
             self.actions_sent += 1
 

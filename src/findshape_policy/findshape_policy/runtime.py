@@ -103,7 +103,7 @@ class FleetRuntime:
         else:
             self.memory[list(agents)] = 0.0
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, condition: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """condition: this instruction's gate/embedding; obs (A, V, V, C) uint8 -> (A,) actions."""
         expected = self.bundle.condition_shape

@@ -133,7 +133,7 @@ class BagRecorder(Node):
         self.path = Path(path)
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
-        if compress:  # zstd MCAP chunks (rosbag2's "zstd_fast" preset): frames shrink ~50x
+        if compress:  # zstd MCAP chunks, like rosbag2's "zstd_fast": 35 MB of frames -> 0.4 MB
             self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self.writer.open()
         self.counts: Counter[str] = Counter()

@@ -122,6 +122,11 @@ class BatchedWorld:
         for i, task in enumerate(tasks):
             self._task_table[i] = _target_rows(task, self.max_targets)
 
+    def check_task(self, task: Task) -> None:
+        """Raise ConfigError if ``task`` cannot be played in this world (too many targets,
+        or targets of a shape the world does not hold enough of)."""
+        self._check_task(task)
+
     def _check_task(self, task: Task) -> None:
         if not isinstance(task, Task):
             raise TypeError(f"expected a Task, got {type(task).__name__}")

@@ -59,8 +59,9 @@ STATUS_TOPIC = "status"
 RENDER_TOPIC = "render"
 DEFAULT_NAMESPACE = "/fleet"
 
-# The longest instruction the nodes look at; longer ones are refused with a status error.
-MAX_INSTRUCTION_CHARS = 1000
+# The longest instruction the nodes look at (the grammar's own limit); longer ones are refused
+# with a status error before any parsing.
+MAX_INSTRUCTION_CHARS = 500
 
 
 def observation_topic(agent: int) -> str:

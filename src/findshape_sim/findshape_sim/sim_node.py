@@ -280,7 +280,7 @@ class SimNode(Node):
             return
         try:
             task = parse_instruction(text)
-            self.world._check_task(task)  # fits this world: target count, balls/boxes present
+            self.world.check_task(task)  # fits this world: target count, balls/boxes present
         except (ValueError, TypeError) as e:
             self._report("instruction", f"cannot use instruction {rc.clip_text(text)}: {e}")
             return
@@ -296,8 +296,8 @@ class SimNode(Node):
         keep = self.on_instruction == "keep" and self.state == rc.RUNNING and old is not None
         if keep:
             w = self.world
+            w.set_task(0, task, reset=False)  # pinned for later resets; now rescore the grid
             w.world_tasks[0] = task
-            w._pinned[0] = task
             w.targets[0] = task.as_array(w.max_targets)
             objects = (w.grid[0] == 3) | (w.grid[0] == 4)
             left = sum(task.matches(int(c), int(s))
