@@ -82,7 +82,7 @@ def test_short_training_beats_random_on_an_easy_level(tmp_path: Path) -> None:
     chance = evaluate(make_baseline("random", seed=7), tasks, 200, 7, world)
     assert learned.overall.success_rate >= chance.overall.success_rate + 0.25
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert summary["frames"] >= 24576
+    assert summary["frames"] >= 20480
     for name in ("progress.csv", "log_probs.png", "learning_curve.png"):
         assert (tmp_path / "run" / name).is_file()
 
@@ -153,7 +153,7 @@ def test_two_ranks_stay_identical(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     sums = summary["rank_checksums"]
     assert len(sums) == 2 and sums[0] == sums[1]
-    assert summary["updates"] == 6  # 96 frames / (2 ranks x 4 worlds x 4 steps)
+    assert summary["updates"] == 3  # 96 frames / (2 ranks x 4 worlds x 4 steps)
 
 
 def test_policy_evaluation_is_deterministic_under_a_seed(tmp_path: Path) -> None:

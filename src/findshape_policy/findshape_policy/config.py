@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 from findshape_sim.config import RewardConfig, WorldConfig
 
 # Training rewards. The paper's +100 for an object that matches only a target's color or
 # only its shape pays the fleet for wrong pickups, which works against "collect exactly what
-# you are told"; training therefore charges for wrong pickups instead. The charge must make a
-# blind pickup a loss: with about a quarter of the objects being targets, -200 still paid
-# (+1000 x 0.27 - 200 x 0.73 > 0) and a first run learned to pick up everything (precision
-# 0.5). Evaluation reports the paper's reward (the world default) next to success and precision.
+# you are told"; training therefore charges for wrong pickups instead, more at each curriculum
+# stage. In the end a blind pickup must be a loss: with about a quarter of the objects being
+# targets, -200 still pays (+1000 x 0.27 - 200 x 0.73 > 0), and a run with -200 throughout
+# learned to pick up everything (precision 0.5). But -600 from the start taught the fleet to
+# pick up nothing. So the first stage learns to pick up (-200), later ones to choose (-400,
+# -600). Evaluation reports the paper's reward (the world default) next to success/precision.
 TRAINING_REWARDS = RewardConfig(
     target_pickup=1000.0,
     partial_pickup=-600.0,
@@ -23,13 +25,15 @@ TRAINING_REWARDS = RewardConfig(
     still=0.0,
 )
 
-# Curriculum stages: (grid size, balls, boxes, max_steps, share of the frame budget).
-# The last stage is always the full world of the run's flags.
+# Curriculum stages: (grid size, balls, boxes, max_steps, share of the frame budget, charge for
+# a wrong pickup). The last stage is always the full world of the run's flags, charged
+# FINAL_WRONG_PICKUP.
 CURRICULA = {
     "none": (),
-    "default": ((10, 3, 3, 100, 0.15), (14, 6, 6, 150, 0.25)),
-    "easy": ((10, 3, 3, 100, 1.0),),  # small worlds only: for tests and quick checks
+    "default": ((10, 3, 3, 100, 0.15, -200.0), (14, 6, 6, 150, 0.25, -400.0)),
+    "easy": ((10, 3, 3, 100, 1.0, -200.0),),  # small worlds only: for tests and quick checks
 }
+FINAL_WRONG_PICKUP = -600.0
 
 
 @dataclass
@@ -80,6 +84,8 @@ class TrainConfig:
         size, balls, boxes, steps = (
             stage[:4] if stage else (self.size, self.num_balls, self.num_boxes, self.max_steps)
         )
+        wrong = stage[5] if stage else FINAL_WRONG_PICKUP
+        rewards = replace(TRAINING_REWARDS, partial_pickup=wrong, other_pickup=wrong)
         return WorldConfig(
             size=size,
             num_agents=self.num_agents,
@@ -87,7 +93,7 @@ class TrainConfig:
             num_boxes=boxes,
             view_size=self.agent_view_size,
             max_steps=steps,
-            rewards=TRAINING_REWARDS,
+            rewards=rewards,
         )
 
     def stages(self) -> list[tuple[WorldConfig, int]]:

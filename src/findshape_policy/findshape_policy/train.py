@@ -366,9 +366,9 @@ class Trainer:
                 "peak_rss_mb": peak_rss_mb(),
                 **{f"final_{k}": v for k, v in self.episode_stats().items()},
             }
-            (self.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
             if self.ranks.size > 1:
                 summary["rank_checksums"] = self.ranks.gathered_checksums
+            (self.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         elif self.ranks.size > 1:
             self.ranks.checksums(self.model)
         logger.close()
