@@ -190,3 +190,32 @@ def test_fleet_sigterm_with_an_outside_policy(tmp_path):
     for agent in range(AGENTS):
         assert len(obs[agent][0]) >= 3
         assert set(act[agent][0]) <= set(obs[agent][0])
+
+
+def test_trained_policy_reaches_success_on_an_easy_instruction(tmp_path):
+    """The shipped checkpoint, through the whole suite, in a small world: an instruction
+    published with `ros2 topic pub`'s default QoS ends in a status that says success."""
+    from findshape_policy.checkpoint import load_checkpoint
+
+    load_checkpoint("default")  # the shipped policy must be there
+    ns = fresh_namespace("e2e_trained")
+    proc = _fleet(ns, "--checkpoint", "default", "--episodes", "0", "--size", "10",
+                  "--max-steps", "100", "--node-arg", "sim:num_balls:=3",
+                  "--node-arg", "sim:num_boxes:=3", "--timeout", "200", "--quiet")
+    client = FleetClient(AGENTS, watch_actions=True, namespace=ns, node_name="e2e_trained")
+    try:
+        _wait_line(proc, "waiting for an instruction", 120)
+        assert client.wait_for_subscribers(2, 20)
+        client.send_instruction("collect the red balls")
+        ok = spin_until([client], lambda: any(
+            e.get("success") for e in (client.status or {}).get("recent_episodes", [])), 150)
+        assert ok, client.status
+        assert all(client.action_counts[i] > 0 for i in range(AGENTS))
+    finally:
+        client.destroy_node()
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    assert proc.returncode == 0

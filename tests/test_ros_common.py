@@ -96,8 +96,8 @@ def test_qos_table():
     table = [
         (rc.instruction_qos(), (R, V, 10)),
         (rc.gating_qos(), (R, T, 1)),
-        (rc.observation_qos(), (R, V, 10)),
-        (rc.action_qos(), (R, V, 10)),
+        (rc.observation_qos(), (R, V, 100)),
+        (rc.action_qos(), (R, V, 100)),
         (rc.status_qos(), (R, T, 1)),
         (rc.render_qos(), (B, V, 5)),
     ]

@@ -111,16 +111,18 @@ def gating_qos():
 
 
 def observation_qos():
-    """Reliable, volatile, depth 10. Volatile so a policy (re)started mid-episode is not fed
+    """Reliable, volatile, depth 100. Volatile so a policy (re)started mid-episode is not fed
     stale steps; in lockstep the sim re-publishes the current observation to agents that
     have not answered (``republish_period``), so a late joiner gets it within a second.
-    Depth 10 so a slow reader (a recorder) loses nothing while the sim steps on."""
-    return _qos(True, False, 10)
+    Depth 100 so a slow reader (a recorder on a loaded machine) loses nothing while the sim
+    steps on: with depth 10 a recorder starved of CPU lost observations (the writer's history
+    overwrote samples it had not acknowledged yet)."""
+    return _qos(True, False, 100)
 
 
 def action_qos():
-    """Reliable, volatile, depth 10."""
-    return _qos(True, False, 10)
+    """Reliable, volatile, depth 100 (as observations: a slow recorder must lose nothing)."""
+    return _qos(True, False, 100)
 
 
 def status_qos():
