@@ -300,16 +300,7 @@ class PolicyNode(Node):
         return self.get_parameter(name).value
 
     def _guard(self, fn: Callable) -> Callable:
-        """A callback that logs its exceptions instead of ending the executor's spin."""
-
-        def wrapped(*args):
-            try:
-                fn(*args)
-            except Exception as e:  # keep the node alive; say what broke
-                self._bad("internal", f"internal error in {getattr(fn, '__name__', fn)}: "
-                          f"{type(e).__name__}: {e}")
-
-        return wrapped
+        return rc.guarded(fn, self._bad)
 
     def _bad(self, key: str, message: str) -> None:
         self.bad_inputs += 1

@@ -88,6 +88,8 @@ class BatchedWorld:
         self.occupant = np.zeros((n, s, s), dtype=np.int16)
         self.pos = np.zeros((n, a, 2), dtype=np.int16)
         self.heading = np.zeros((n, a), dtype=np.uint8)
+        # What every kernel reads first, in its order (the arrays are only changed in place).
+        self._layout = (self.grid, self.color, self.occupant, self.pos, self.heading)
         self.targets = np.full((n, max_targets, 2), -1, dtype=np.int8)
         self.task_index = np.full(n, -1, dtype=np.int64)  # index into self.tasks, -1 if pinned
         self.world_tasks: list[Task | None] = [None] * n
@@ -200,11 +202,7 @@ class BatchedWorld:
             self.world_tasks[n] = task
         cfg = self.config
         self._reset_kernel(
-            self.grid,
-            self.color,
-            self.occupant,
-            self.pos,
-            self.heading,
+            *self._layout,
             self.targets,
             self.remaining,
             self.steps,
@@ -217,9 +215,7 @@ class BatchedWorld:
         self.episode_return[worlds] = 0.0
         self.episode_target_pickups[worlds] = 0
         self.episode_pickups[worlds] = 0
-        self._observe_kernel(
-            self.grid, self.color, self.occupant, self.pos, self.heading, worlds, self.obs
-        )
+        self._observe_kernel(*self._layout, worlds, self.obs)
         return self.obs
 
     # ------------------------------------------------------------------ step
@@ -235,11 +231,7 @@ class BatchedWorld:
         if bad >= 0:
             check_actions(acts, self.num_worlds, self.config.num_agents)  # raises, names it
         ended = self._advance_kernel(
-            self.grid,
-            self.color,
-            self.occupant,
-            self.pos,
-            self.heading,
+            *self._layout,
             self.targets,
             self.remaining,
             self.steps,

@@ -423,6 +423,21 @@ def msg_to_status(msg) -> dict:
 
 
 # ----------------------------------------------------------------------------- logging
+def guarded(fn: Callable, report: Callable[[str, str], None]) -> Callable:
+    """A callback that hands its exceptions to ``report(key, message)`` (a rate-limited log
+    line and a status error) instead of ending the executor's spin."""
+
+    def wrapped(*args):
+        try:
+            fn(*args)
+        except Exception as e:  # keep the node alive; say what broke
+            report("internal", f"internal error in {getattr(fn, '__name__', fn)}: "
+                   f"{type(e).__name__}: {e}")
+
+    wrapped.__name__ = getattr(fn, "__name__", "callback")
+    return wrapped
+
+
 class RateLimitedLog:
     """Log at most one line per ``key`` every ``period`` seconds; says how many were dropped.
 
@@ -588,6 +603,7 @@ __all__ = [
     "from_multiarray",
     "gating_qos",
     "gating_to_msg",
+    "guarded",
     "image_to_rgb",
     "init_node_process",
     "instruction_id",

@@ -236,17 +236,7 @@ class SimNode(Node):
         return value
 
     def _guard(self, fn: Callable) -> Callable:
-        """A callback that logs its exceptions instead of ending the executor's spin."""
-
-        def wrapped(*args):
-            try:
-                fn(*args)
-            except Exception as e:  # keep the node alive; say what broke
-                self._report("internal", f"internal error in {fn.__name__}: "
-                             f"{type(e).__name__}: {e}")
-
-        wrapped.__name__ = fn.__name__
-        return wrapped
+        return rc.guarded(fn, self._report)
 
     def _report(self, key: str, message: str) -> None:
         """Bad input: a rate-limited log line and the status's ``error``."""
