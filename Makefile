@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 PKGS := src/findshape_sim src/findshape_language src/findshape_policy
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
 
-.PHONY: setup demo test lint train evaluate bench bench-setup colcon clean
+.PHONY: setup demo test lint train evaluate ablation bench bench-setup colcon clean
 
 setup: $(STAMP)
 
@@ -35,6 +35,9 @@ train: setup
 
 evaluate: setup
 	$(PY) scripts/results.py $(ARGS)
+
+ablation: setup
+	$(PY) scripts/ablation.py $(ARGS)
 
 bench-setup: setup
 	$(PY) -m pip install -q --no-deps -r requirements-bench.txt

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Training throughput: agent-frames/s and peak memory per variant, in one run.
 
-    python scripts/bench_train.py [--updates 6] [--num_worlds 64] [--json OUT]
+    python scripts/bench_train.py [--updates 6] [--num_worlds 64] [--json OUT] [TRAIN FLAGS]
 
 Each variant runs the real trainer (collect + PPO update) on the full world for a few updates
 after one warm-up update; the ratios are against ``gated_attention`` in the same run.
@@ -27,30 +27,33 @@ def main(argv: list[str] | None = None) -> int:
                    default=["gated_attention", "paper", "concat", "blind"])
     p.add_argument("--encoder", default="default")
     p.add_argument("--json", default=None)
-    args = p.parse_args(argv)
+    args, train_flags = p.parse_known_args(argv)  # anything else is a training flag
 
     import torch
 
     from findshape_policy.cli import parse_train_args
     from findshape_policy.train import Trainer, peak_rss_mb
     from findshape_sim.core import BatchedWorld
+    from findshape_sim.coverage import Coverage
 
     results = {}
     for variant in args.variants:
         cfg = parse_train_args(["--variant", variant, "--num_worlds", str(args.num_worlds),
                                 "--algo", args.algo, "--encoder", args.encoder,
                                 "--curriculum", "none", "--progress", "false",
-                                "--out", "/tmp/bench_train"])
+                                "--out", "/tmp/bench_train", *train_flags])
         tr = Trainer(cfg)
         world = BatchedWorld(cfg.num_worlds, cfg.world_config(), tr.instructions.tasks, seed=0,
                              parallel=False)
         obs = world.reset()
+        coverage = Coverage(world)
+        coverage.start(obs, world)
         memory = tr.model.policy.initial_memory(cfg.num_worlds)
         keep = torch.ones(memory.shape[0])
         timings = []
         for i in range(args.updates + 1):
             t0 = time.perf_counter()
-            rollout, obs, memory, keep = tr.collect(world, obs, memory, keep)
+            rollout, obs, memory, keep = tr.collect(world, obs, memory, keep, coverage)
             t1 = time.perf_counter()
             tr.update(rollout)
             t2 = time.perf_counter()
@@ -76,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         print("ratios vs gated_attention: " + ", ".join(
             f"{v} {r['ratio_vs_gated_attention']:.2f}x" for v, r in results.items()))
     doc = {"algo": args.algo, "num_worlds": args.num_worlds, "updates": args.updates,
-           "load_average": os.getloadavg(), "torch_threads": torch.get_num_threads(),
+           "train_flags": train_flags, "load_average": os.getloadavg(),
+           "torch_threads": torch.get_num_threads(),
            "variants": results}
     if args.json:
         with open(args.json, "w") as f:

@@ -71,6 +71,33 @@ def test_memory_carries_information_and_zero_memory_resets() -> None:
     assert torch.allclose(v0, v2)  # a reset state is the initial state
 
 
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_sequence_forward_equals_stepwise_forward_with_resets(variant: str) -> None:
+    """Training replays a rollout in one call; it must match acting step by step, including
+    the memory reset of an agent whose episode ended mid-rollout."""
+    torch.manual_seed(0)
+    cfg = ModelConfig(variant=variant)
+    model = FleetPolicy(cfg)
+    steps, fleets = 5, 3
+    obs = torch.stack([_obs(fleets, seed=s) for s in range(steps)])
+    cond = _condition(cfg, fleets)
+    gate = None if cond is None else cond.expand(steps, *cond.shape)
+    memory0 = torch.randn(model.initial_memory(fleets).shape)
+    keep = torch.ones(steps, memory0.shape[0])
+    keep[2, 1] = 0.0
+    keep[4, 0] = 0.0
+    memory, logps, values = memory0, [], []
+    actions = torch.randint(0, NUM_ACTIONS - 1, (steps, fleets, 3)) + 1
+    for t in range(steps):
+        dist, value, memory = model(obs[t], cond, memory * keep[t][:, None])
+        logps.append(dist.log_prob(actions[t]))
+        values.append(value)
+    seq_dist, seq_values, seq_memory, _ = model.forward_sequence(obs, gate, memory0, keep)
+    assert torch.allclose(seq_dist.log_prob(actions), torch.stack(logps), atol=1e-5)
+    assert torch.allclose(seq_values, torch.stack(values), atol=1e-5)
+    assert torch.allclose(seq_memory, memory, atol=1e-5)
+
+
 def test_loss_falls_on_a_fixed_batch() -> None:
     torch.manual_seed(0)
     cfg = ModelConfig()

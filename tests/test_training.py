@@ -103,6 +103,7 @@ def test_bad_flags_exit_with_one_line() -> None:
         ["--frames", "-3"],
         ["--no_such_flag", "1"],
         ["--agent_view_size", "6"],
+        ["--aux_coef", "-1"],
     ):
         proc = subprocess.run(
             [sys.executable, str(ROOT / "scripts" / "train.py"), *args],
@@ -168,3 +169,63 @@ def test_policy_evaluation_is_deterministic_under_a_seed(tmp_path: Path) -> None
     a = evaluate(load_actor(ckpt, seed=3), tasks, 20, 5, world).to_json()
     b = evaluate(load_actor(ckpt, seed=3), tasks, 20, 5, world).to_json()
     assert a == b
+
+
+def test_target_head_labels_follow_the_instruction_and_its_loss_falls(tmp_path: Path) -> None:
+    import torch
+
+    from findshape_sim import BatchedWorld
+    from findshape_sim.constants import BALL, BOX, CH_COLOR, CH_TYPE
+
+    args = [*TINY, "--instructions_path", _instructions(tmp_path), "--out", str(tmp_path / "r"),
+            "--aux_coef", "1.0", "--num_worlds", "8", "--train_every_n_iters", "8",
+            "--lr", "3e-3", "--seed", "1"]
+    trainer = Trainer(parse_train_args(args))
+    assert trainer.model.config.target_head
+    # "collect the red ball" wants red balls only; "pick up the blue box" blue boxes only.
+    wanted = trainer.wanted
+    assert wanted[0, BALL, 1] and not wanted[0, BOX, 1] and not wanted[0, BALL, 2]
+    assert wanted[1, BOX, 2] and not wanted[1, BOX, 1] and not wanted[1, BALL, 2]
+    world = BatchedWorld(8, trainer.cfg.world_config(), trainer.instructions.tasks, seed=0,
+                         parallel=False)
+    obs = world.reset()
+    memory = trainer.model.policy.initial_memory(8)
+    rollout, *_ = trainer.collect(world, obs, memory, torch.ones(memory.shape[0]))
+    kind = rollout.obs[..., CH_TYPE]
+    assert ((kind == BALL) | (kind == BOX)).any()
+    for i, task in enumerate(trainer.instructions.tasks):
+        seen = (rollout.task[:, :, None, None, None] == i) & ((kind == BALL) | (kind == BOX))
+        colors = rollout.obs[..., CH_COLOR][seen].tolist()
+        for k, c in zip(kind[seen].tolist(), colors, strict=True):
+            assert bool(wanted[i, k, c]) == task.matches(c, k)
+
+    def target_loss() -> float:
+        with torch.no_grad():
+            return float(trainer.replay(rollout, torch.arange(8))[3])
+
+    before = target_loss()
+    for _ in range(30):
+        trainer.optimizer.zero_grad()
+        trainer.replay(rollout, torch.arange(8))[3].backward()
+        trainer.optimizer.step()
+    assert target_loss() < 0.5 * before
+
+
+def test_ablation_trains_each_variant_at_one_budget_and_writes_the_table(tmp_path: Path) -> None:
+    doc = tmp_path / "ablation.md"
+    cmd = [sys.executable, str(ROOT / "scripts" / "ablation.py"), "--frames", "32",
+           "--episodes", "6", "--variants", "gated_attention", "blind", "--out",
+           str(tmp_path / "runs"), "--doc", str(doc), "--encoder", "tiny-random-bert-0",
+           "--num_worlds", "4", "--train_every_n_iters", "4"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    table = doc.read_text()
+    assert "| `gated_attention` |" in table and "| `blind` |" in table
+    assert "| random baseline |" in table
+    result = json.loads(doc.with_suffix(".json").read_text())
+    assert set(result["variants"]) == {"gated_attention", "blind"}
+    for variant in result["variants"].values():
+        assert variant["summary"]["frames"] >= 32 and variant["overall"]["episodes"] == 6
+    # A finished variant is not trained again.
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0 and "+ " not in again.stdout

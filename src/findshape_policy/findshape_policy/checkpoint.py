@@ -102,7 +102,8 @@ def load_checkpoint(path: str | Path, expect_variant: str | None = None) -> Chec
             f"{config} has format version {meta.get('version')!r}; this code reads {FORMAT_VERSION}"
         )
     try:
-        model_config = ModelConfig(**meta["model"])
+        # Checkpoints written before gate_stage existed gate the conv features.
+        model_config = ModelConfig(**{"gate_stage": "features", **meta["model"]})
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(
             f"{config}: bad model section ({exc}); variants: {VARIANTS}"

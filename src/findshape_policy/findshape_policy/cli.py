@@ -73,6 +73,9 @@ def validate(cfg: TrainConfig) -> list[str]:
     ):
         if getattr(cfg, name) < 1:
             out.append(f"--{name} {getattr(cfg, name)} must be >= 1")
+    for name in ("aux_coef", "explore_bonus", "snapshot_every"):
+        if getattr(cfg, name) < 0:
+            out.append(f"--{name} {getattr(cfg, name)} must be >= 0")
     if cfg.num_episodes < 0:
         out.append(f"--num_episodes {cfg.num_episodes} must be >= 0 (0: use --frames)")
     if cfg.agent_view_size < 3 or cfg.agent_view_size % 2 == 0:

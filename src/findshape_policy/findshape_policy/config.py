@@ -52,8 +52,9 @@ class TrainConfig:
     num_balls: int = 10
     num_boxes: int = 10
     curriculum: str = "default"
+    wrong_pickup: float = 0.0  # charge for a wrong pickup at every stage (0: the curriculum's)
     # --- budget and scale --------------------------------------------------------------
-    frames: int = 1_600_000  # fleet frames (world steps summed over worlds), all ranks
+    frames: int = 4_200_000  # fleet frames (world steps summed over worlds), all ranks
     num_worlds: int = 64
     threads: int = 1  # torch threads; more only on an idle machine (OpenMP spins under load)
     device: str = "auto"
@@ -70,12 +71,15 @@ class TrainConfig:
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     reward_scale: float = 1e-3  # brings the paper's 1000/100 magnitudes to ~1
-    ppo_epochs: int = 4
+    aux_coef: float = 1.0  # weight of the target head's loss (0: the model has no such head)
+    explore_bonus: float = 2.0  # training reward per cell an agent is first in its fleet to see
+    ppo_epochs: int = 2
     ppo_minibatches: int = 4
     ppo_clip: float = 0.2
     # --- output -------------------------------------------------------------------------
     out: str = "runs/train"
     checkpoint_every: int = 20  # updates
+    snapshot_every: int = 40  # also keep a copy every N updates under snapshots/ (0: never)
     resume: bool = False
     log_every: int = 10  # console line every N updates
     progress: bool = True
@@ -85,6 +89,8 @@ class TrainConfig:
             stage[:4] if stage else (self.size, self.num_balls, self.num_boxes, self.max_steps)
         )
         wrong = stage[5] if stage else FINAL_WRONG_PICKUP
+        if self.wrong_pickup:
+            wrong = self.wrong_pickup
         rewards = replace(TRAINING_REWARDS, partial_pickup=wrong, other_pickup=wrong)
         return WorldConfig(
             size=size,

@@ -32,6 +32,7 @@ from torch.distributions import Categorical
 from findshape_sim.constants import NUM_ACTIONS, NUM_CHANNELS, STILL
 
 VARIANTS = ("gated_attention", "paper", "concat", "blind")
+GATE_STAGES = ("cells", "features")
 
 # Observation channels -> one-hot planes: type 0..5, color 0..4, agent_dir 0..4, self 0..1.
 # (Agent id and visibility are implied: ids do not matter to a shared policy, and unseen
@@ -47,21 +48,35 @@ class ModelConfig:
     view_size: int = 7
     num_channels: int = NUM_CHANNELS
     conv_channels: tuple[int, int] = (16, 32)
+    # Where the instruction meets the view. "cells" (default): a 1x1 convolution first turns
+    # each cell into features (it can code "a red box is here"), the gate scales those, then
+    # two 3x3 convolutions see where the wanted things are. "features" (the first shipped
+    # layout, Chaplot et al.'s placement): two 3x3 convolutions, then the gate.
+    gate_stage: str = "cells"
+    cell_channels: int = 32
     hidden: int = 128  # FC and LSTM width
     text_dim: int = 384  # instruction encoder width (pooled embedding for concat)
     concat_dim: int = 32
     paper_hidden: int = 256
+    # Training aid: a linear head on the LSTM's input that predicts, for every cell of each
+    # agent's view, whether it holds an object the instruction asks for (an auxiliary loss
+    # that teaches the gate what to look for). Acting never uses it.
+    target_head: bool = False
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"unknown variant {self.variant!r}; accepted: {', '.join(VARIANTS)}")
+        if self.gate_stage not in GATE_STAGES:
+            raise ValueError(
+                f"unknown gate_stage {self.gate_stage!r}; accepted: {', '.join(GATE_STAGES)}"
+            )
         object.__setattr__(self, "conv_channels", tuple(self.conv_channels))
 
     @property
     def gate_shape(self) -> tuple[int, ...]:
         """What the language module must produce for this variant (() when unused)."""
         if self.variant == "gated_attention":
-            return (self.conv_channels[-1],)
+            return (self.cell_channels if self.gate_stage == "cells" else self.conv_channels[-1],)
         if self.variant == "paper":
             return (self.view_size, self.view_size, self.num_channels * self.num_agents)
         return ()
@@ -89,18 +104,32 @@ def one_hot_cells(obs: torch.Tensor) -> torch.Tensor:
 
 
 class AgentEncoder(nn.Module):
-    """One agent's view -> conv feature map (M, K, V-4, V-4)."""
+    """One agent's view -> features, with the gate (if any) applied where ``gate_stage``
+    says: ``forward(obs, gate)`` -> (M, out_features)."""
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         c1, c2 = cfg.conv_channels
+        self.stage = cfg.gate_stage
+        if self.stage == "cells":
+            k = cfg.cell_channels
+            self.cells = nn.Sequential(nn.Conv2d(ONEHOT_PLANES, k, 1), nn.ReLU())
+            first = k
+        else:
+            first = ONEHOT_PLANES
         self.conv = nn.Sequential(
-            nn.Conv2d(ONEHOT_PLANES, c1, 3), nn.ReLU(), nn.Conv2d(c1, c2, 3), nn.ReLU()
+            nn.Conv2d(first, c1, 3), nn.ReLU(), nn.Conv2d(c1, c2, 3), nn.ReLU()
         )
         self.out_features = c2 * (cfg.view_size - 4) ** 2
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.conv(one_hot_cells(obs))
+    def forward(self, obs: torch.Tensor, gate: torch.Tensor | None = None) -> torch.Tensor:
+        x = one_hot_cells(obs)
+        if self.stage == "cells":
+            x = self.cells(x)
+            x = x if gate is None else x * gate[:, :, None, None]
+            return self.conv(x).flatten(1)
+        x = self.conv(x)
+        return (x if gate is None else x * gate[:, :, None, None]).flatten(1)
 
 
 class Memory(nn.Module):
@@ -137,6 +166,9 @@ class FleetPolicy(nn.Module):
             self.memory = Memory(h, h)
             self.actor = nn.Sequential(nn.Linear(h, h), nn.Tanh(), nn.Linear(h, NUM_ACTIONS))
             self.critic = nn.Sequential(nn.Linear(h, h), nn.Tanh(), nn.Linear(h, 1))
+        if cfg.target_head:
+            per_row = cfg.num_agents if cfg.variant == "paper" else 1
+            self.target_head = nn.Linear(cfg.lstm_width, cfg.view_size**2 * per_row)
         mask = torch.zeros(NUM_ACTIONS, dtype=torch.bool)
         mask[STILL] = True
         self.register_buffer("masked_actions", mask, persistent=False)
@@ -154,32 +186,66 @@ class FleetPolicy(nn.Module):
         rows = fleets if self.cfg.variant == "paper" else fleets * agents
         return torch.zeros(rows, self.memory_size())
 
-    def forward(
-        self, obs: torch.Tensor, gate: torch.Tensor | None, memory: torch.Tensor
-    ) -> tuple[Categorical, torch.Tensor, torch.Tensor]:
+    def features(self, obs: torch.Tensor, gate: torch.Tensor | None) -> torch.Tensor:
+        """The LSTM's input: (B*A, H) per agent, or (B, paper_hidden) for ``paper``. Needs no
+        memory, so a whole rollout can be encoded in one call."""
         b, a = obs.shape[:2]
         if self.cfg.variant == "paper":
             if a != self.cfg.num_agents:
                 raise ValueError(f"the paper model was built for {self.cfg.num_agents} agents")
             # (B, A, V, V, C) -> (B, V, V, A*C): agent-major on the channel axis.
             x = obs.permute(0, 2, 3, 1, 4).reshape(b, *self.cfg.gate_shape).float() * self.scale
-            x = (x * gate).reshape(b, -1)
-            out, memory = self.memory(self.fc(x), memory)
-            logits = self.actor(out).view(b, a, NUM_ACTIONS)
-            value = self.critic(out)
-        else:
-            feat = self.encoder(obs.reshape(b * a, *obs.shape[2:]))
-            if self.cfg.variant == "gated_attention":
-                g = gate.repeat_interleave(a, dim=0) if gate.shape[0] == b else gate
-                feat = feat * g[:, :, None, None]
-            feat = feat.flatten(1)
-            if self.cfg.variant == "concat":
-                feat = torch.cat([feat, self.text_proj(gate).repeat_interleave(a, dim=0)], 1)
-            out, memory = self.memory(self.fc(feat), memory)
-            logits = self.actor(out).view(b, a, NUM_ACTIONS)
-            value = self.critic(out).view(b, a)
-        logits = logits.masked_fill(self.masked_actions, float("-inf"))
-        return Categorical(logits=logits, validate_args=False), value, memory
+            return self.fc((x * gate).reshape(b, -1))
+        g = None
+        if self.cfg.variant == "gated_attention":
+            g = gate.repeat_interleave(a, dim=0) if gate.shape[0] == b else gate
+        feat = self.encoder(obs.reshape(b * a, *obs.shape[2:]), g)
+        if self.cfg.variant == "concat":
+            feat = torch.cat([feat, self.text_proj(gate).repeat_interleave(a, dim=0)], 1)
+        return self.fc(feat)
+
+    def heads(self, out: torch.Tensor, b: int, a: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """LSTM output -> (action logits (B, A, actions) with "still" masked, value (B, A))."""
+        logits = self.actor(out).view(b, a, NUM_ACTIONS)
+        value = self.critic(out).view(b, a)
+        return logits.masked_fill(self.masked_actions, float("-inf")), value
+
+    def forward(
+        self, obs: torch.Tensor, gate: torch.Tensor | None, memory: torch.Tensor
+    ) -> tuple[Categorical, torch.Tensor, torch.Tensor]:
+        b, a = obs.shape[:2]
+        out, memory = self.memory(self.features(obs, gate), memory)
+        logits, value = self.heads(out, b, a)
+        return _dist(logits), value, memory
+
+    def forward_sequence(
+        self,
+        obs: torch.Tensor,
+        gate: torch.Tensor | None,
+        memory: torch.Tensor,
+        keep: torch.Tensor,
+    ) -> tuple[Categorical, torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """A rollout at once: ``obs`` (T, B, A, V, V, C), ``gate`` (T, B, ...), ``keep``
+        (T, rows) zeroes the memory before step t. Same result as T calls of ``forward``,
+        but the encoder and heads run once over all T*B rows; only the LSTM steps in order.
+        The fourth output is the target head's logits (T, B, A, V, V), or None without it."""
+        t, b, a = obs.shape[:3]
+        g = None if gate is None else gate.reshape(t * b, *gate.shape[2:])
+        x = self.features(obs.reshape(t * b, *obs.shape[2:]), g).view(t, memory.shape[0], -1)
+        outs = []
+        for step in range(t):
+            out, memory = self.memory(x[step], memory * keep[step][:, None])
+            outs.append(out)
+        logits, value = self.heads(torch.cat(outs), t * b, a)
+        targets = None
+        if self.cfg.target_head:
+            v = self.cfg.view_size
+            targets = self.target_head(x).view(t, b, a, v, v)
+        return _dist(logits.view(t, b, a, NUM_ACTIONS)), value.view(t, b, a), memory, targets
+
+
+def _dist(logits: torch.Tensor) -> Categorical:
+    return Categorical(logits=logits, validate_args=False)
 
 
 def _channel_scale(cfg: ModelConfig) -> torch.Tensor:

@@ -22,8 +22,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from findshape_sim.constants import NUM_ACTIONS
+from findshape_sim.baselines.common import target_table
+from findshape_sim.constants import BALL, BOX, CH_COLOR, CH_TYPE, NUM_ACTIONS
 from findshape_sim.core import BatchedWorld
+from findshape_sim.coverage import Coverage
 from findshape_sim.instructions import load_instructions
 
 from .agent import InstructedPolicy, make_encoder
@@ -67,12 +69,15 @@ class Trainer:
         self.texts = [e.instruction for e in self.instructions.entries]
         self.hidden, self.mask = encode_instructions(cfg.encoder, self.texts)
         self.hidden, self.mask = self.hidden.to(self.device), self.mask.to(self.device)
+        # wanted[i, type, color]: instruction i asks for objects of that type and color.
+        self.wanted = torch.from_numpy(target_table(self.instructions.tasks)).to(self.device)
         model_cfg = ModelConfig(
             variant=cfg.variant,
             num_agents=cfg.num_agents,
             view_size=cfg.agent_view_size,
             hidden=cfg.hidden,
             text_dim=int(self.hidden.shape[-1]),
+            target_head=cfg.aux_coef > 0,
         )
         self.model = InstructedPolicy(model_cfg).to(self.device)
         self.ranks.broadcast_parameters(self.model)
@@ -103,13 +108,14 @@ class Trainer:
             },
         }
 
-    def save(self, world_cfg) -> None:
+    def save(self, world_cfg, name: str = "checkpoint") -> None:
         if not self.ranks.is_main:
             return
         folder = save_checkpoint(
-            self.out / "checkpoint", self.model.state_dict(), self.checkpoint_meta(world_cfg)
+            self.out / name, self.model.state_dict(), self.checkpoint_meta(world_cfg)
         )
-        save_optimizer(self.optimizer, folder / "optimizer.safetensors")
+        if name == "checkpoint":  # snapshots are for evaluation, not for resuming
+            save_optimizer(self.optimizer, folder / "optimizer.safetensors")
 
     def _resume(self) -> None:
         ckpt = load_checkpoint(self.out / "checkpoint", expect_variant=self.cfg.variant)
@@ -139,7 +145,12 @@ class Trainer:
 
     @torch.no_grad()
     def collect(
-        self, world: BatchedWorld, obs: np.ndarray, memory: torch.Tensor, keep: torch.Tensor
+        self,
+        world: BatchedWorld,
+        obs: np.ndarray,
+        memory: torch.Tensor,
+        keep: torch.Tensor,
+        coverage: Coverage | None = None,
     ) -> tuple[Rollout, np.ndarray, torch.Tensor, torch.Tensor]:
         cfg, dev = self.cfg, self.device
         T, N, A = cfg.train_every_n_iters, world.num_worlds, cfg.num_agents
@@ -166,8 +177,12 @@ class Trainer:
                 value,
             )
             obs, rewards, terminated, truncated, info = world.step(action.cpu().numpy())
-            r = torch.from_numpy(rewards).to(dev) * cfg.reward_scale
             done = np.flatnonzero(terminated | truncated)
+            if coverage is not None and cfg.explore_bonus:
+                # Training-only shaping: credit each agent for the cells it saw first.
+                fresh = coverage.update(obs, world, done)
+                rewards = (rewards + cfg.explore_bonus * fresh).astype(np.float32)
+            r = torch.from_numpy(rewards).to(dev) * cfg.reward_scale
             if len(done):
                 cut = np.flatnonzero(truncated)
                 if len(cut):  # a timeout is not terminal: bootstrap from the last observation
@@ -223,17 +238,25 @@ class Trainer:
         """Re-run the rollout of the given worlds with gradients (truncated BPTT)."""
         cond, inverse = self.conditioning(ro.task[:, worlds])
         rows = self._rows(worlds)
-        memory = ro.memory0[rows]
-        logps, values, entropies = [], [], []
-        for t in range(ro.obs.shape[0]):
-            memory = memory * ro.keep[t, rows][:, None]
-            dist, value, memory = self.model.policy(
-                ro.obs[t, worlds], _pick(cond, inverse[t]), memory
-            )
-            logps.append(dist.log_prob(ro.actions[t, worlds]))
-            values.append(value)
-            entropies.append(dist.entropy())
-        return torch.stack(logps), torch.stack(values), torch.stack(entropies)
+        gate = None if cond is None else cond[inverse]
+        obs = ro.obs[:, worlds]
+        dist, values, _, targets = self.model.policy.forward_sequence(
+            obs, gate, ro.memory0[rows], ro.keep[:, rows]
+        )
+        target_loss = torch.zeros((), device=self.device)
+        if targets is not None:
+            target_loss = self.target_loss(targets, obs, ro.task[:, worlds])
+        return dist.log_prob(ro.actions[:, worlds]), values, dist.entropy(), target_loss
+
+    def target_loss(self, logits: torch.Tensor, obs: torch.Tensor, task: torch.Tensor):
+        """Binary cross-entropy of the target head over the view cells that hold an object:
+        does the instruction ask for it? (T, B, A, V, V) logits; labels from the views."""
+        kind, color = obs[..., CH_TYPE].long(), obs[..., CH_COLOR].long()
+        label = self.wanted[task[:, :, None, None, None], kind, color].float()
+        cells = (kind == BALL) | (kind == BOX)
+        if not cells.any():
+            return logits.sum() * 0.0
+        return nn.functional.binary_cross_entropy_with_logits(logits[cells], label[cells])
 
     def update(self, ro: Rollout) -> dict:
         cfg = self.cfg
@@ -243,12 +266,13 @@ class Trainer:
             epochs, batches = 1, 1
         else:
             epochs, batches = cfg.ppo_epochs, min(cfg.ppo_minibatches, n)
-        stats = {"policy": 0.0, "value": 0.0, "entropy": 0.0, "grad_norm": 0.0, "clipfrac": 0.0}
+        keys = ("policy", "value", "entropy", "target", "grad_norm", "clipfrac")
+        stats = dict.fromkeys(keys, 0.0)
         count = 0
         for _ in range(epochs):
             order = torch.randperm(n, device=self.device)
             for worlds in order.chunk(batches):
-                logp, value, entropy = self.replay(ro, worlds)
+                logp, value, entropy, target_loss = self.replay(ro, worlds)
                 a = adv[:, worlds]
                 # Normalised advantages keep the policy gradient from drowning in the entropy
                 # bonus when rewards are rare (a +1000 pickup is most steps' only signal).
@@ -264,6 +288,7 @@ class Trainer:
                 value_loss = 0.5 * (returns[:, worlds] - value).pow(2).mean()
                 ent = entropy.mean()
                 loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * ent
+                loss = loss + cfg.aux_coef * target_loss
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.ranks.average_gradients(self.model)
@@ -273,6 +298,7 @@ class Trainer:
                     ("policy", policy_loss),
                     ("value", value_loss),
                     ("entropy", ent),
+                    ("target", target_loss),
                     ("grad_norm", norm),
                     ("clipfrac", clipfrac),
                 ):
@@ -322,10 +348,12 @@ class Trainer:
                 seed=cfg.seed + 7919 * self.ranks.rank + 104729 * index + self.updates,
             )
             obs = world.reset()
+            coverage = Coverage(world)
+            coverage.start(obs, world)
             memory = self.model.policy.initial_memory(cfg.num_worlds).to(self.device)
             keep = torch.ones(memory.shape[0], device=self.device)
             while self.frames < stage_end and not self._enough_episodes() and not _STOP:
-                rollout, obs, memory, keep = self.collect(world, obs, memory, keep)
+                rollout, obs, memory, keep = self.collect(world, obs, memory, keep, coverage)
                 memory = memory.detach()
                 losses = self.update(rollout)
                 self.updates += 1
@@ -346,6 +374,8 @@ class Trainer:
                     print(logger.line(self, stats, losses, fps, index), flush=True)
                 if self.updates % cfg.checkpoint_every == 0:
                     self.save(world_cfg)
+                if cfg.snapshot_every and self.updates % cfg.snapshot_every == 0:
+                    self.save(world_cfg, f"snapshots/update_{self.updates:06d}")
             if self._enough_episodes() or _STOP:
                 break
         if bar is not None:
@@ -402,10 +432,6 @@ class GateTable:
         return None if self.rows is None else self.rows[tasks]
 
 
-def _pick(cond: torch.Tensor | None, task: torch.Tensor) -> torch.Tensor | None:
-    return None if cond is None else cond[task]
-
-
 def _progress(cfg: TrainConfig, start: int):
     if not cfg.progress:
         return None
@@ -448,6 +474,7 @@ class RunLogger:
         "losses/policy",
         "losses/value",
         "losses/entropy",
+        "losses/target",
         "losses/grad_norm",
         "losses/clipfrac",
         "charts/rss_mb",
@@ -486,6 +513,7 @@ class RunLogger:
             "losses/policy": losses["policy"],
             "losses/value": losses["value"],
             "losses/entropy": losses["entropy"],
+            "losses/target": losses["target"],
             "losses/grad_norm": losses["grad_norm"],
             "losses/clipfrac": losses["clipfrac"],
             "charts/rss_mb": peak_rss_mb(),
@@ -510,6 +538,7 @@ class RunLogger:
             f" | stage {stage} | success {stats['success']:.2f} | R {stats['return']:.0f}"
             f" | len {stats['length']:.0f} | prec {stats['precision']:.2f}"
             f" | pL {losses['policy']:.3f} vL {losses['value']:.3f} H {losses['entropy']:.2f}"
+            f" tL {losses['target']:.3f}"
         )
 
     def close(self) -> None:
