@@ -34,7 +34,7 @@ train: setup
 	$(PY) scripts/train.py $(ARGS)
 
 evaluate: setup
-	$(PY) scripts/results.py $(ARGS)
+	$(PY) scripts/results.py --compositional src/findshape_policy/findshape_policy/data/compositional $(ARGS)
 
 ablation: setup
 	$(PY) scripts/ablation.py $(ARGS)

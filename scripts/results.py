@@ -17,6 +17,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
@@ -42,6 +43,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="checkpoint trained without the reserved pairs (compositional split)")
     p.add_argument("--episodes", type=int, default=500)
     p.add_argument("--out", default="docs/results.md")
+    p.add_argument("--reuse", action="store_true",
+                   help="keep the cells of the existing JSON that match (same split, policy, "
+                        "seed and episodes) instead of evaluating them again")
     args = p.parse_args(argv)
 
     import torch
@@ -58,6 +62,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"results.py: error: {exc}", file=sys.stderr)
         return 2
     rows, doc = [], {"policy": args.policy, "episodes": args.episodes, "splits": []}
+    out = Path(args.out)
+    previous = {}
+    if args.reuse and out.with_suffix(".json").exists():
+        old = json.loads(out.with_suffix(".json").read_text())
+        if old.get("episodes") == args.episodes:
+            previous = {(e["split"], e["policy"], e["seed"]): e for e in old["splits"]}
     for label, split, seed, which in SPLITS:
         ckpt = args.policy if which == "main" else args.compositional
         cells = {}
@@ -65,15 +75,21 @@ def main(argv: list[str] | None = None) -> int:
             if name == "ours" and ckpt is None:
                 cells[name] = None
                 continue
+            policy = ckpt if name == "ours" else name
+            kept = previous.get((label, policy, seed))
+            if kept is not None:
+                cells[name] = SimpleNamespace(**kept["overall"])
+                doc["splits"].append(kept)
+                print(f"{label:36s} {name:9s} {_cell(cells[name])}  (kept)", flush=True)
+                continue
             actor = load_actor(ckpt, seed=seed) if name == "ours" else make_baseline(name, seed)
             t0 = time.time()
             result = evaluate(actor, split, episodes=args.episodes, seed=seed)
             cells[name] = result.overall
             print(f"{label:36s} {name:9s} {_cell(result.overall)}  ({time.time() - t0:.1f}s)",
                   flush=True)
-            doc["splits"].append({"split": label, "instructions": split, "seed": seed,
-                                  "policy": ckpt if name == "ours" else name,
-                                  **result.to_json()})
+            doc["splits"].append({**result.to_json(), "split": label, "instructions": split,
+                                  "seed": seed, "policy": policy})
         rows.append((label, split, cells))
 
     progress = meta.get("progress", {})
@@ -91,7 +107,6 @@ def main(argv: list[str] | None = None) -> int:
         ours = "not trained yet" if cells["ours"] is None else _cell(cells["ours"])
         lines.append(f"| {label} | `{split}` | {ours} | " +
                      " | ".join(_cell(cells[b]) for b in BASELINES) + " |")
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     Path(out.with_suffix(".json")).write_text(json.dumps(doc, indent=2) + "\n")

@@ -8,6 +8,7 @@ the skill: episodes advance, every agent acts, nothing is lost.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -209,7 +210,7 @@ def test_trained_policy_reaches_success_on_an_easy_instruction(tmp_path):
         client.send_instruction("collect the red balls")
         ok = spin_until([client], lambda: any(
             e.get("success") for e in (client.status or {}).get("recent_episodes", [])), 150)
-        assert ok, client.status
+        assert ok, json.dumps(client.status)
         assert all(client.action_counts[i] > 0 for i in range(AGENTS))
     finally:
         client.destroy_node()

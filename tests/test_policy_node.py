@@ -54,14 +54,21 @@ def _ros():
 @pytest.fixture(scope="module")
 def checkpoints(tmp_path_factory):
     root = tmp_path_factory.mktemp("ckpt")
-    return {v: make_untrained_checkpoint(root / v, variant=v) for v in
+    made = {v: make_untrained_checkpoint(root / v, variant=v) for v in
             ("gated_attention", "paper", "concat", "blind")}
+    made["gated_attention/features"] = make_untrained_checkpoint(
+        root / "features", variant="gated_attention", gate_stage="features")
+    return made
+
+
+CHECKPOINTS = ["gated_attention", "gated_attention/features", "paper", "concat", "blind",
+               "shipped"]
 
 
 # ----------------------------------------------------------------------------- lean path
-@pytest.mark.parametrize("variant", ["gated_attention", "paper", "concat", "blind"])
+@pytest.mark.parametrize("variant", CHECKPOINTS)
 def test_lean_policy_matches_the_model(checkpoints, variant):
-    bundle = PolicyBundle.load(checkpoints[variant])
+    bundle = PolicyBundle.load("default" if variant == "shipped" else checkpoints[variant])
     policy = bundle.model.policy
     cond = bundle.gater().condition(TEXT)
     lean = LeanPolicy(policy)

@@ -229,3 +229,23 @@ def test_ablation_trains_each_variant_at_one_budget_and_writes_the_table(tmp_pat
     # A finished variant is not trained again.
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0 and "+ " not in again.stdout
+
+
+def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path) -> None:
+    from findshape_policy.untrained import make_untrained_checkpoint
+
+    ckpt = make_untrained_checkpoint(tmp_path / "ckpt")
+    out = tmp_path / "results.md"
+    cmd = [sys.executable, str(ROOT / "scripts" / "results.py"), "--policy", str(ckpt),
+           "--episodes", "2", "--out", str(out)]
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr[-2000:]
+    table = out.read_text()
+    assert table.count("\n| ") == 5 and "not trained yet" in table  # header + 4 splits
+    again = subprocess.run([*cmd, "--compositional", str(ckpt), "--reuse"],
+                           capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr[-2000:]
+    lines = [line for line in again.stdout.splitlines() if line.startswith(("seen", "the", "un"))]
+    evaluated = [line for line in lines if "(kept)" not in line]
+    assert len(lines) == 16 and len(evaluated) == 1 and "unseen target" in evaluated[0]
+    assert "not trained yet" not in out.read_text()

@@ -10,7 +10,7 @@ setup(
         "ing, evaluation and the policy node."
     ),
     packages=find_packages(exclude=["test"]),
-    package_data={PACKAGE: ["data/*", "data/default/*"]},
+    package_data={PACKAGE: ["data/*", "data/default/*", "data/compositional/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -163,6 +163,10 @@ class LeanPolicy:
         else:
             conv = policy.encoder.conv
             self.conv = ((conv[0].weight, conv[0].bias), (conv[2].weight, conv[2].bias))
+            self.gate_cells = cfg.gate_stage == "cells"
+            if self.gate_cells:  # a 1x1 convolution is a linear map of each cell's planes
+                cells = policy.encoder.cells[0]
+                self.cells = (cells.weight.flatten(1), cells.bias)
             self.fc = (policy.fc[0].weight, policy.fc[0].bias)
             self.actor = (policy.actor[0].weight, policy.actor[0].bias,
                           policy.actor[2].weight, policy.actor[2].bias)
@@ -195,11 +199,16 @@ class LeanPolicy:
             idx = obs[..., :4].long() + self.offsets
             planes = torch.zeros(n, v, v, ONEHOT_PLANES)
             planes.scatter_(3, idx, 1.0)
-            x = planes.permute(0, 3, 1, 2)
             (w1, b1), (w2, b2) = self.conv
-            x = relu(conv2d(relu(conv2d(x, w1, b1)), w2, b2))
-            if self.variant == "gated_attention":
-                x = x * self.gate
+            if self.gate_cells:
+                x = relu(linear(planes, *self.cells)).permute(0, 3, 1, 2)
+                if self.variant == "gated_attention":
+                    x = x * self.gate
+                x = relu(conv2d(relu(conv2d(x, w1, b1)), w2, b2))
+            else:
+                x = relu(conv2d(relu(conv2d(planes.permute(0, 3, 1, 2), w1, b1)), w2, b2))
+                if self.variant == "gated_attention":
+                    x = x * self.gate
             x = x.flatten(1)
             if self.variant == "concat":
                 x = torch.cat([x, self.extra.expand(n, -1)], 1)

@@ -18,12 +18,13 @@ def make_untrained_checkpoint(
     num_agents: int = 3,
     view_size: int = 7,
     seed: int = 0,
+    gate_stage: str = "cells",
 ) -> Path:
     """Randomly initialised weights in the real checkpoint format."""
     torch.manual_seed(seed)
     text_dim = make_encoder(encoder).dim
     cfg = ModelConfig(variant=variant, num_agents=num_agents, view_size=view_size,
-                      text_dim=text_dim)
+                      text_dim=text_dim, gate_stage=gate_stage)
     model = InstructedPolicy(cfg)
     meta = {"model": cfg.to_dict(), "gating": model.gating_config(), "encoder": encoder,
             "untrained": True}
