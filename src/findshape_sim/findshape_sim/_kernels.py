@@ -53,6 +53,20 @@ _D_COL = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @njit(cache=True, inline="always")
+def view_to_world(r0, c0, d, i, j, view):
+    """World cell (row, col) of view cell (i, j) for an agent at (r0, c0) heading d. View row
+    0 is farthest ahead; the viewer sits at (view-1, view//2) facing up; view column j lies
+    j - view//2 cells to its right."""
+    ahead = view - 1 - i
+    side = j - view // 2
+    right = (d + 1) % 4
+    return (
+        r0 + ahead * _D_ROW[d] + side * _D_ROW[right],
+        c0 + ahead * _D_COL[d] + side * _D_COL[right],
+    )
+
+
+@njit(cache=True, inline="always")
 def classify(targets, n, color, shape):
     """PICKED_TARGET if (color, shape) matches a target, PICKED_PARTIAL if only its color or
     only its shape matches some target, else PICKED_OTHER."""

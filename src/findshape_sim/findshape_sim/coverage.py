@@ -14,33 +14,26 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._kernels import view_to_world
 from .constants import CH_VISIBLE
-
-_D_ROW = np.array([-1, 0, 1, 0], dtype=np.int64)
-_D_COL = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @njit(cache=True)
 def _reveal(obs, pos, heading, seen, fresh):
     """Mark every visible view cell in ``seen`` (N, H, W); ``fresh[n, a]`` counts the cells
-    agent a saw first (agents in index order). The viewer sits at (V-1, V//2) facing up."""
+    agent a saw first (agents in index order)."""
     n_worlds, n_agents, view = obs.shape[0], obs.shape[1], obs.shape[2]
-    half = view // 2
     height, width = seen.shape[1], seen.shape[2]
     for n in range(n_worlds):
         for a in range(n_agents):
             d = heading[n, a]
             r0, c0 = pos[n, a, 0], pos[n, a, 1]
-            fr, fc = _D_ROW[d], _D_COL[d]
-            rr_, rc_ = _D_ROW[(d + 1) % 4], _D_COL[(d + 1) % 4]
             count = 0
             for i in range(view):
-                ahead = view - 1 - i
                 for j in range(view):
                     if obs[n, a, i, j, CH_VISIBLE] == 0:
                         continue
-                    r = r0 + ahead * fr + (j - half) * rr_
-                    c = c0 + ahead * fc + (j - half) * rc_
+                    r, c = view_to_world(r0, c0, d, i, j, view)
                     if r < 0 or c < 0 or r >= height or c >= width or seen[n, r, c]:
                         continue
                     seen[n, r, c] = True

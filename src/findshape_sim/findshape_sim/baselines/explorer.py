@@ -15,35 +15,27 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .._kernels import view_to_world
 from ..constants import AGENT, BALL, BOX, CH_COLOR, CH_TYPE, CH_VISIBLE, EMPTY, UNSEEN
 from ..core import BatchedWorld
 from .common import PlanningActor
-
-_D_ROW = np.array([-1, 0, 1, 0], dtype=np.int64)
-_D_COL = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @njit(cache=True)
 def update_map(obs, pos, heading, known, known_color):
     """Write every visible view cell into the shared map (N, H, W): its type (an agent's
-    cell is empty ground) and color. View row 0 is farthest ahead; the viewer sits at
-    (V-1, V//2) facing up; view column j lies j - V//2 cells to its right."""
+    cell is empty ground) and color (geometry: ``_kernels.view_to_world``)."""
     n_worlds, n_agents, view = obs.shape[0], obs.shape[1], obs.shape[2]
-    half = view // 2
     height, width = known.shape[1], known.shape[2]
     for n in range(n_worlds):
         for a in range(n_agents):
             d = heading[n, a]
             r0, c0 = pos[n, a, 0], pos[n, a, 1]
-            fr, fc = _D_ROW[d], _D_COL[d]
-            rr_, rc_ = _D_ROW[(d + 1) % 4], _D_COL[(d + 1) % 4]
             for i in range(view):
-                ahead = view - 1 - i
                 for j in range(view):
                     if obs[n, a, i, j, CH_VISIBLE] == 0:
                         continue
-                    r = r0 + ahead * fr + (j - half) * rr_
-                    c = c0 + ahead * fc + (j - half) * rc_
+                    r, c = view_to_world(r0, c0, d, i, j, view)
                     if r < 0 or c < 0 or r >= height or c >= width:
                         continue
                     kind = obs[n, a, i, j, CH_TYPE]
