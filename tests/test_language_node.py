@@ -67,8 +67,10 @@ def test_gate_layout_and_value(suite):
     assert _send(watcher, GOOD), proc.output()
     gate, labels, stamp = watcher.gates[-1]
     bundle = PolicyBundle.load(ck)
-    assert labels == condition_labels("gated_attention", bundle.condition_shape) == ("feature",)
-    assert gate.shape == bundle.condition_shape == (32,)
+    # The default gate is the (shape, color) table of what is wanted.
+    assert labels == condition_labels("gated_attention", bundle.condition_shape)
+    assert labels == ("shape", "color")
+    assert gate.shape == bundle.condition_shape == (2, 4)
     assert stamp == rc.instruction_id(GOOD)
     np.testing.assert_allclose(gate, bundle.gater().condition(GOOD), atol=1e-5)
 

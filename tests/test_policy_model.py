@@ -172,3 +172,36 @@ def test_loading_never_unpickles(tmp_path) -> None:
     head = (folder / "model.safetensors").read_bytes()[:8]
     assert int.from_bytes(head, "little") > 0  # safetensors header length, not a pickle
     assert np.frombuffer(head, dtype=np.uint8)[0] != 0x80  # pickle protocol marker
+
+
+def test_table_gate_marks_each_object_with_its_shape_and_color_entry() -> None:
+    """The default gate is a (shape, color) table; the encoder's extra plane holds the entry of
+    the object in each cell and 0 where there is none, and it is what the target loss sees."""
+    from findshape_policy.model import TABLE_SHAPE, one_hot_cells, wanted_plane
+    from findshape_sim.constants import BALL, BLUE, BOX, CH_COLOR, CH_TYPE, EMPTY, RED
+
+    assert ModelConfig().gate_shape == TABLE_SHAPE == (2, 4)
+    obs = torch.zeros(1, 7, 7, 6, dtype=torch.uint8)
+    obs[..., CH_TYPE] = EMPTY
+    obs[0, 2, 3, CH_TYPE], obs[0, 2, 3, CH_COLOR] = BOX, RED
+    obs[0, 5, 1, CH_TYPE], obs[0, 5, 1, CH_COLOR] = BALL, BLUE
+    obs[0, 4, 4, CH_TYPE], obs[0, 4, 4, CH_COLOR] = BALL, RED
+    table = torch.full((1, 2, 4), 0.1)
+    table[0, 1, RED - 1] = 0.9  # boxes row, red column
+    plane = wanted_plane(one_hot_cells(obs), table)[0]
+    assert plane[2, 3] == pytest.approx(0.9)
+    assert plane[5, 1] == pytest.approx(0.1) and plane[4, 4] == pytest.approx(0.1)
+    plane[2, 3] = plane[5, 1] = plane[4, 4] = 0.0
+    assert not plane.any()
+
+    cfg = ModelConfig(target_head=True)
+    model = FleetPolicy(cfg)
+    assert not hasattr(model, "target_head")  # the plane is the prediction: no extra head
+    seq = obs.expand(1, 1, 3, 7, 7, 6)  # (T, B, A, ...)
+    *_, logits = model.forward_sequence(
+        seq, table[None], model.initial_memory(1), torch.ones(1, 3))
+    assert torch.sigmoid(logits[0, 0, 0, 2, 3]) == pytest.approx(0.9, abs=1e-4)
+    table = table.clone().requires_grad_(True)
+    *_, logits = model.forward_sequence(seq, table[None], model.initial_memory(1), torch.ones(1, 3))
+    logits[0, 0, 0, 2, 3].backward()
+    assert table.grad[0, 1, RED - 1] > 0 and table.grad.count_nonzero() == 1

@@ -56,13 +56,14 @@ def checkpoints(tmp_path_factory):
     root = tmp_path_factory.mktemp("ckpt")
     made = {v: make_untrained_checkpoint(root / v, variant=v) for v in
             ("gated_attention", "paper", "concat", "blind")}
-    made["gated_attention/features"] = make_untrained_checkpoint(
-        root / "features", variant="gated_attention", gate_stage="features")
+    for stage in ("cells", "features"):
+        made[f"gated_attention/{stage}"] = make_untrained_checkpoint(
+            root / stage, variant="gated_attention", gate_stage=stage)
     return made
 
 
-CHECKPOINTS = ["gated_attention", "gated_attention/features", "paper", "concat", "blind",
-               "shipped"]
+CHECKPOINTS = ["gated_attention", "gated_attention/cells", "gated_attention/features", "paper",
+               "concat", "blind", "shipped"]
 
 
 # ----------------------------------------------------------------------------- lean path
@@ -167,7 +168,7 @@ def _policy(ns: str, checkpoint, **params) -> PolicyNode:
 def pair(checkpoints):
     ns = fresh_namespace("pol")
     suite = FakeSuite(ns)
-    policy = _policy(ns, checkpoints["gated_attention"])
+    policy = _policy(ns, checkpoints["gated_attention/cells"])  # a gate of 32 "feature"s
     nodes = [suite, policy]
     assert spin_until(nodes, lambda: all(p.get_subscription_count() for p in suite.obs_pubs)
                       and suite.gate_pub.get_subscription_count()
@@ -364,7 +365,7 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
     """Policy started first, then the sim; SIGKILL the policy mid-episode, start another:
     the sim re-publishes the waiting observation and acting resumes in the same episode."""
     ns = fresh_namespace("restart")
-    ck = str(checkpoints["gated_attention"])
+    ck = str(checkpoints["gated_attention/cells"])
     params = {"checkpoint": ck, "num_agents": A, "log_period": 0.5}
     policy = NodeProcess("findshape_policy.policy_node", ns, params)
     sim = start_sim(ns, num_agents=A, max_steps=100_000, max_step_hz=40.0,

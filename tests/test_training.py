@@ -94,6 +94,9 @@ def test_resume_continues_from_the_checkpoint(tmp_path: Path) -> None:
     assert first["progress"]["frames"] == 32
     resumed = _train(tmp_path, "--frames", "64", "--resume", "true", *small)
     assert resumed.frames == 64 and resumed.updates == 4
+    # --anneal_lr (default): linear decay over --frames; the last update started at frame 48.
+    lr = resumed.optimizer.param_groups[0]["lr"]
+    assert abs(lr - resumed.cfg.lr * (1 - 48 / 64)) < 1e-12
     assert (tmp_path / "run" / "checkpoint" / "optimizer.safetensors").is_file()
 
 
@@ -104,6 +107,7 @@ def test_bad_flags_exit_with_one_line() -> None:
         ["--no_such_flag", "1"],
         ["--agent_view_size", "6"],
         ["--aux_coef", "-1"],
+        ["--gate_stage", "pixels"],
     ):
         proc = subprocess.run(
             [sys.executable, str(ROOT / "scripts" / "train.py"), *args],

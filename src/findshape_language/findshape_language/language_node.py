@@ -58,6 +58,8 @@ def condition_labels(variant: str, shape: Sequence[int]) -> tuple[str, ...]:
         return ("row", "col", "channel")
     if len(shape) == 1:
         return ("embedding",) if variant == "concat" else ("feature",)
+    if len(shape) == 2:
+        return ("shape", "color")
     return tuple(f"dim{i}" for i in range(len(shape)))
 
 

@@ -55,11 +55,15 @@ def parse_train_args(argv: list[str] | None = None) -> TrainConfig:
 
 
 def validate(cfg: TrainConfig) -> list[str]:
-    from .model import VARIANTS
+    from .model import GATE_STAGES, VARIANTS
 
     out = []
     if cfg.variant not in VARIANTS:
         out.append(f"--variant {cfg.variant!r} is unknown; accepted: {', '.join(VARIANTS)}")
+    if cfg.gate_stage not in GATE_STAGES:
+        out.append(
+            f"--gate_stage {cfg.gate_stage!r} is unknown; accepted: {', '.join(GATE_STAGES)}"
+        )
     if cfg.algo not in ("a2c", "ppo"):
         out.append(f"--algo {cfg.algo!r} is unknown; accepted: a2c, ppo")
     for name in (

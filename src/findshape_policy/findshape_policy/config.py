@@ -54,17 +54,19 @@ class TrainConfig:
     curriculum: str = "default"
     wrong_pickup: float = 0.0  # charge for a wrong pickup at every stage (0: the curriculum's)
     # --- budget and scale --------------------------------------------------------------
-    frames: int = 4_200_000  # fleet frames (world steps summed over worlds), all ranks
+    frames: int = 3_600_000  # fleet frames (world steps summed over worlds), all ranks
     num_worlds: int = 64
     threads: int = 1  # torch threads; more only on an idle machine (OpenMP spins under load)
     device: str = "auto"
     # --- model --------------------------------------------------------------------------
     variant: str = "gated_attention"
+    gate_stage: str = "table"  # where the gate meets the view (see ModelConfig)
     encoder: str = "default"
     hidden: int = 128
     # --- algorithm ----------------------------------------------------------------------
     algo: str = "ppo"  # "a2c" or "ppo"
     lr: float = 7e-4
+    anneal_lr: bool = True  # decay the learning rate linearly to 0 over --frames
     gamma: float = 0.99
     gae_lambda: float = 0.95
     ent_coef: float = 0.01

@@ -29,16 +29,20 @@ import torch
 from torch import nn
 from torch.distributions import Categorical
 
-from findshape_sim.constants import NUM_ACTIONS, NUM_CHANNELS, STILL
+from findshape_sim.constants import BALL, BOX, COLOR_NAMES, NUM_ACTIONS, NUM_CHANNELS, STILL
 
 VARIANTS = ("gated_attention", "paper", "concat", "blind")
-GATE_STAGES = ("cells", "features")
+GATE_STAGES = ("table", "cells", "features")
 
 # Observation channels -> one-hot planes: type 0..5, color 0..4, agent_dir 0..4, self 0..1.
 # (Agent id and visibility are implied: ids do not matter to a shared policy, and unseen
 # cells have type 0.)
 _ONEHOT_OFFSETS = (0, 6, 11, 16)
 ONEHOT_PLANES = 18
+# The "table" gate: one entry per (shape, color) of a ball or box, in the order of the planes.
+TABLE_SHAPES = (BALL, BOX)
+TABLE_COLORS = tuple(range(1, len(COLOR_NAMES)))
+TABLE_SHAPE = (len(TABLE_SHAPES), len(TABLE_COLORS))
 
 
 @dataclass(frozen=True)
@@ -48,11 +52,14 @@ class ModelConfig:
     view_size: int = 7
     num_channels: int = NUM_CHANNELS
     conv_channels: tuple[int, int] = (16, 32)
-    # Where the instruction meets the view. "cells" (default): a 1x1 convolution first turns
-    # each cell into features (it can code "a red box is here"), the gate scales those, then
-    # two 3x3 convolutions see where the wanted things are. "features" (the first shipped
-    # layout, Chaplot et al.'s placement): two 3x3 convolutions, then the gate.
-    gate_stage: str = "cells"
+    # Where the instruction meets the view. "table" (default): the gate is a (shape, color)
+    # table of what is wanted; looked up at every ball and box it gives a "wanted here" plane
+    # next to the one-hot planes, then a 1x1 and two 3x3 convolutions. "cells": a 1x1
+    # convolution first turns each cell into features, the gate scales those, then the 3x3
+    # convolutions. "features" (the first shipped layout, Chaplot et al.'s placement): two 3x3
+    # convolutions, then the gate. Only gated_attention uses the gate; for concat and blind
+    # "table" is the same network as "cells".
+    gate_stage: str = "table"
     cell_channels: int = 32
     hidden: int = 128  # FC and LSTM width
     text_dim: int = 384  # instruction encoder width (pooled embedding for concat)
@@ -60,7 +67,8 @@ class ModelConfig:
     paper_hidden: int = 256
     # Training aid: a linear head on the LSTM's input that predicts, for every cell of each
     # agent's view, whether it holds an object the instruction asks for (an auxiliary loss
-    # that teaches the gate what to look for). Acting never uses it.
+    # that teaches the gate what to look for). Acting never uses it. With the "table" gate
+    # the wanted plane itself is that prediction, and no extra head is built.
     target_head: bool = False
 
     def __post_init__(self) -> None:
@@ -76,6 +84,8 @@ class ModelConfig:
     def gate_shape(self) -> tuple[int, ...]:
         """What the language module must produce for this variant (() when unused)."""
         if self.variant == "gated_attention":
+            if self.gate_stage == "table":
+                return TABLE_SHAPE
             return (self.cell_channels if self.gate_stage == "cells" else self.conv_channels[-1],)
         if self.variant == "paper":
             return (self.view_size, self.view_size, self.num_channels * self.num_agents)
@@ -84,6 +94,10 @@ class ModelConfig:
     @property
     def uses_gate(self) -> bool:
         return self.variant in ("gated_attention", "paper")
+
+    @property
+    def uses_table(self) -> bool:
+        return self.variant == "gated_attention" and self.gate_stage == "table"
 
     @property
     def lstm_width(self) -> int:
@@ -103,6 +117,14 @@ def one_hot_cells(obs: torch.Tensor) -> torch.Tensor:
     return planes.permute(0, 3, 1, 2)
 
 
+def wanted_plane(planes: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
+    """(M, 18, V, V) one-hot planes and (M, shapes, colors) table gates -> (M, V, V): the
+    table's entry at every ball and box, 0 elsewhere."""
+    shapes = planes[:, list(TABLE_SHAPES)]
+    colors = planes[:, [_ONEHOT_OFFSETS[1] + c for c in TABLE_COLORS]]
+    return torch.einsum("msvw,mcvw,msc->mvw", shapes, colors, table)
+
+
 class AgentEncoder(nn.Module):
     """One agent's view -> features, with the gate (if any) applied where ``gate_stage``
     says: ``forward(obs, gate)`` -> (M, out_features)."""
@@ -110,10 +132,12 @@ class AgentEncoder(nn.Module):
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         c1, c2 = cfg.conv_channels
-        self.stage = cfg.gate_stage
+        self.stage = "cells" if cfg.gate_stage == "table" else cfg.gate_stage
+        self.table = cfg.uses_table
         if self.stage == "cells":
             k = cfg.cell_channels
-            self.cells = nn.Sequential(nn.Conv2d(ONEHOT_PLANES, k, 1), nn.ReLU())
+            planes = ONEHOT_PLANES + int(self.table)
+            self.cells = nn.Sequential(nn.Conv2d(planes, k, 1), nn.ReLU())
             first = k
         else:
             first = ONEHOT_PLANES
@@ -124,6 +148,9 @@ class AgentEncoder(nn.Module):
 
     def forward(self, obs: torch.Tensor, gate: torch.Tensor | None = None) -> torch.Tensor:
         x = one_hot_cells(obs)
+        if self.table:
+            x = self.cells(torch.cat([x, wanted_plane(x, gate)[:, None]], 1))
+            return self.conv(x).flatten(1)
         if self.stage == "cells":
             x = self.cells(x)
             x = x if gate is None else x * gate[:, :, None, None]
@@ -166,7 +193,7 @@ class FleetPolicy(nn.Module):
             self.memory = Memory(h, h)
             self.actor = nn.Sequential(nn.Linear(h, h), nn.Tanh(), nn.Linear(h, NUM_ACTIONS))
             self.critic = nn.Sequential(nn.Linear(h, h), nn.Tanh(), nn.Linear(h, 1))
-        if cfg.target_head:
+        if cfg.target_head and not cfg.uses_table:
             per_row = cfg.num_agents if cfg.variant == "paper" else 1
             self.target_head = nn.Linear(cfg.lstm_width, cfg.view_size**2 * per_row)
         mask = torch.zeros(NUM_ACTIONS, dtype=torch.bool)
@@ -240,7 +267,12 @@ class FleetPolicy(nn.Module):
         targets = None
         if self.cfg.target_head:
             v = self.cfg.view_size
-            targets = self.target_head(x).view(t, b, a, v, v)
+            if self.cfg.uses_table:
+                rows = g.repeat_interleave(a, dim=0)
+                p = wanted_plane(one_hot_cells(obs.reshape(-1, *obs.shape[3:])), rows)
+                targets = torch.logit(p.clamp(1e-6, 1 - 1e-6)).view(t, b, a, v, v)
+            else:
+                targets = self.target_head(x).view(t, b, a, v, v)
         return _dist(logits.view(t, b, a, NUM_ACTIONS)), value.view(t, b, a), memory, targets
 
 

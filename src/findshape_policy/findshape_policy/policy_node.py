@@ -69,7 +69,7 @@ from findshape_language.language_node import (
 from findshape_sim import ros_common as rc
 from findshape_sim.constants import NUM_ACTIONS, STILL
 
-from .model import _ONEHOT_OFFSETS, ONEHOT_PLANES, FleetPolicy
+from .model import _ONEHOT_OFFSETS, ONEHOT_PLANES, FleetPolicy, wanted_plane
 from .runtime import FleetRuntime
 
 # Channels the one-hot encoder reads and how many codes each has (type, color, dir, self).
@@ -163,7 +163,8 @@ class LeanPolicy:
         else:
             conv = policy.encoder.conv
             self.conv = ((conv[0].weight, conv[0].bias), (conv[2].weight, conv[2].bias))
-            self.gate_cells = cfg.gate_stage == "cells"
+            self.gate_cells = cfg.gate_stage in ("cells", "table")
+            self.table = cfg.uses_table
             if self.gate_cells:  # a 1x1 convolution is a linear map of each cell's planes
                 cells = policy.encoder.cells[0]
                 self.cells = (cells.weight.flatten(1), cells.bias)
@@ -180,7 +181,7 @@ class LeanPolicy:
             c = None if condition is None else torch.from_numpy(
                 np.array(condition, dtype=np.float32))
             if self.variant == "gated_attention":
-                self.gate = c.view(1, -1, 1, 1)
+                self.gate = c[None] if self.table else c.view(1, -1, 1, 1)
             elif self.variant == "paper":
                 self.gate = self.scale * c
             elif self.variant == "concat":
@@ -200,7 +201,12 @@ class LeanPolicy:
             planes = torch.zeros(n, v, v, ONEHOT_PLANES)
             planes.scatter_(3, idx, 1.0)
             (w1, b1), (w2, b2) = self.conv
-            if self.gate_cells:
+            if self.table:
+                wanted = wanted_plane(planes.permute(0, 3, 1, 2), self.gate.expand(n, -1, -1))
+                planes = torch.cat([planes, wanted[..., None]], 3)
+                x = relu(linear(planes, *self.cells)).permute(0, 3, 1, 2)
+                x = relu(conv2d(relu(conv2d(x, w1, b1)), w2, b2))
+            elif self.gate_cells:
                 x = relu(linear(planes, *self.cells)).permute(0, 3, 1, 2)
                 if self.variant == "gated_attention":
                     x = x * self.gate

@@ -77,6 +77,7 @@ class Trainer:
             view_size=cfg.agent_view_size,
             hidden=cfg.hidden,
             text_dim=int(self.hidden.shape[-1]),
+            gate_stage=cfg.gate_stage,
             target_head=cfg.aux_coef > 0,
         )
         self.model = InstructedPolicy(model_cfg).to(self.device)
@@ -353,6 +354,9 @@ class Trainer:
             memory = self.model.policy.initial_memory(cfg.num_worlds).to(self.device)
             keep = torch.ones(memory.shape[0], device=self.device)
             while self.frames < stage_end and not self._enough_episodes() and not _STOP:
+                if cfg.anneal_lr:  # linear decay to 0 over the whole budget (as CleanRL's PPO)
+                    for group in self.optimizer.param_groups:
+                        group["lr"] = cfg.lr * max(0.0, 1.0 - self.frames / cfg.frames)
                 rollout, obs, memory, keep = self.collect(world, obs, memory, keep, coverage)
                 memory = memory.detach()
                 losses = self.update(rollout)

@@ -18,7 +18,7 @@ def make_untrained_checkpoint(
     num_agents: int = 3,
     view_size: int = 7,
     seed: int = 0,
-    gate_stage: str = "cells",
+    gate_stage: str = "table",
 ) -> Path:
     """Randomly initialised weights in the real checkpoint format."""
     torch.manual_seed(seed)
