@@ -12,6 +12,7 @@ Evaluation seeds are never used by training (training derives its layouts from -
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
@@ -36,6 +37,13 @@ def _cell(m) -> str:
     return f"{100 * m.success_rate:.1f}% / {100 * m.precision:.1f}% / {steps}"
 
 
+def _weights_id(spec: str) -> str:
+    """The first 12 hex digits of the SHA-256 of a checkpoint's weights file."""
+    from findshape_policy.checkpoint import WEIGHTS, resolve
+
+    return hashlib.sha256((resolve(spec) / WEIGHTS).read_bytes()).hexdigest()[:12]
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--policy", default="default")
@@ -58,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         meta = load_checkpoint(args.policy).meta
+        weights = {c: _weights_id(c) for c in (args.policy, args.compositional) if c}
     except CheckpointError as exc:
         print(f"results.py: error: {exc}", file=sys.stderr)
         return 2
@@ -75,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
             if name == "ours" and ckpt is None:
                 cells[name] = None
                 continue
-            policy = ckpt if name == "ours" else name
+            # A checkpoint cell is kept only for the same weights, not just the same path.
+            policy = f"{ckpt}@{weights[ckpt]}" if name == "ours" else name
             kept = previous.get((label, policy, seed))
             if kept is not None:
                 cells[name] = SimpleNamespace(**kept["overall"])

@@ -253,3 +253,11 @@ def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path)
     evaluated = [line for line in lines if "(kept)" not in line]
     assert len(lines) == 16 and len(evaluated) == 1 and "unseen target" in evaluated[0]
     assert "not trained yet" not in out.read_text()
+    # New weights at the same path: their cells are evaluated again, the baselines kept.
+    make_untrained_checkpoint(tmp_path / "ckpt", seed=1)
+    third = subprocess.run([*cmd, "--compositional", str(ckpt), "--reuse"],
+                           capture_output=True, text=True, timeout=600)
+    assert third.returncode == 0, third.stderr[-2000:]
+    lines = [line for line in third.stdout.splitlines() if line.startswith(("seen", "the", "un"))]
+    evaluated = [line for line in lines if "(kept)" not in line]
+    assert len(evaluated) == 4 and all(" ours " in line for line in evaluated)
