@@ -61,10 +61,11 @@ def test_short_training_beats_random_on_an_easy_level(tmp_path: Path) -> None:
     from findshape_sim.evaluation import evaluate
 
     # A fixed frame budget, not a time limit; seeded, so the run is the same every time.
+    # (20,480 frames sufficed with a constant learning rate; annealed, it averages half.)
     _train(
         tmp_path,
         "--frames",
-        "20480",
+        "40960",
         "--num_worlds",
         "32",
         "--train_every_n_iters",
@@ -82,7 +83,7 @@ def test_short_training_beats_random_on_an_easy_level(tmp_path: Path) -> None:
     chance = evaluate(make_baseline("random", seed=7), tasks, 200, 7, world)
     assert learned.overall.success_rate >= chance.overall.success_rate + 0.25
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert summary["frames"] >= 20480
+    assert summary["frames"] >= 40960
     for name in ("progress.csv", "log_probs.png", "learning_curve.png"):
         assert (tmp_path / "run" / name).is_file()
 
