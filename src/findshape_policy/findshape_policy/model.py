@@ -127,7 +127,8 @@ def wanted_plane(planes: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
 
 class AgentEncoder(nn.Module):
     """One agent's view -> features, with the gate (if any) applied where ``gate_stage``
-    says: ``forward(obs, gate)`` -> (M, out_features)."""
+    says: ``forward(obs, gate)`` -> ((M, out_features), the wanted plane (M, V, V) of the
+    table gate, or None for the other layouts)."""
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
@@ -146,17 +147,20 @@ class AgentEncoder(nn.Module):
         )
         self.out_features = c2 * (cfg.view_size - 4) ** 2
 
-    def forward(self, obs: torch.Tensor, gate: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self, obs: torch.Tensor, gate: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
         x = one_hot_cells(obs)
-        if self.table:
-            x = self.cells(torch.cat([x, wanted_plane(x, gate)[:, None]], 1))
-            return self.conv(x).flatten(1)
+        wanted = None
+        if self.table:  # the table gate enters as an input plane, not as a multiplier
+            wanted = wanted_plane(x, gate)
+            x, gate = torch.cat([x, wanted[:, None]], 1), None
         if self.stage == "cells":
             x = self.cells(x)
             x = x if gate is None else x * gate[:, :, None, None]
-            return self.conv(x).flatten(1)
+            return self.conv(x).flatten(1), wanted
         x = self.conv(x)
-        return (x if gate is None else x * gate[:, :, None, None]).flatten(1)
+        return (x if gate is None else x * gate[:, :, None, None]).flatten(1), wanted
 
 
 class Memory(nn.Module):
@@ -213,23 +217,26 @@ class FleetPolicy(nn.Module):
         rows = fleets if self.cfg.variant == "paper" else fleets * agents
         return torch.zeros(rows, self.memory_size())
 
-    def features(self, obs: torch.Tensor, gate: torch.Tensor | None) -> torch.Tensor:
-        """The LSTM's input: (B*A, H) per agent, or (B, paper_hidden) for ``paper``. Needs no
-        memory, so a whole rollout can be encoded in one call."""
+    def features(
+        self, obs: torch.Tensor, gate: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The LSTM's input: (B*A, H) per agent, or (B, paper_hidden) for ``paper``, and the
+        table gate's wanted plane (B*A, V, V) (None for other layouts). Needs no memory, so a
+        whole rollout can be encoded in one call."""
         b, a = obs.shape[:2]
         if self.cfg.variant == "paper":
             if a != self.cfg.num_agents:
                 raise ValueError(f"the paper model was built for {self.cfg.num_agents} agents")
             # (B, A, V, V, C) -> (B, V, V, A*C): agent-major on the channel axis.
             x = obs.permute(0, 2, 3, 1, 4).reshape(b, *self.cfg.gate_shape).float() * self.scale
-            return self.fc((x * gate).reshape(b, -1))
+            return self.fc((x * gate).reshape(b, -1)), None
         g = None
         if self.cfg.variant == "gated_attention":
             g = gate.repeat_interleave(a, dim=0) if gate.shape[0] == b else gate
-        feat = self.encoder(obs.reshape(b * a, *obs.shape[2:]), g)
+        feat, wanted = self.encoder(obs.reshape(b * a, *obs.shape[2:]), g)
         if self.cfg.variant == "concat":
             feat = torch.cat([feat, self.text_proj(gate).repeat_interleave(a, dim=0)], 1)
-        return self.fc(feat)
+        return self.fc(feat), wanted
 
     def heads(self, out: torch.Tensor, b: int, a: int) -> tuple[torch.Tensor, torch.Tensor]:
         """LSTM output -> (action logits (B, A, actions) with "still" masked, value (B, A))."""
@@ -241,7 +248,7 @@ class FleetPolicy(nn.Module):
         self, obs: torch.Tensor, gate: torch.Tensor | None, memory: torch.Tensor
     ) -> tuple[Categorical, torch.Tensor, torch.Tensor]:
         b, a = obs.shape[:2]
-        out, memory = self.memory(self.features(obs, gate), memory)
+        out, memory = self.memory(self.features(obs, gate)[0], memory)
         logits, value = self.heads(out, b, a)
         return _dist(logits), value, memory
 
@@ -258,7 +265,8 @@ class FleetPolicy(nn.Module):
         The fourth output is the target head's logits (T, B, A, V, V), or None without it."""
         t, b, a = obs.shape[:3]
         g = None if gate is None else gate.reshape(t * b, *gate.shape[2:])
-        x = self.features(obs.reshape(t * b, *obs.shape[2:]), g).view(t, memory.shape[0], -1)
+        x, wanted = self.features(obs.reshape(t * b, *obs.shape[2:]), g)
+        x = x.view(t, memory.shape[0], -1)
         outs = []
         for step in range(t):
             out, memory = self.memory(x[step], memory * keep[step][:, None])
@@ -267,10 +275,8 @@ class FleetPolicy(nn.Module):
         targets = None
         if self.cfg.target_head:
             v = self.cfg.view_size
-            if self.cfg.uses_table:
-                rows = g.repeat_interleave(a, dim=0)
-                p = wanted_plane(one_hot_cells(obs.reshape(-1, *obs.shape[3:])), rows)
-                targets = torch.logit(p.clamp(1e-6, 1 - 1e-6)).view(t, b, a, v, v)
+            if wanted is not None:  # the table gate's plane is the prediction itself
+                targets = torch.logit(wanted.clamp(1e-6, 1 - 1e-6)).view(t, b, a, v, v)
             else:
                 targets = self.target_head(x).view(t, b, a, v, v)
         return _dist(logits.view(t, b, a, NUM_ACTIONS)), value.view(t, b, a), memory, targets

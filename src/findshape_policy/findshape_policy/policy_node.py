@@ -163,8 +163,8 @@ class LeanPolicy:
         else:
             conv = policy.encoder.conv
             self.conv = ((conv[0].weight, conv[0].bias), (conv[2].weight, conv[2].bias))
-            self.gate_cells = cfg.gate_stage in ("cells", "table")
-            self.table = cfg.uses_table
+            self.gate_cells = policy.encoder.stage == "cells"
+            self.table = policy.encoder.table
             if self.gate_cells:  # a 1x1 convolution is a linear map of each cell's planes
                 cells = policy.encoder.cells[0]
                 self.cells = (cells.weight.flatten(1), cells.bias)
@@ -201,14 +201,12 @@ class LeanPolicy:
             planes = torch.zeros(n, v, v, ONEHOT_PLANES)
             planes.scatter_(3, idx, 1.0)
             (w1, b1), (w2, b2) = self.conv
-            if self.table:
+            if self.table:  # the table gate is an extra input plane, not a multiplier
                 wanted = wanted_plane(planes.permute(0, 3, 1, 2), self.gate.expand(n, -1, -1))
                 planes = torch.cat([planes, wanted[..., None]], 3)
+            if self.gate_cells:
                 x = relu(linear(planes, *self.cells)).permute(0, 3, 1, 2)
-                x = relu(conv2d(relu(conv2d(x, w1, b1)), w2, b2))
-            elif self.gate_cells:
-                x = relu(linear(planes, *self.cells)).permute(0, 3, 1, 2)
-                if self.variant == "gated_attention":
+                if self.variant == "gated_attention" and not self.table:
                     x = x * self.gate
                 x = relu(conv2d(relu(conv2d(x, w1, b1)), w2, b2))
             else:
