@@ -109,6 +109,8 @@ def test_bad_flags_exit_with_one_line() -> None:
         ["--agent_view_size", "6"],
         ["--aux_coef", "-1"],
         ["--gate_stage", "pixels"],
+        ["--gating", "grammar"],
+        ["--gating", "binding", "--variant", "concat"],
     ):
         proc = subprocess.run(
             [sys.executable, str(ROOT / "scripts" / "train.py"), *args],

@@ -146,7 +146,7 @@ class LanguageNode(Node):
         self.bundle = load_bundle(g("checkpoint"))
         spec = g("encoder") or self.bundle.checkpoint.encoder
         try:
-            encoder = make_encoder(spec)
+            encoder = make_encoder(spec, self.bundle.checkpoint.encoder_features)
         except EncoderNotFoundError as e:
             raise ValueError(str(e)) from None
         if self.bundle.config.variant != "blind" and encoder.dim != self.bundle.config.text_dim:

@@ -13,37 +13,58 @@ from torch import nn
 from .model import FleetPolicy, ModelConfig
 
 
-def make_encoder(spec: str | None = "default"):
+def make_encoder(spec: str | None = "default", features: str = "contextual"):
     """The text encoder a checkpoint names: "default" (the bundled all-MiniLM-L6-v2),
     "tiny-random-<bert|distilbert>-<seed>" (a tiny random model for tests), or any Hugging
-    Face name or local path."""
+    Face name or local path; ``features`` as the checkpoint's gate needs them."""
     from findshape_language.encoder import TextEncoder
 
     if spec in (None, "", "default"):
-        return TextEncoder(None)
+        return TextEncoder(None, features=features)
     if spec.startswith("tiny-random-"):
         _, _, kind, seed = spec.split("-", 3)
-        return TextEncoder.tiny_random(seed=int(seed), kind=kind)
-    return TextEncoder(spec)
+        return TextEncoder.tiny_random(seed=int(seed), kind=kind, features=features)
+    return TextEncoder(spec, features=features)
 
 
-def build_gating(model_config: ModelConfig, gating_config: dict | None):
-    """The language module's gating network for this policy variant, or None."""
+def build_gating(model_config: ModelConfig, gating_config: dict | None, kind: str = "attention"):
+    """The language module's gating network for this policy variant, or None: rebuilt from
+    ``gating_config`` when given, else a new one of ``kind`` ("attention": the paper's
+    GatingModule; "binding": a BindingGate, which needs the table gate and "bound" token
+    features, i.e. text_dim twice the encoder's width)."""
     if not model_config.uses_gate:
         return None
-    from findshape_language.gating import GatingModule
+    from findshape_language.gating import BindingGate, GatingModule, gating_from_config
 
     if gating_config is not None:
-        return GatingModule.from_config(gating_config)
+        return gating_from_config(gating_config)
+    if kind == "binding":
+        if not model_config.uses_table:
+            raise ValueError("the binding gate needs variant gated_attention with gate_stage table")
+        return BindingGate(model_config.text_dim // 2, model_config.gate_shape)
+    if kind != "attention":
+        raise ValueError(f"unknown gating kind {kind!r}; accepted: attention, binding")
     return GatingModule(model_config.text_dim, model_config.gate_shape)
 
 
+def name_gate(gating, encoder) -> None:
+    """Give a new BindingGate the word vectors of its classes' names from ``encoder``."""
+    from findshape_language.gating import BINDING_NAME_WORDS
+
+    gating.set_names(encoder.word_vectors(BINDING_NAME_WORDS).to(gating.names.device))
+
+
 class InstructedPolicy(nn.Module):
-    def __init__(self, model_config: ModelConfig, gating_config: dict | None = None) -> None:
+    def __init__(
+        self,
+        model_config: ModelConfig,
+        gating_config: dict | None = None,
+        gating_kind: str = "attention",
+    ) -> None:
         super().__init__()
         self.config = model_config
         self.policy = FleetPolicy(model_config)
-        self.gating = build_gating(model_config, gating_config)
+        self.gating = build_gating(model_config, gating_config, gating_kind)
 
     def conditioning(self, hidden: torch.Tensor, mask: torch.Tensor) -> torch.Tensor | None:
         """Per-instruction conditioning from token states (K, L, D) and mask (K, L): the gate

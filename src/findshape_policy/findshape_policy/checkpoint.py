@@ -43,6 +43,11 @@ class Checkpoint:
     def gating_config(self) -> dict | None:
         return self.meta.get("gating")
 
+    @property
+    def encoder_features(self) -> str:
+        """What the encoder must produce for this checkpoint's gate (see TextEncoder)."""
+        return features_for(self.gating_config)
+
     def gating_state_dict(self) -> dict[str, torch.Tensor]:
         """The gating module's weights alone (what the language node serves)."""
         return {
@@ -53,6 +58,12 @@ class Checkpoint:
         return {
             k[len("policy.") :]: v for k, v in self.state_dict.items() if k.startswith("policy.")
         }
+
+
+def features_for(gating_config: dict | None) -> str:
+    """Token features a gate reads: "bound" for a BindingGate, else "contextual"."""
+    kind = (gating_config or {}).get("kind", "attention")
+    return "bound" if kind == "binding" else "contextual"
 
 
 def resolve(path: str | Path) -> Path:

@@ -64,6 +64,12 @@ def validate(cfg: TrainConfig) -> list[str]:
         out.append(
             f"--gate_stage {cfg.gate_stage!r} is unknown; accepted: {', '.join(GATE_STAGES)}"
         )
+    if cfg.gating not in ("attention", "binding"):
+        out.append(f"--gating {cfg.gating!r} is unknown; accepted: attention, binding")
+    elif cfg.gating == "binding" and (cfg.variant, cfg.gate_stage) != ("gated_attention", "table"):
+        out.append("--gating binding needs --variant gated_attention --gate_stage table")
+    if cfg.gate_pretrain_steps < 0:
+        out.append(f"--gate_pretrain_steps {cfg.gate_pretrain_steps} must be >= 0")
     if cfg.algo not in ("a2c", "ppo"):
         out.append(f"--algo {cfg.algo!r} is unknown; accepted: a2c, ppo")
     for name in (

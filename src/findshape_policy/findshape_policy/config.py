@@ -61,7 +61,17 @@ class TrainConfig:
     # --- model --------------------------------------------------------------------------
     variant: str = "gated_attention"
     gate_stage: str = "table"  # where the gate meets the view (see ModelConfig)
+    # The language module: "attention" (the paper's attention -> MLP -> mean -> sigmoid) or
+    # "binding" (a BindingGate: words read alone, binding learned on placeholder sentences;
+    # needs gate_stage table).
+    gating: str = "attention"
     encoder: str = "default"
+    # Start from this checkpoint's policy weights (not its gate, optimizer or progress); the
+    # model sizes must match.
+    init_from: str = ""
+    # Before any acting, fit the gate to the instruction set's target tables (the same
+    # labels as the target loss) for this many full-batch Adam steps.
+    gate_pretrain_steps: int = 0
     hidden: int = 128
     # --- algorithm ----------------------------------------------------------------------
     algo: str = "ppo"  # "a2c" or "ppo"

@@ -61,7 +61,9 @@ class InstructionConditioner:
 
     def __init__(self, bundle: PolicyBundle, encoder=None, cache_size: int = 1024) -> None:
         self.bundle = bundle
-        self.encoder = encoder or make_encoder(bundle.checkpoint.encoder)
+        self.encoder = encoder or make_encoder(
+            bundle.checkpoint.encoder, bundle.checkpoint.encoder_features
+        )
         self.cache_size = cache_size
         self._cache: dict[str, np.ndarray] = {}
 

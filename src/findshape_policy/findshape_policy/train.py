@@ -28,11 +28,11 @@ from findshape_sim.core import BatchedWorld
 from findshape_sim.coverage import Coverage
 from findshape_sim.instructions import load_instructions
 
-from .agent import InstructedPolicy, make_encoder
-from .checkpoint import load_checkpoint, save_checkpoint
+from .agent import InstructedPolicy, make_encoder, name_gate
+from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import TrainConfig
 from .distributed import Ranks
-from .model import ModelConfig
+from .model import TABLE_COLORS, TABLE_SHAPES, ModelConfig
 from .optim_state import load_optimizer, save_optimizer
 
 
@@ -50,11 +50,39 @@ class Rollout:
     next_value: torch.Tensor  # (N, A)
 
 
-def encode_instructions(encoder_spec: str, texts: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
+def encode_instructions(
+    encoder_spec: str, texts: list[str], features: str = "contextual", encoder=None
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Token states of every instruction, computed once without gradients."""
-    encoder = make_encoder(encoder_spec)
+    encoder = encoder or make_encoder(encoder_spec, features)
     hidden, mask = encoder.encode(texts, grad=False)
     return hidden.detach().float(), mask.bool()
+
+
+def table_labels(wanted: torch.Tensor) -> torch.Tensor:
+    """(N, types, colors) target tables -> (N, *TABLE_SHAPE) float: what a table gate
+    should say for each instruction."""
+    return wanted[:, list(TABLE_SHAPES)][:, :, list(TABLE_COLORS)].float()
+
+
+def fit_gate(
+    gating: nn.Module,
+    hidden: torch.Tensor,
+    mask: torch.Tensor,
+    labels: torch.Tensor,
+    steps: int,
+    lr: float = 1e-3,
+) -> float:
+    """Full-batch Adam on the BCE of a table gate against ``labels``; the last loss."""
+    opt = torch.optim.Adam([p for p in gating.parameters() if p.requires_grad], lr=lr)
+    loss = torch.zeros(())
+    for _ in range(steps):
+        table = gating(hidden, mask).clamp(1e-6, 1 - 1e-6)
+        loss = nn.functional.binary_cross_entropy(table, labels)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return float(loss.detach())
 
 
 class Trainer:
@@ -67,7 +95,9 @@ class Trainer:
         self.out = Path(cfg.out)
         self.instructions = load_instructions(cfg.instructions_path)
         self.texts = [e.instruction for e in self.instructions.entries]
-        self.hidden, self.mask = encode_instructions(cfg.encoder, self.texts)
+        features = "bound" if cfg.gating == "binding" else "contextual"
+        encoder = make_encoder(cfg.encoder, features)
+        self.hidden, self.mask = encode_instructions(cfg.encoder, self.texts, encoder=encoder)
         self.hidden, self.mask = self.hidden.to(self.device), self.mask.to(self.device)
         # wanted[i, type, color]: instruction i asks for objects of that type and color.
         self.wanted = torch.from_numpy(target_table(self.instructions.tasks)).to(self.device)
@@ -80,7 +110,14 @@ class Trainer:
             gate_stage=cfg.gate_stage,
             target_head=cfg.aux_coef > 0,
         )
-        self.model = InstructedPolicy(model_cfg).to(self.device)
+        self.model = InstructedPolicy(model_cfg, gating_kind=cfg.gating).to(self.device)
+        self.lineage: list[dict] = []
+        if cfg.gating == "binding":
+            name_gate(self.model.gating, encoder)
+        if cfg.init_from:
+            self._init_policy(cfg.init_from)
+        if cfg.gate_pretrain_steps and not (cfg.resume and (self.out / "checkpoint").exists()):
+            self.pretrain_gate(cfg.gate_pretrain_steps)
         self.ranks.broadcast_parameters(self.model)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.lr, eps=1e-5)
         self.frames = 0  # fleet frames on all ranks
@@ -100,6 +137,7 @@ class Trainer:
             "world": {k: v for k, v in world_cfg.to_dict().items() if k != "rewards"},
             "train": self.cfg.to_dict(),
             "instructions": self.instructions.name,
+            "lineage": self.lineage,
             "progress": {
                 "frames": self.frames,
                 "agent_frames": self.frames * self.cfg.num_agents,
@@ -121,10 +159,38 @@ class Trainer:
     def _resume(self) -> None:
         ckpt = load_checkpoint(self.out / "checkpoint", expect_variant=self.cfg.variant)
         self.model.load_state_dict(ckpt.state_dict)
+        self.lineage = ckpt.meta.get("lineage", self.lineage)
         load_optimizer(self.optimizer, ckpt.path / "optimizer.safetensors")
         prog = ckpt.meta["progress"]
         self.frames, self.updates = prog["frames"], prog["updates"]
         self.episodes, self.stage = prog["episodes"], prog["stage"]
+
+    def _init_policy(self, path: str) -> None:
+        ckpt = load_checkpoint(path, expect_variant=self.cfg.variant)
+        ours, theirs = self.model.config.to_dict(), ckpt.model_config.to_dict()
+        skip = ("text_dim", "target_head")  # the gate is not taken over
+        diff = [k for k in ours if k not in skip and ours[k] != theirs.get(k)]
+        if diff:
+            raise CheckpointError(
+                f"--init_from {path}: model differs in "
+                + ", ".join(f"{k} ({theirs.get(k)!r} there, {ours[k]!r} here)" for k in diff)
+            )
+        policy = {k[7:]: v for k, v in ckpt.state_dict.items() if k.startswith("policy.")}
+        self.model.policy.load_state_dict(policy)
+        # Where the weights come from, earlier links first: the checkpoint's training history.
+        self.lineage = [*ckpt.meta.get("lineage", []), {
+            "path": str(path),
+            "instructions": ckpt.meta.get("instructions"),
+            "gating": (ckpt.gating_config or {}).get("kind", "attention"),
+            "progress": ckpt.meta.get("progress", {}),
+        }]
+
+    def pretrain_gate(self, steps: int) -> float:
+        """Fit the gate to the target tables of the instruction set; returns the last loss."""
+        if self.model.gating is None or not self.model.config.uses_table:
+            raise ValueError("--gate_pretrain_steps needs a table gate")
+        labels = table_labels(self.wanted)
+        return fit_gate(self.model.gating, self.hidden, self.mask, labels, steps)
 
     # ------------------------------------------------------------------ acting
     def conditioning(self, tasks: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import torch
 
-from .agent import InstructedPolicy, make_encoder
+from .agent import InstructedPolicy, make_encoder, name_gate
 from .checkpoint import save_checkpoint
 from .model import ModelConfig
 
@@ -19,13 +19,16 @@ def make_untrained_checkpoint(
     view_size: int = 7,
     seed: int = 0,
     gate_stage: str = "table",
+    gating: str = "attention",
 ) -> Path:
     """Randomly initialised weights in the real checkpoint format."""
     torch.manual_seed(seed)
-    text_dim = make_encoder(encoder).dim
+    text_encoder = make_encoder(encoder, "bound" if gating == "binding" else "contextual")
     cfg = ModelConfig(variant=variant, num_agents=num_agents, view_size=view_size,
-                      text_dim=text_dim, gate_stage=gate_stage)
-    model = InstructedPolicy(cfg)
+                      text_dim=text_encoder.dim, gate_stage=gate_stage)
+    model = InstructedPolicy(cfg, gating_kind=gating)
+    if gating == "binding":
+        name_gate(model.gating, text_encoder)
     meta = {"model": cfg.to_dict(), "gating": model.gating_config(), "encoder": encoder,
             "untrained": True}
     return save_checkpoint(path, model.state_dict(), meta)
