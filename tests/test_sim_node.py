@@ -243,9 +243,14 @@ def test_lockstep_timeout_moves_on_without_a_policy():
     client = FleetClient(1, namespace=ns, node_name="client")
     ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1, 20)
     assert ok, sim.output()
+    # Discovery can take long enough for a few 0.5 s episodes to pass before the first status
+    # arrives: every one of them must have run its 5 steps on timeouts alone.
     last = client.status["last_episode"]
-    assert last["steps"] == 5 and last["success"] is False and last["episode"] == 0
-    assert client.status["recent_episodes"][0] == last
+    assert last["steps"] == 5 and last["success"] is False
+    assert last["episode"] == client.status["episodes_done"] - 1
+    assert client.status["recent_episodes"][-1] == last  # oldest first
+    assert all(e["steps"] == 5 and e["success"] is False
+               for e in client.status["recent_episodes"])
     client.destroy_node()
     assert_clean_exit(*sim.stop(signal.SIGINT))
 
