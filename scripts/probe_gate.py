@@ -21,6 +21,8 @@ import sys
 
 import torch
 
+from findshape_language.gating import GATING_KINDS, token_features
+
 
 def exact(gating, hidden, mask, labels) -> float:
     with torch.no_grad():
@@ -47,7 +49,7 @@ def show_wrong(gating, hidden, mask, labels, entries) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--gating", default="binding", choices=("attention", "binding"))
+    p.add_argument("--gating", default="binding", choices=GATING_KINDS)
     p.add_argument("--policy", default=None, help="score this checkpoint's own gate instead")
     p.add_argument("--train", default="train", help="instruction set the gate is fitted to")
     p.add_argument("--test", default="heldout_phrasings", help="instruction set it is scored on")
@@ -81,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         ckpt = bundle.checkpoint
         encoder = make_encoder(ckpt.encoder, ckpt.encoder_features)
     else:
-        encoder = make_encoder(args.encoder, "bound" if args.gating == "binding" else "contextual")
+        encoder = make_encoder(args.encoder, token_features(args.gating))
 
     def data(name):
         entries = sets[name]
@@ -100,8 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         torch.manual_seed(seed)
         cfg = ModelConfig(text_dim=encoder.dim)
         gating = build_gating(cfg, None, args.gating)
-        if args.gating == "binding":
-            name_gate(gating, encoder)
+        name_gate(gating, encoder)
         loss = fit_gate(gating, *train, steps=args.steps, lr=args.lr)
         scores.append(exact(gating, *test))
         print(f"seed {seed}: loss {loss:.4f}  {args.train} exact {exact(gating, *train):.3f}  "

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from training_util import easy_trainer
 
 from findshape_language.encoder import TextEncoder, delexicalize
 from findshape_language.gating import (
@@ -16,13 +17,10 @@ from findshape_language.gating import (
     gating_from_config,
 )
 from findshape_policy.checkpoint import CheckpointError, load_checkpoint
-from findshape_policy.cli import parse_train_args
 from findshape_policy.runtime import PolicyBundle
 from findshape_policy.train import Trainer
 
-TINY = ["--encoder", "tiny-random-bert-0", "--progress", "false", "--curriculum", "none"]
-SMALL = ["--size", "5", "--num_agents", "1", "--num_balls", "1", "--num_boxes", "1",
-         "--max_steps", "16", "--num_worlds", "4", "--train_every_n_iters", "4"]
+SMALL = ["--num_worlds", "4", "--train_every_n_iters", "4"]
 
 
 def test_delexicalize_hides_which_colour_and_shape_a_word_names() -> None:
@@ -99,20 +97,8 @@ def test_binding_gate_composes_pairs_by_its_documented_rules() -> None:
     assert torch.equal(gate(hidden, mask) > 0.5, want)
 
 
-def _instructions(tmp_path: Path) -> str:
-    entries = [
-        {"instruction": "collect the red ball", "targets": [{"shape": "ball", "color": "red"}]},
-        {"instruction": "pick up the blue box", "targets": [{"shape": "box", "color": "blue"}]},
-    ]
-    path = tmp_path / "easy.json"
-    path.write_text(json.dumps(entries))
-    return str(path)
-
-
 def _trainer(tmp_path: Path, out: str, *extra: str) -> Trainer:
-    args = [*TINY, *SMALL, "--instructions_path", _instructions(tmp_path),
-            "--out", str(tmp_path / out), *extra]
-    return Trainer(parse_train_args(args))
+    return easy_trainer(tmp_path, *SMALL, *extra, out=out)
 
 
 def test_training_with_the_binding_gate_writes_a_loadable_checkpoint(tmp_path: Path) -> None:

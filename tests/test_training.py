@@ -9,47 +9,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+from training_util import EASY, TINY, easy_instructions, easy_trainer
+
 from findshape_policy.cli import parse_train_args
 from findshape_policy.train import Trainer
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ["--encoder", "tiny-random-bert-0", "--progress", "false", "--curriculum", "none"]
-# An easy level: one agent in a 3x3 room with one ball and one box.
-EASY = [
-    "--size",
-    "5",
-    "--num_agents",
-    "1",
-    "--num_balls",
-    "1",
-    "--num_boxes",
-    "1",
-    "--max_steps",
-    "16",
-]
-
-
-def _instructions(tmp_path: Path) -> str:
-    entries = [
-        {"instruction": "collect the red ball", "targets": [{"shape": "ball", "color": "red"}]},
-        {"instruction": "pick up the blue box", "targets": [{"shape": "box", "color": "blue"}]},
-    ]
-    path = tmp_path / "easy.json"
-    path.write_text(json.dumps(entries))
-    return str(path)
 
 
 def _train(tmp_path: Path, *extra: str) -> Trainer:
-    args = [
-        *TINY,
-        *EASY,
-        "--instructions_path",
-        _instructions(tmp_path),
-        "--out",
-        str(tmp_path / "run"),
-        *extra,
-    ]
-    trainer = Trainer(parse_train_args(args))
+    trainer = easy_trainer(tmp_path, *extra)
     trainer.run()
     return trainer
 
@@ -78,7 +47,7 @@ def test_short_training_beats_random_on_an_easy_level(tmp_path: Path) -> None:
         "42",
     )
     world = WorldConfig(size=5, num_agents=1, num_balls=1, num_boxes=1, max_steps=16)
-    tasks = _instructions(tmp_path)
+    tasks = easy_instructions(tmp_path)
     learned = evaluate(load_actor(tmp_path / "run" / "checkpoint"), tasks, 200, 7, world)
     chance = evaluate(make_baseline("random", seed=7), tasks, 200, 7, world)
     assert learned.overall.success_rate >= chance.overall.success_rate + 0.25
@@ -145,7 +114,7 @@ def test_two_ranks_stay_identical(tmp_path: Path) -> None:
         *TINY,
         *EASY,
         "--instructions_path",
-        _instructions(tmp_path),
+        easy_instructions(tmp_path),
         "--frames",
         "96",
         "--num_worlds",
@@ -172,7 +141,7 @@ def test_policy_evaluation_is_deterministic_under_a_seed(tmp_path: Path) -> None
 
     ckpt = make_untrained_checkpoint(tmp_path / "ck", num_agents=1)
     world = WorldConfig(size=5, num_agents=1, num_balls=1, num_boxes=1, max_steps=16)
-    tasks = _instructions(tmp_path)
+    tasks = easy_instructions(tmp_path)
     a = evaluate(load_actor(ckpt, seed=3), tasks, 20, 5, world).to_json()
     b = evaluate(load_actor(ckpt, seed=3), tasks, 20, 5, world).to_json()
     assert a == b
@@ -184,7 +153,8 @@ def test_target_head_labels_follow_the_instruction_and_its_loss_falls(tmp_path: 
     from findshape_sim import BatchedWorld
     from findshape_sim.constants import BALL, BOX, CH_COLOR, CH_TYPE
 
-    args = [*TINY, "--instructions_path", _instructions(tmp_path), "--out", str(tmp_path / "r"),
+    args = [*TINY, "--instructions_path", easy_instructions(tmp_path),
+            "--out", str(tmp_path / "r"),
             "--aux_coef", "1.0", "--num_worlds", "8", "--train_every_n_iters", "8",
             "--lr", "3e-3", "--seed", "1"]
     trainer = Trainer(parse_train_args(args))

@@ -285,9 +285,12 @@ class TextEncoder:
                 raise ValueError(f"{w!r} is not one token for {self.name_or_path}: {pieces}")
             ids.append(self.tokenizer.convert_tokens_to_ids(pieces[0]))
         with torch.no_grad():
-            vec = self.model.get_input_embeddings()(torch.tensor(ids, device=self.device))
-        vec = vec.float()
-        return ((vec - vec.mean(-1, keepdim=True)) / vec.std(-1, keepdim=True)).cpu()
+            return self._word_embeddings(torch.tensor(ids, device=self.device)).cpu()
+
+    def _word_embeddings(self, ids: torch.Tensor) -> torch.Tensor:
+        """Input embeddings of token ids, each standardised over its D features."""
+        vec = self.model.get_input_embeddings()(ids).float()
+        return (vec - vec.mean(-1, keepdim=True)) / vec.std(-1, keepdim=True).clamp_min(1e-6)
 
     def _bound_features(self, texts: Sequence[str], batch: dict) -> torch.Tensor:
         """[contextual states of the placeholder sentence, the tokens' own word embeddings]
@@ -304,14 +307,8 @@ class TextEncoder:
                 "features='contextual' with this encoder)"
             )
         context = self.model(**placeholder).last_hidden_state
-        words = self.model.get_input_embeddings()(ids).float()
-        words = (words - words.mean(-1, keepdim=True)) / words.std(-1, keepdim=True).clamp_min(
-            1e-6
-        )
-        special = torch.zeros_like(ids, dtype=torch.bool)
-        for token_id in self.tokenizer.all_special_ids:
-            special |= ids == token_id
-        words = words.masked_fill(special.unsqueeze(-1), 0.0)
+        special = torch.isin(ids, torch.tensor(self.tokenizer.all_special_ids, device=ids.device))
+        words = self._word_embeddings(ids).masked_fill(special.unsqueeze(-1), 0.0)
         return torch.cat([context.float(), words], dim=-1)
 
     def __repr__(self) -> str:

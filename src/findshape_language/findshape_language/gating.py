@@ -32,6 +32,21 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return (x * m).sum(dim=1) / m.sum(dim=1).clamp_min(1.0)
 
 
+def checked_mask(
+    hidden: torch.Tensor, mask: torch.Tensor, width: int, hint: str = ""
+) -> torch.Tensor:
+    """A gate's inputs checked: hidden (B, L, width), mask (B, L) with a real token in every
+    row; returns the mask as bool on hidden's device."""
+    if hidden.dim() != 3 or hidden.shape[-1] != width:
+        raise ValueError(f"hidden must be (B, L, {width}){hint}, got {tuple(hidden.shape)}")
+    mask = mask.to(device=hidden.device, dtype=torch.bool)
+    if mask.shape != hidden.shape[:2]:
+        raise ValueError(f"mask must be {tuple(hidden.shape[:2])}, got {tuple(mask.shape)}")
+    if not bool(mask.any(dim=1).all()):
+        raise ValueError("every instruction needs at least one real token in mask")
+    return mask
+
+
 def _default_heads(embed_dim: int) -> int:
     return next(h for h in (8, 4, 2, 1) if embed_dim % h == 0)
 
@@ -68,13 +83,7 @@ class GatingModule(nn.Module):
         self.fc2 = nn.Linear(self.hidden, math.prod(self.gate_shape))
 
     def forward(self, hidden: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        if hidden.dim() != 3 or hidden.shape[-1] != self.embed_dim:
-            raise ValueError(f"hidden must be (B, L, {self.embed_dim}), got {tuple(hidden.shape)}")
-        mask = mask.to(device=hidden.device, dtype=torch.bool)
-        if mask.shape != hidden.shape[:2]:
-            raise ValueError(f"mask must be {tuple(hidden.shape[:2])}, got {tuple(mask.shape)}")
-        if not bool(mask.any(dim=1).all()):
-            raise ValueError("every instruction needs at least one real token in mask")
+        mask = checked_mask(hidden, mask, self.embed_dim)
         z, _ = self.attention(hidden, hidden, hidden, key_padding_mask=~mask, need_weights=False)
         h1 = torch.relu(self.fc1(z))
         h2 = self.fc2(masked_mean(h1, mask))  # == mean over real tokens of fc2(h1)
@@ -181,16 +190,7 @@ class BindingGate(nn.Module):
 
     def forward(self, hidden: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         d = self.embed_dim
-        if hidden.dim() != 3 or hidden.shape[-1] != 2 * d:
-            raise ValueError(
-                f"hidden must be (B, L, {2 * d}) (a TextEncoder with features='bound'), "
-                f"got {tuple(hidden.shape)}"
-            )
-        mask = mask.to(device=hidden.device, dtype=torch.bool)
-        if mask.shape != hidden.shape[:2]:
-            raise ValueError(f"mask must be {tuple(hidden.shape[:2])}, got {tuple(mask.shape)}")
-        if not bool(mask.any(dim=1).all()):
-            raise ValueError("every instruction needs at least one real token in mask")
+        mask = checked_mask(hidden, mask, 2 * d, " (a TextEncoder with features='bound')")
         colors = self.gate_shape[1]
         context, word = hidden[..., :d], hidden[..., d:]
         # Special tokens come with a zero word half: they name nothing (nor does padding).
@@ -234,7 +234,15 @@ class BindingGate(nn.Module):
 
 
 GATING_KINDS = ("attention", "binding")
+_TOKEN_FEATURES = {"attention": "contextual", "binding": "bound"}
 BINDING_NAME_WORDS = (*COLORS, *SHAPES, "object")  # BindingGate.set_names, in class order
+
+
+def token_features(kind: str) -> str:
+    """The TextEncoder features a gate of this kind reads."""
+    if kind not in _TOKEN_FEATURES:
+        raise ValueError(f"unknown gating kind {kind!r}; accepted: {', '.join(GATING_KINDS)}")
+    return _TOKEN_FEATURES[kind]
 
 
 def gating_from_config(config: Mapping[str, Any]) -> nn.Module:

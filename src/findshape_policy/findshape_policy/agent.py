@@ -34,24 +34,29 @@ def build_gating(model_config: ModelConfig, gating_config: dict | None, kind: st
     features, i.e. text_dim twice the encoder's width)."""
     if not model_config.uses_gate:
         return None
-    from findshape_language.gating import BindingGate, GatingModule, gating_from_config
+    from findshape_language.gating import (
+        BindingGate,
+        GatingModule,
+        gating_from_config,
+        token_features,
+    )
 
     if gating_config is not None:
         return gating_from_config(gating_config)
-    if kind == "binding":
+    if token_features(kind) == "bound":  # also refuses an unknown kind, naming the accepted
         if not model_config.uses_table:
             raise ValueError("the binding gate needs variant gated_attention with gate_stage table")
         return BindingGate(model_config.text_dim // 2, model_config.gate_shape)
-    if kind != "attention":
-        raise ValueError(f"unknown gating kind {kind!r}; accepted: attention, binding")
     return GatingModule(model_config.text_dim, model_config.gate_shape)
 
 
 def name_gate(gating, encoder) -> None:
-    """Give a new BindingGate the word vectors of its classes' names from ``encoder``."""
-    from findshape_language.gating import BINDING_NAME_WORDS
+    """Give a new BindingGate the word vectors of its classes' names from ``encoder``
+    (other gates have no names: nothing to do)."""
+    from findshape_language.gating import BINDING_NAME_WORDS, BindingGate
 
-    gating.set_names(encoder.word_vectors(BINDING_NAME_WORDS).to(gating.names.device))
+    if isinstance(gating, BindingGate):
+        gating.set_names(encoder.word_vectors(BINDING_NAME_WORDS).to(gating.names.device))
 
 
 class InstructedPolicy(nn.Module):

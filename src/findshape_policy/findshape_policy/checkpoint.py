@@ -61,9 +61,10 @@ class Checkpoint:
 
 
 def features_for(gating_config: dict | None) -> str:
-    """Token features a gate reads: "bound" for a BindingGate, else "contextual"."""
-    kind = (gating_config or {}).get("kind", "attention")
-    return "bound" if kind == "binding" else "contextual"
+    """Token features the gate of this config reads (configs without a kind: attention)."""
+    from findshape_language.gating import token_features
+
+    return token_features((gating_config or {}).get("kind", "attention"))
 
 
 def resolve(path: str | Path) -> Path:

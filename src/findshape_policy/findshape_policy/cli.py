@@ -64,8 +64,10 @@ def validate(cfg: TrainConfig) -> list[str]:
         out.append(
             f"--gate_stage {cfg.gate_stage!r} is unknown; accepted: {', '.join(GATE_STAGES)}"
         )
-    if cfg.gating not in ("attention", "binding"):
-        out.append(f"--gating {cfg.gating!r} is unknown; accepted: attention, binding")
+    from findshape_language.gating import GATING_KINDS
+
+    if cfg.gating not in GATING_KINDS:
+        out.append(f"--gating {cfg.gating!r} is unknown; accepted: {', '.join(GATING_KINDS)}")
     elif cfg.gating == "binding" and (cfg.variant, cfg.gate_stage) != ("gated_attention", "table"):
         out.append("--gating binding needs --variant gated_attention --gate_stage table")
     if cfg.gate_pretrain_steps < 0:

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from findshape_language.gating import token_features
 from findshape_sim.baselines.common import target_table
 from findshape_sim.constants import BALL, BOX, CH_COLOR, CH_TYPE, NUM_ACTIONS
 from findshape_sim.core import BatchedWorld
@@ -95,8 +96,7 @@ class Trainer:
         self.out = Path(cfg.out)
         self.instructions = load_instructions(cfg.instructions_path)
         self.texts = [e.instruction for e in self.instructions.entries]
-        features = "bound" if cfg.gating == "binding" else "contextual"
-        encoder = make_encoder(cfg.encoder, features)
+        encoder = make_encoder(cfg.encoder, token_features(cfg.gating))
         self.hidden, self.mask = encode_instructions(cfg.encoder, self.texts, encoder=encoder)
         self.hidden, self.mask = self.hidden.to(self.device), self.mask.to(self.device)
         # wanted[i, type, color]: instruction i asks for objects of that type and color.
@@ -112,8 +112,7 @@ class Trainer:
         )
         self.model = InstructedPolicy(model_cfg, gating_kind=cfg.gating).to(self.device)
         self.lineage: list[dict] = []
-        if cfg.gating == "binding":
-            name_gate(self.model.gating, encoder)
+        name_gate(self.model.gating, encoder)
         if cfg.init_from:
             self._init_policy(cfg.init_from)
         if cfg.gate_pretrain_steps and not (cfg.resume and (self.out / "checkpoint").exists()):
@@ -168,7 +167,9 @@ class Trainer:
     def _init_policy(self, path: str) -> None:
         ckpt = load_checkpoint(path, expect_variant=self.cfg.variant)
         ours, theirs = self.model.config.to_dict(), ckpt.model_config.to_dict()
-        skip = ("text_dim", "target_head")  # the gate is not taken over
+        # The gate is not taken over, so its input width may differ, except for concat, whose
+        # policy projects the instruction embedding itself.
+        skip = ("target_head",) if self.cfg.variant == "concat" else ("text_dim", "target_head")
         diff = [k for k in ours if k not in skip and ours[k] != theirs.get(k)]
         if diff:
             raise CheckpointError(

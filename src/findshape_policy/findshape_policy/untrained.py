@@ -22,13 +22,14 @@ def make_untrained_checkpoint(
     gating: str = "attention",
 ) -> Path:
     """Randomly initialised weights in the real checkpoint format."""
+    from findshape_language.gating import token_features
+
     torch.manual_seed(seed)
-    text_encoder = make_encoder(encoder, "bound" if gating == "binding" else "contextual")
+    text_encoder = make_encoder(encoder, token_features(gating))
     cfg = ModelConfig(variant=variant, num_agents=num_agents, view_size=view_size,
                       text_dim=text_encoder.dim, gate_stage=gate_stage)
     model = InstructedPolicy(cfg, gating_kind=gating)
-    if gating == "binding":
-        name_gate(model.gating, text_encoder)
+    name_gate(model.gating, text_encoder)
     meta = {"model": cfg.to_dict(), "gating": model.gating_config(), "encoder": encoder,
             "untrained": True}
     return save_checkpoint(path, model.state_dict(), meta)
