@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 PKGS := src/findshape_sim src/findshape_language src/findshape_policy
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
 
-.PHONY: setup demo test lint train evaluate ablation bench bench-setup colcon clean
+.PHONY: setup demo test lint train reader evaluate evaluate-language ablation bench bench-setup colcon clean
 
 setup: $(STAMP)
 
@@ -32,6 +32,16 @@ lint: setup
 
 train: setup
 	$(PY) scripts/train.py $(ARGS)
+
+# Regenerate the corpus and retrain the reader; the shipped weights come from this.
+reader: setup
+	$(PY) -m findshape_language.train_reader $(ARGS)
+
+# The reader alone on the operator-language sets (written blind; see docs/reader.md).
+OPERATOR_SETS := natural synonyms lists typos negation relative refuse
+evaluate-language: setup
+	$(PY) scripts/evaluate_language.py --json docs/reader/operator.json \
+		--instructions paper $(foreach s,$(OPERATOR_SETS),operator/$(s)) $(ARGS)
 
 evaluate: setup
 	$(PY) scripts/results.py --compositional src/findshape_policy/findshape_policy/data/compositional $(ARGS)

@@ -5,8 +5,11 @@
     python scripts/evaluate.py --policy runs/x/checkpoint --json out/eval.json
 
 ``--policy`` is a baseline name (random, explorer, oracle) or a checkpoint folder / "default",
-loaded with ``findshape_policy.actor.load_actor``. Any bad input exits 2 with one line.
-See docs/evaluation.md.
+loaded with ``findshape_policy.actor.load_actor``. Any file in the paper's format works,
+whatever its wording: episodes are scored against the file's targets, while a learned policy
+acts on what the reader read from the text (a refused instruction counts as a failure).
+``{"instruction": ..., "expect": "refuse"}`` entries are skipped, with a count. Any bad input
+exits 2 with one line. See docs/evaluation.md.
 """
 
 from __future__ import annotations
@@ -87,6 +90,11 @@ def main(argv: list[str] | None = None) -> int:
         instructions = load_instructions(args.instructions)
     except (InstructionFileError, OSError, ValueError) as err:
         return _fail(f"--instructions {args.instructions!r}: {err}")
+    skipped = len(instructions.refusals)
+    if not instructions.entries:
+        return _fail(f"--instructions {args.instructions!r}: no entries with targets to play "
+                     f"({skipped} 'expect: refuse' entries; score those with "
+                     "scripts/evaluate_language.py)")
     try:
         actor = _make_actor(args)
     except RuntimeError as err:
@@ -112,9 +120,18 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ValueError) as err:  # e.g. a task this world cannot hold
         return _fail(str(err))
     print(result.format_table())
+    if skipped:
+        print(f"skipped {skipped} 'expect: refuse' entries (nothing to play)")
+    refused = list(getattr(actor, "refused", []))
+    if refused:
+        print(f"the reader refused {len(refused)} of {len(instructions.entries)} instructions "
+              f"with targets (their episodes count as failures): {refused[:5]}")
+    data = result.to_json()
+    data["skipped_refusal_entries"] = skipped
+    data["reader_refused"] = refused
     if out is not None:
         try:
-            out.write_text(json.dumps(result.to_json(), indent=2) + "\n", encoding="utf-8")
+            out.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
         except OSError as err:
             return _fail(f"--json {args.json_out!r}: cannot write: {err}")
         print(f"wrote {out}")

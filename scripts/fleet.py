@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--namespace", default="/fleet", help="ROS namespace of the suite")
     p.add_argument("--checkpoint", default="default",
                    help="policy checkpoint folder, or 'default' for the shipped one")
+    p.add_argument("--reader", default="",
+                   help="reader folder for the language node ('' = the shipped reader)")
     p.add_argument("--step-mode", choices=("lockstep", "rate"), default="lockstep")
     p.add_argument("--step-hz", type=float, default=0.0,
                    help="lockstep: at most this many steps/s (0: as fast as the policy); "
@@ -93,7 +95,7 @@ def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
     if args.gif:
         sim += ["-p", "render_hz:=0.0", "-p", "render_tile:=12"]  # a frame per step
     policy = ["-p", f"checkpoint:={args.checkpoint}", "-p", f"num_agents:={args.num_agents}"]
-    language = ["-p", f"checkpoint:={args.checkpoint}"]
+    language = ["-p", f"reader:={args.reader}"] if args.reader else []
     extra = {"sim": sim, "language": language, "policy": policy}
     for item in args.node_arg:
         name, _, param = item.partition(":")
@@ -164,6 +166,7 @@ class FleetRun:
         self.seen_errors: set[str] = set()
         self.sent_at = 0.0
         self.run_id: str | None = None
+        self.last_refusal: str | None = None
 
     # ------------------------------------------------------------------ signals
     def _on_signal(self, signum, frame) -> None:
@@ -280,7 +283,7 @@ class FleetRun:
             waiting = []
             if "sim" in names and endpoints("pub", rc.STATUS_TOPIC) < 1:
                 waiting.append("sim")
-            instruction_subs = ("sim" in names) + ("language" in names)
+            instruction_subs = int("language" in names)  # the only reader of instruction text
             if node.instruction_pub.get_subscription_count() < instruction_subs:
                 waiting.append("instruction subscribers")
             if "policy" in names:
@@ -341,6 +344,11 @@ class FleetRun:
             if self.run_id is not None:
                 print("the sim restarted: a new episode", flush=True)
             self.run_id = status.get("run_id")
+        refusal = status.get("refusal")
+        if isinstance(refusal, dict) and refusal.get("id") != self.last_refusal:
+            self.last_refusal = refusal.get("id")
+            print(f"refused {str(refusal.get('instruction'))[:80]!r}: {refusal.get('reason')}",
+                  flush=True)
         err = status.get("error")
         if err and err not in self.seen_errors and len(self.seen_errors) < 100:
             self.seen_errors.add(err)

@@ -78,6 +78,13 @@ def start_sim(namespace: str, **params) -> NodeProcess:
     return NodeProcess("findshape_sim.sim_node", namespace, base)
 
 
+def start_language(namespace: str, **params) -> NodeProcess:
+    """The language node with the shipped reader: the only reader of instruction text."""
+    base = {"log_period": 0.2}
+    base.update(params)
+    return NodeProcess("findshape_language.language_node", namespace, base)
+
+
 def assert_clean_exit(code: int, out: str) -> None:
     assert code == 0, out[-3000:]
     assert "Traceback" not in out, out[-3000:]

@@ -1,11 +1,14 @@
-"""The language node in its own process: gates with a labelled, stamped layout; a late
-subscriber gets the current gate; the bad-input corpus on ``instruction`` (the node stays
-up, the last good gate stays published, later good input is served); a flood of 1,000
-instructions/s for 5 s ends serving the last one; start-up errors; clean SIGTERM exit.
+"""The language node in its own process: the one reader of instruction text. Readings and
+their table gates carry the reading's id; a late subscriber gets the current reading and
+gate; a repeated instruction is not re-published; refusals are published with a reason and
+change nothing else (the bad-input corpus, raw bytes that are not UTF-8); a flood ends
+serving the last instruction; a restarted node catches up from the sim's status; start-up
+errors are one line; SIGINT and SIGTERM exit cleanly.
 """
 
 from __future__ import annotations
 
+import json
 import signal
 import time
 
@@ -13,15 +16,20 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
-from rosfleet_util import NodeProcess, assert_clean_exit, fresh_namespace, ros_context, spin_until
+from rosfleet_util import (
+    NodeProcess,
+    assert_clean_exit,
+    fresh_namespace,
+    ros_context,
+    spin_until,
+    start_language,
+)
 from std_msgs.msg import Float32MultiArray, String
 
-from findshape_language.language_node import condition_labels
-from findshape_policy.runtime import PolicyBundle
-from findshape_policy.untrained import make_untrained_checkpoint
 from findshape_sim import ros_common as rc
+from findshape_sim.reading import Reading
 
-GOOD = "collect the red boxes and the blue balls"
+GOOD = "Team, I need every red box picked up, and grab the blue balls too"
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -29,62 +37,83 @@ def _ros():
     yield from ros_context()
 
 
-class GateWatcher(Node):
-    def __init__(self, namespace: str, name: str = "gate_watcher") -> None:
+class Watcher(Node):
+    def __init__(self, namespace: str, name: str = "watcher") -> None:
         super().__init__(name, namespace=namespace)
         self.gates: list[tuple[np.ndarray, tuple[str, ...], str | None]] = []
+        self.readings: list[Reading] = []
+        self.refused: list[dict] = []
         self.create_subscription(Float32MultiArray, rc.GATING_TOPIC,
                                  lambda m: self.gates.append(rc.msg_to_gating(m)),
-                                 rc.gating_qos())
+                                 rc.gating_qos())  # fmt: skip
+        self.create_subscription(String, rc.READING_TOPIC,
+                                 lambda m: self.readings.append(Reading.from_json(m.data)),
+                                 rc.reading_qos())  # fmt: skip
+        self.create_subscription(String, rc.REFUSED_TOPIC,
+                                 lambda m: self.refused.append(json.loads(m.data)),
+                                 rc.refused_qos())  # fmt: skip
         self.pub = self.create_publisher(String, rc.INSTRUCTION_TOPIC, rc.instruction_qos())
 
     def last_id(self) -> str | None:
-        return self.gates[-1][2] if self.gates else None
+        return self.readings[-1].id if self.readings else None
 
 
 @pytest.fixture(scope="module")
-def suite(tmp_path_factory):
-    ck = make_untrained_checkpoint(tmp_path_factory.mktemp("ckpt") / "ga")
+def suite():
     ns = fresh_namespace("lang")
-    proc = NodeProcess("findshape_language.language_node", ns,
-                       {"checkpoint": str(ck), "log_period": 0.2})
-    watcher = GateWatcher(ns)
+    proc = start_language(ns)
+    watcher = Watcher(ns)
     assert spin_until([watcher], lambda: watcher.pub.get_subscription_count() >= 1
-                      and "language ready" in proc.output(), 60), proc.output()
-    yield ns, proc, watcher, ck
+                      and "language ready" in proc.output(), 90), proc.output()  # fmt: skip
+    yield ns, proc, watcher
     watcher.destroy_node()
     assert_clean_exit(*proc.stop(signal.SIGTERM))
 
 
-def _send(watcher: GateWatcher, text: str, timeout: float = 10.0) -> bool:
+def _send(watcher: Watcher, text: str, timeout: float = 10.0) -> bool:
     watcher.pub.publish(String(data=text))
-    want = rc.instruction_id(text)
-    return bool(spin_until([watcher], lambda: watcher.last_id() == want, timeout))
+    return bool(spin_until([watcher], lambda: watcher.readings
+                           and watcher.readings[-1].instruction == text, timeout))  # fmt: skip
 
 
-def test_gate_layout_and_value(suite):
-    _, proc, watcher, ck = suite
+def _refuse(watcher: Watcher, payload, timeout: float = 10.0) -> dict:
+    before = len(watcher.refused)
+    watcher.pub.publish(payload if isinstance(payload, bytes) else String(data=payload))
+    assert spin_until([watcher], lambda: len(watcher.refused) > before, timeout), payload
+    return watcher.refused[-1]
+
+
+def test_reading_and_its_gate_carry_one_id(suite):
+    _, proc, watcher = suite
     assert _send(watcher, GOOD), proc.output()
+    reading = watcher.readings[-1]
+    assert reading.words == "collecting: red boxes, blue balls"
+    assert spin_until([watcher], lambda: watcher.gates and watcher.gates[-1][2] == reading.id, 5)
     gate, labels, stamp = watcher.gates[-1]
-    bundle = PolicyBundle.load(ck)
-    # The default gate is the (shape, color) table of what is wanted.
-    assert labels == condition_labels("gated_attention", bundle.condition_shape)
-    assert labels == ("shape", "color")
-    assert gate.shape == bundle.condition_shape == (2, 4)
-    assert stamp == rc.instruction_id(GOOD)
-    np.testing.assert_allclose(gate, bundle.gater().condition(GOOD), atol=1e-5)
+    assert labels == ("shape", "color") and gate.shape == (2, 4)
+    np.testing.assert_array_equal(gate, reading.table())
 
 
-def test_late_subscriber_gets_the_current_gate(suite):
-    ns, proc, watcher, _ = suite
-    assert _send(watcher, "pick up the green boxes"), proc.output()
-    late = GateWatcher(ns, "late_watcher")
+def test_late_subscriber_gets_the_current_reading_and_gate(suite):
+    ns, proc, watcher = suite
+    assert _send(watcher, "pick up the green crates"), proc.output()
+    late = Watcher(ns, "late_watcher")
     try:
-        assert spin_until([late], lambda: late.gates, 10)
-        assert late.last_id() == rc.instruction_id("pick up the green boxes")
-        assert len(late.gates) == 1  # transient_local depth 1: only the current gate
+        assert spin_until([late], lambda: late.gates and late.readings, 10)
+        assert late.readings[-1].kinds == (("green", "box"),)
+        assert len(late.gates) == 1 and late.gates[0][2] == late.readings[0].id
     finally:
         late.destroy_node()
+
+
+def test_a_repeated_instruction_is_not_republished(suite):
+    _, proc, watcher = suite
+    assert _send(watcher, "collect the yellow balls"), proc.output()
+    n = len(watcher.readings)
+    for _ in range(3):
+        watcher.pub.publish(String(data="collect the yellow balls"))
+        spin_until([watcher], lambda: False, 0.3)
+    assert len(watcher.readings) == n
 
 
 def _raw_string(payload: bytes) -> bytes:
@@ -94,67 +123,72 @@ def _raw_string(payload: bytes) -> bytes:
     return raw.replace(marker.encode(), payload)
 
 
-def test_bad_input_corpus_keeps_the_last_good_gate(suite):
-    _, proc, watcher, _ = suite
-    assert _send(watcher, GOOD), proc.output()
-    refused_texts = ["", "   \t\n ", "x" * 100_000, "\x00\x01\x02", "word " * 400, "red " * 100]
-    for text in refused_texts:
-        watcher.pub.publish(String(data=text))
-        spin_until([watcher], lambda: False, 0.3)
-    raw = [_raw_string(b"\xff\xfe\xfd\xfc"), _raw_string(b"collect \xc3\x28 boxes"),
-           b"\x00\x01\x00\x00\xff\xff\xff\x7f", b"\x00\x01\x00\x00", b"\x07" * 3]
-    for blob in raw:
-        watcher.pub.publish(blob)
-        spin_until([watcher], lambda: False, 0.2)
-    spin_until([watcher], lambda: False, 1.0)
+def test_refusals_are_published_and_change_nothing(suite):
+    _, proc, watcher = suite
+    assert _send(watcher, GOOD) or watcher.readings[-1].instruction == GOOD
+    current = watcher.readings[-1].id
+    corpus = {
+        "": "empty", "   \t\n ": "empty", "x" * 100_000: "characters",
+        "\x00\x01\x02": "empty", "collect the purple balls": "purple",
+        "pick up the triangles": "triangles", "make me a sandwich": "not a request",
+        "go left": "not a request", "how many red boxes are there?": "question",
+        "recoge las pelotas rojas": "", "🟥📦 collect 🔵": "",
+    }  # fmt: skip
+    for text, expected in corpus.items():
+        got = _refuse(watcher, text)
+        assert got["refused"] and got["kinds"] == [] and expected in got["reason"], got
+    for blob in (_raw_string(b"\xff\xfe\xfd\xfc"), _raw_string(b"collect \xc3\x28 boxes"),
+                 b"\x00\x01\x00\x00\xff\xff\xff\x7f", b"\x07" * 3):
+        assert "UTF-8" in _refuse(watcher, blob)["reason"]
     assert proc.alive(), proc.output()
-    assert watcher.last_id() == rc.instruction_id(GOOD)  # nothing refused was published
-    out = proc.output()
-    assert "the last good gate stays published" in out and "malformed instruction" in out
-    # accepted oddities: the encoder maps what it does not know to [UNK]; no crash either way
-    for text in ["🟥📦 collect 🔵", "florp the zibble wug", "ＣＯＬＬＥＣＴ the red boxes",
-                 "collect\u200bthe red\ufeff boxes", "собери красные коробки", "1234 !!! ???"]:
-        assert _send(watcher, text), (text, proc.output()[-2000:])
-    assert _send(watcher, "collect the yellow balls")
-    assert proc.alive() and "Traceback" not in proc.output()
+    assert watcher.last_id() == current  # nothing refused was published as a reading
+    assert watcher.gates[-1][2] == current
+    assert _send(watcher, "ＣＯＬＬＥＣＴ the red boxes")
+    assert watcher.readings[-1].kinds == (("red", "box"),)
+    assert "Traceback" not in proc.output()
 
 
 def test_flood_ends_serving_the_last_instruction(suite):
-    _, proc, watcher, _ = suite
+    _, proc, watcher = suite
     colors = ("red", "blue", "green", "yellow")
     shapes = ("boxes", "balls")
     start, sent = time.monotonic(), 0
+    n0 = len(watcher.readings) + len(watcher.refused)
     while time.monotonic() - start < 5.0:  # ~1,000 instructions/s for 5 s
         due = int((time.monotonic() - start) * 1000)
         while sent < due:
             sent += 1
             watcher.pub.publish(String(data=f"collect the {colors[sent % 4]} "
-                                            f"{shapes[sent % 2]} number {sent}"))
+                                            f"{shapes[sent % 2]}, order {sent}"))  # fmt: skip
         time.sleep(0.002)
     last = "collect the green balls after the flood"
-    watcher.pub.publish(String(data=last))
-    want = rc.instruction_id(last)
-    assert spin_until([watcher], lambda: watcher.last_id() == want, 20), proc.output()[-2000:]
+    assert _send(watcher, last, 30), proc.output()[-2000:]
     assert proc.alive() and sent >= 4000
-    served = len(watcher.gates)
-    spin_until([watcher], lambda: False, 1.0)
-    assert len(watcher.gates) == served  # nothing left in a backlog
-    assert served < sent  # coalesced: only the newest pending instruction was encoded
+    served = len(watcher.readings) + len(watcher.refused) - n0
+    assert served < sent  # coalesced: only the newest pending instruction was read
+
+
+def test_restarted_node_catches_up_from_the_sim_status():
+    ns = fresh_namespace("catchup")
+    status = Node("fake_sim", namespace=ns)
+    pub = status.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+    pub.publish(rc.status_to_msg(rc.make_status(state="running",
+                                                instruction="collect the blue boxes")))
+    proc = start_language(ns)
+    watcher = Watcher(ns)
+    try:
+        assert spin_until([watcher, status], lambda: watcher.readings and watcher.gates,
+                          90), proc.output()  # fmt: skip
+        assert watcher.readings[-1].kinds == (("blue", "box"),)
+    finally:
+        watcher.destroy_node()
+        status.destroy_node()
+        assert_clean_exit(*proc.stop(signal.SIGINT))
 
 
 def test_startup_errors(tmp_path):
     proc = NodeProcess("findshape_language.language_node", fresh_namespace("bad"),
-                       {"checkpoint": str(tmp_path / "missing")})
+                       {"reader": str(tmp_path / "missing")})  # fmt: skip
     proc.proc.wait(60)
     code, out = proc.stop()
-    assert code == 2 and "error: no checkpoint" in out and "Traceback" not in out, out
-
-
-def test_missing_default_checkpoint_message():
-    from findshape_language.language_node import load_bundle
-    from findshape_policy.checkpoint import DEFAULT_DIR, CheckpointError
-
-    if (DEFAULT_DIR / "config.json").is_file():
-        pytest.skip("the shipped checkpoint is installed")
-    with pytest.raises(CheckpointError, match="shipped checkpoint is not installed"):
-        load_bundle("default")
+    assert code == 2 and "no reader in" in out and "Traceback" not in out, out

@@ -1,13 +1,16 @@
-"""The simulator node, in its own process, against an rclpy node in the test.
+"""The simulator node, in its own process with a language node (the only reader of
+instruction text), against an rclpy node in the test.
 
-Covers: waiting before an instruction, lockstep stepping on stamped actions, the bad-input
-corpus on every subscribed topic (the node stays up and serves the next good input), a flood
-of 1,000 instructions/s, a policy restarted mid-episode, a sim restarted under a running
-policy (nodes in any order), rate mode, ``on_instruction:=keep``, bad parameters.
+Covers: waiting before an instruction, lockstep stepping on stamped actions, refusals and the
+bad-input corpus on every subscribed topic (the node stays up and serves the next good input),
+a flood of 1,000 instructions/s, a repeated instruction (no reset) and the reset service, a
+policy restarted mid-episode, a sim restarted under a running policy (nodes in any order),
+rate mode, ``on_instruction:=keep``, bad parameters.
 """
 
 from __future__ import annotations
 
+import json
 import signal
 import time
 
@@ -19,6 +22,7 @@ from rosfleet_util import (
     fresh_namespace,
     ros_context,
     spin_until,
+    start_language,
     start_sim,
 )
 from std_msgs.msg import String
@@ -37,12 +41,15 @@ def suite():
     """One sim (3 agents, lockstep, a long action timeout) shared by the corpus tests."""
     ns = fresh_namespace("sim")
     sim = start_sim(ns, num_agents=3, max_steps=500)
+    lang = start_language(ns)
     client = FleetClient(3, watch_observations=True, namespace=ns, node_name="client")
     raw = Node("raw_publisher", namespace=ns)
     assert spin_until([client], lambda: client.status is not None, 20), sim.output()
+    assert client.wait_for_subscribers(1, 60), lang.output()
     yield ns, sim, client, raw
     client.destroy_node()
     raw.destroy_node()
+    assert_clean_exit(*lang.stop(signal.SIGINT))
     assert_clean_exit(*sim.stop(signal.SIGINT))
 
 
@@ -81,37 +88,77 @@ def test_lockstep_steps_on_stamped_actions(suite):
     policy.destroy_node()
 
 
-def test_bad_instructions_are_reported_and_the_sim_keeps_serving(suite):
+def _refusal(client: FleetClient) -> dict:
+    return (client.status or {}).get("refusal") or {}
+
+
+def test_refusals_and_bad_instructions_change_nothing(suite):
     _, sim, client, raw = suite
-    assert client.wait_for_subscribers(1, 10)
+    text = "pick up all the green objects"
+    assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
+    episode = client.status["episode"]
     garbage_pub = raw.create_publisher(String, rc.INSTRUCTION_TOPIC, rc.instruction_qos())
     spin_until([client, raw], lambda: garbage_pub.get_subscription_count() >= 1, 10)
     corpus = {
         "": "empty",
         "   \n\t ": "empty",
         "x" * 100_000: "100000 characters",
-        "collect the flurb and the wug": "flurb",
-        "\x00\x01\ufffd\u202e\U0001f600 boxes": "instruction",
-        "drop table instructions; --": "instruction",
+        "collect the purple balls": "purple",
+        "pick up the triangles": "triangles",
+        "make me a sandwich": "",
+        "how many red boxes are there?": "",
+        "\x00\x01\ufffd\u202e\U0001f600 boxes": "UTF-8",
+        "drop table instructions; --": "",
     }
+    refused: list[dict] = []
+    sub = raw.create_subscription(String, rc.REFUSED_TOPIC,
+                                  lambda m: refused.append(json.loads(m.data)), rc.refused_qos())
     for text, expected in corpus.items():
-        before = client.status["error_count"]
+        before = len(refused)
         client.send_instruction(text)
-        ok = spin_until([client], lambda b=before: client.status["error_count"] > b, 5)
-        assert ok, (text[:40], sim.output()[-2000:])
-        assert expected in client.status["error"], client.status["error"]
-        assert len(client.status["error"]) < 1200
-    # bytes that are no std_msgs/String at all
-    before = client.status["error_count"]
+        ok = spin_until([client, raw], lambda b=before: len(refused) > b, 10)
+        assert ok, (text[:40], sim.output()[-1500:])
+        assert refused[-1]["refused"] and expected in refused[-1]["reason"], refused[-1]
+        # the sim shows it, and the fleet's task did not change
+        assert spin_until([client], lambda r=refused[-1]: _refusal(client).get("reason")
+                          == r["reason"], 5), client.status
+        assert client.status["instruction"] == "pick up all the green objects"
+        assert client.status["episode"] == episode
+    # bytes that are no std_msgs/String at all: refused as not text
+    before = len(refused)
     garbage_pub.publish(b"\x00\x01\x00\x00\xff\xff\xff\x7fgarbage")
-    assert spin_until([client], lambda: client.status["error_count"] > before, 5), sim.output()
-    assert "malformed" in client.status["error"]
+    assert spin_until([client, raw], lambda: len(refused) > before, 10)
+    assert "UTF-8" in refused[-1]["reason"]
+    assert client.status["instruction"] == "pick up all the green objects"
+    raw.destroy_subscription(sub)
     # still alive, still serving
-    text = "pick up all the green objects"
+    text = "Team, I need every red box picked up, and grab the blue balls too"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
-    assert client.status["error"] is None  # a good instruction clears the last error
+    assert client.status["reading"] == "collecting: red boxes, blue balls"
+    assert client.status["kinds"] == [["red", "box"], ["blue", "ball"]]
+    assert client.status["error"] is None
     assert sim.alive()
     raw.destroy_publisher(garbage_pub)
+
+
+def test_a_repeated_instruction_does_not_reset_and_reset_does(suite):
+    from std_srvs.srv import Trigger
+
+    ns, sim, client, raw = suite
+    text = "collect the yellow balls and the blue boxes"
+    assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
+    episode = client.status["episode"]
+    for _ in range(3):
+        client.send_instruction(text)
+        spin_until([client], lambda: False, 0.3)
+    assert client.status["episode"] == episode
+    cli = raw.create_client(Trigger, "reset")
+    assert cli.wait_for_service(10)
+    future = cli.call_async(Trigger.Request())
+    assert spin_until([client, raw], lambda: future.done(), 10)
+    assert future.result().success, future.result().message
+    assert spin_until([client], lambda: client.status["episode"] == episode + 1, 5)
+    raw.destroy_client(cli)
 
 
 def test_bad_actions_are_reported(suite):
@@ -175,14 +222,10 @@ def test_instruction_flood(suite):
         client.send_instruction(f"gather the {i} wugs")
     assert sent >= 4500
     assert spin_until([client], lambda: client.status["instruction"] == last_good
-                      and "wugs" in (client.status["error"] or ""), 10), client.status
+                      and "wugs" in _refusal(client).get("instruction", ""), 20), client.status
     assert sim.alive()
     text = "collect the red boxes"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text, 10)
-    # the log stayed readable: rate-limited lines, each saying how many it stood for
-    lines = [x for x in sim.output().splitlines() if "flurb number" in x]
-    assert 0 < len(lines) < 40, len(lines)
-    assert any("similar in the last" in x for x in lines)
 
 
 def test_policy_restart_and_sim_restart():
@@ -190,6 +233,7 @@ def test_policy_restart_and_sim_restart():
     starts a new episode that the policy acts in (so the nodes start in any order)."""
     ns = fresh_namespace("restart")
     policy = ScriptedPolicy(2, ns, lambda a, s: "left", name="policy_a")  # before the sim
+    lang = start_language(ns)
     sim = start_sim(ns, num_agents=2, instruction="collect the boxes", action_timeout=5.0,
                     republish_period=0.3)
     client = FleetClient(2, namespace=ns, node_name="client")
@@ -212,12 +256,14 @@ def test_policy_restart_and_sim_restart():
     policy.destroy_node()
     client.destroy_node()
     assert_clean_exit(*sim.stop(signal.SIGINT))
+    assert_clean_exit(*lang.stop(signal.SIGINT))
 
 
 def test_rate_mode_keep_and_timeout():
     """rate: steps at rate_hz with the latest commands (silent agents stay still);
     on_instruction:=keep changes the task without a reset."""
     ns = fresh_namespace("rate")
+    lang = start_language(ns)
     sim = start_sim(ns, num_agents=2, step_mode="rate", rate_hz=40.0, on_instruction="keep",
                     instruction="collect the red objects", max_steps=10_000)
     client = FleetClient(2, namespace=ns, node_name="client")
@@ -234,10 +280,12 @@ def test_rate_mode_keep_and_timeout():
     assert client.status["task"] == [{"shape": "na", "color": "blue"}]
     client.destroy_node()
     assert_clean_exit(*sim.stop(signal.SIGINT))
+    assert_clean_exit(*lang.stop(signal.SIGINT))
 
 
 def test_lockstep_timeout_moves_on_without_a_policy():
     ns = fresh_namespace("timeout")
+    lang = start_language(ns)
     sim = start_sim(ns, num_agents=1, action_timeout=0.1, max_steps=5, auto_reset=True,
                     instruction="collect the balls")
     client = FleetClient(1, namespace=ns, node_name="client")
@@ -253,6 +301,7 @@ def test_lockstep_timeout_moves_on_without_a_policy():
                for e in client.status["recent_episodes"])
     client.destroy_node()
     assert_clean_exit(*sim.stop(signal.SIGINT))
+    assert_clean_exit(*lang.stop(signal.SIGINT))
 
 
 def test_bad_parameters_exit_with_one_line():

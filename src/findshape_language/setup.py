@@ -6,11 +6,11 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     description=(
-        "Instruction grammar, text encoder and the gating module that conditions the Find"
-        "Shape policy; the language node."
+        "The FindShape reader (instruction text -> a task or a refusal), its text encoder, "
+        "the gating modules; the language node."
     ),
     packages=find_packages(exclude=["test"]),
-    package_data={PACKAGE: ["data/*"]},
+    package_data={PACKAGE: ["data/*", "data/reader/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

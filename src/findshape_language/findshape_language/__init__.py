@@ -1,4 +1,5 @@
-"""Language side of FindShape Fleet: text encoder, embedding cache, the gating module.
+"""Language side of FindShape Fleet: the reader (text -> a Reading: a task or a refusal),
+its text encoder and word tagger, and the gating modules the policy trains with.
 
 Importing this package does not import torch or transformers; each name loads its submodule
 on first access (``from findshape_language import TextEncoder`` imports torch then).
@@ -22,6 +23,8 @@ _EXPORTS = {
     "GatingModule": "gating",
     "masked_mean": "gating",
     "InstructionGater": "pipeline",
+    "Reader": "reader",
+    "load_reader": "reader",
     "InstructionError": "grammar",
     "Task": "grammar",
     "parse_instruction": "grammar",

@@ -1,185 +1,99 @@
-"""The language node: instruction text -> the policy's gate, computed once per instruction.
+"""The language node: the one place where instruction text is read.
 
-    python -m findshape_language.language_node --ros-args -r __ns:=/fleet \\
-        -p checkpoint:=default
+    python -m findshape_language.language_node --ros-args -r __ns:=/fleet
 
-Subscribes ``instruction`` (std_msgs/String) and publishes ``gating`` (std_msgs/
-Float32MultiArray, reliable + transient_local, depth 1: a policy node started later still
-gets the current gate). The gate comes from the checkpoint's own gating weights and text
-encoder (``PolicyBundle.gater()``), so it is exactly what the policy was trained with.
+Subscribes ``instruction`` (std_msgs/String, what ``ros2 topic pub`` sends). For each new
+instruction the reader (``findshape_language.reader``) returns a reading, and the node
+publishes:
 
-Gating message layout, outermost dim first::
+- an accepted reading on ``reading`` (std_msgs/String, JSON of ``Reading.to_dict``; reliable,
+  transient_local, depth 1: a sim or policy (re)started later catches up) and its table gate
+  on ``gating`` (std_msgs/Float32MultiArray, dims ``stamp/<reading id>`` x ``shape`` (2) x
+  ``color`` (4); same QoS). The sim scores the reading's task; the policy acts on the gate.
+- a refusal on ``refused`` (std_msgs/String, the same JSON with ``refused: true`` and a
+  ``reason``; reliable, volatile, depth 10). A refusal changes nothing else: the current
+  reading and gate stay on their topics.
 
-    dim[0]  label "stamp/<instruction id>"  size 1      (ros_common.instruction_id(text))
-    dim[1:] labels condition_labels(...)    the checkpoint's condition_shape
-            gated_attention: ("feature",) (K,)   paper: ("row", "col", "channel") (V, V, C*A)
-            concat: ("embedding",) (E,)          blind: ("feature",) (0,)
-
-The stamp names the instruction the gate was computed from, with the same id the sim puts
-in its status (``instruction_id``), so the policy node can tell a new gate from a repeat
-and which gate belongs to the instruction the sim is running.
-
-Instructions are coalesced: the subscription only keeps the newest text and a worker
-thread encodes whatever is newest when it is free, so a flood (1,000 messages/s) costs one
-encoder run at a time and the node ends up serving the last instruction. Text the node or
-the encoder refuses (empty, over ``max_chars``, over the encoder's token limit, not UTF-8:
-bytes that rclpy decoded to U+FFFD) gets a rate-limited log line and nothing is published,
-so the last good gate stays the one on the topic. Unknown words, emoji and other scripts are
-encoded (the tokenizer maps them to [UNK]); whether the sim can use an instruction is the
-sim's business, and the policy node follows the sim status's instruction id.
+The same instruction again (same id) is not re-published: repeating ``ros2 topic pub`` at
+1 Hz does not restart anything. Instructions are coalesced: the subscription keeps only the
+newest text and a worker thread reads whatever is newest when it is free, so a flood costs
+one reading at a time and the node ends up serving the last instruction. Bad input (not
+UTF-8, empty, too long, other languages, nonsense) is a refusal with a reason, and the node
+serves the next instruction.
 """
 
 from __future__ import annotations
 
-import contextlib
-import math
 import threading
 import time
-from collections.abc import Sequence
 
-import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float32MultiArray, String
 
 from findshape_sim import ros_common as rc
 
-
-# ----------------------------------------------------------------------------- shared helpers
-def condition_labels(variant: str, shape: Sequence[int]) -> tuple[str, ...]:
-    """Dim labels of a gating message for a checkpoint's variant and condition shape."""
-    if len(shape) == 3:
-        return ("row", "col", "channel")
-    if len(shape) == 1:
-        return ("embedding",) if variant == "concat" else ("feature",)
-    if len(shape) == 2:
-        return ("shape", "color")
-    return tuple(f"dim{i}" for i in range(len(shape)))
+TABLE_LABELS = ("shape", "color")
 
 
-def int_param(desc: str, lo: int, hi: int, read_only: bool = True) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER, description=desc, read_only=read_only,
-        integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)],
-    )
-
-
-def float_param(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE, description=desc, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)],
-    )
-
-
-def str_param(desc: str) -> ParameterDescriptor:
-    return ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=desc,
-                               read_only=True)
-
-
-def bool_param(desc: str) -> ParameterDescriptor:
-    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc,
-                               read_only=True)
-
-
-def set_torch_threads(threads: int) -> None:
-    """One intra-op thread by default: on a shared machine torch's pool of spinning threads
-    makes a sub-millisecond forward pass cost tens of milliseconds."""
-    import torch
-
-    torch.set_num_threads(int(threads))
-    # RuntimeError: already set, or parallel work already ran in this process
-    with contextlib.suppress(RuntimeError):
-        torch.set_num_interop_threads(int(threads))
-
-
-def load_bundle(checkpoint: str):
-    """``PolicyBundle.load`` with a start-up error (``ValueError``: one line, exit 2) when the
-    shipped checkpoint is missing."""
-    from findshape_policy.checkpoint import DEFAULT_DIR, CheckpointError
-    from findshape_policy.runtime import PolicyBundle
-
-    try:
-        return PolicyBundle.load(checkpoint or "default")
-    except CheckpointError:
-        if checkpoint in ("", "default") and not (DEFAULT_DIR / "config.json").is_file():
-            raise CheckpointError(
-                f"the shipped checkpoint is not installed ({DEFAULT_DIR} is missing); pass "
-                "-p checkpoint:=PATH (a folder with model.safetensors and config.json; "
-                "findshape_policy.untrained.make_untrained_checkpoint makes one for wiring)"
-            ) from None
-        raise
-
-
-# ----------------------------------------------------------------------------- the node
 class LanguageNode(Node):
-    """Serves ``gating`` for each instruction on ``instruction`` (see the module doc)."""
+    """Serves ``reading``/``gating``/``refused`` for each instruction (see the module doc)."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("language", **kwargs)
         p = self.declare_parameter
-        p("checkpoint", "default", str_param("policy checkpoint folder whose gating weights "
-                                             "and encoder are served, or 'default'"))
-        p("encoder", "", str_param("text encoder override ('' = the checkpoint's own; "
-                                   "'default', 'tiny-random-bert-<seed>', a path or HF name)"))
-        p("cache_size", 1024, int_param("distinct instructions whose gates are kept",
-                                        1, 1_000_000))
+        p("reader", "", rc.str_param("reader folder ('' = the shipped reader)"))
+        p("encoder", "", rc.str_param("text encoder override ('' = the reader's own; a Hugging "
+                                      "Face name or a local path)"))
+        p("cache_size", 1024, rc.int_param("distinct instructions whose readings are kept",
+                                           1, 1_000_000))
         p("max_chars", rc.MAX_INSTRUCTION_CHARS,
-          int_param("longer instructions are refused before encoding", 1, 1_000_000))
-        p("threads", 1, int_param("torch threads (1 suits a shared machine)", 1, 256))
-        p("log_period", 2.0, float_param("seconds between repeated log lines about bad input",
-                                         0.0, 3600.0))
+          rc.int_param("longer instructions are refused before reading", 1, 100_000))
+        p("threads", 1, rc.int_param("torch threads (1 suits a shared machine)", 1, 256))
+        p("log_period", 2.0, rc.float_param("seconds between repeated log lines about bad "
+                                            "input", 0.0, 3600.0, read_only=True))
         g = self._param
-        set_torch_threads(g("threads"))
         self.max_chars = int(g("max_chars"))
         self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
 
-        from findshape_language.text import EncoderNotFoundError
-        from findshape_policy.agent import make_encoder
-        from findshape_policy.runtime import InstructionConditioner
+        from findshape_language.reader import load_reader
 
-        self.bundle = load_bundle(g("checkpoint"))
-        spec = g("encoder") or self.bundle.checkpoint.encoder
         try:
-            encoder = make_encoder(spec, self.bundle.checkpoint.encoder_features)
-        except EncoderNotFoundError as e:
+            self.reader = load_reader(g("reader") or None, g("encoder") or None,
+                                      threads=g("threads"))  # fmt: skip
+        except (OSError, RuntimeError) as e:
             raise ValueError(str(e)) from None
-        if self.bundle.config.variant != "blind" and encoder.dim != self.bundle.config.text_dim:
-            raise ValueError(f"encoder {spec!r} has width {encoder.dim}; checkpoint "
-                             f"{self.bundle.checkpoint.path} expects {self.bundle.config.text_dim}")
-        self.gater = InstructionConditioner(self.bundle, encoder, cache_size=g("cache_size"))
-        self.shape = tuple(self.bundle.condition_shape)
-        self.labels = condition_labels(self.bundle.config.variant, self.shape)
-        self.gater.condition("collect the red boxes")  # warm up torch and the encoder
+        self.reader.cache_size = int(g("cache_size"))
+        self.reader.read("collect the red boxes")  # warm up torch and the encoder
 
         # counters (tests and tools read them)
         self.received = 0
         self.served = 0
         self.refused = 0
-        self.last_instruction: str | None = None
-        self.last_id: str | None = None
+        self.current = None  # the last accepted Reading
 
-        self.pub = self.create_publisher(Float32MultiArray, rc.GATING_TOPIC, rc.gating_qos())
+        self.reading_pub = self.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
+        self.refused_pub = self.create_publisher(String, rc.REFUSED_TOPIC, rc.refused_qos())
+        self.gating_pub = self.create_publisher(Float32MultiArray, rc.GATING_TOPIC,
+                                                rc.gating_qos())  # fmt: skip
         # raw: a message that does not decode must not raise inside the executor
         self.create_subscription(String, rc.INSTRUCTION_TOPIC, self._on_instruction_raw,
-                                 rc.instruction_qos(), raw=True)
+                                 rc.instruction_qos(), raw=True)  # fmt: skip
+        # a restarted language node catches up from the sim's status
+        self.create_subscription(String, rc.STATUS_TOPIC, self._on_status_raw,
+                                 rc.status_qos(), raw=True)  # fmt: skip
+        # a timer wakes the executor's wait set, so a signal is noticed at once
+        self.create_timer(0.2, lambda: None)
         self._lock = threading.Lock()
         self._pending: str | None = None
         self._busy = False
         self._wake = threading.Event()
         self._stop = threading.Event()
-        self._worker = threading.Thread(target=self._work, name="language-encoder", daemon=True)
+        self._worker = threading.Thread(target=self._work, name="language-reader", daemon=True)
         self._worker.start()
         self.get_logger().info(
-            f"language ready: checkpoint {self.bundle.checkpoint.path} "
-            f"({self.bundle.config.variant}), encoder {encoder.name_or_path}, gate "
-            f"{dict(zip(self.labels, self.shape, strict=True))} on "
-            f"{self.resolve_topic_name(rc.GATING_TOPIC)}"
+            f"language ready: reader {self.reader.config_dict()['encoder']['name_or_path']}, "
+            f"readings on {self.resolve_topic_name(rc.READING_TOPIC)}"
         )
 
     def _param(self, name: str):
@@ -190,14 +104,28 @@ class LanguageNode(Node):
         try:
             text = deserialize_message(raw, String).data
         except Exception:  # not UTF-8, or not a String at all
-            self.refused += 1
-            self.rlog.warn("instruction", f"malformed instruction message ({len(raw)} bytes) "
-                           "is not a UTF-8 std_msgs/String; ignored")
-            return
+            text = "\ufffd"  # read as what it is: not text
         with self._lock:
             self.received += 1
             self._pending = text
             self._wake.set()
+
+    def _on_status_raw(self, raw: bytes) -> None:
+        """Until this node has served a reading, the sim's current instruction (if any) is
+        read again and published, so a restarted language node restores the latched
+        reading and gate that died with its predecessor."""
+        if self.current is not None or self._pending is not None:
+            return
+        try:
+            status = rc.msg_to_status(deserialize_message(raw, String))
+            text = status.get("instruction") if isinstance(status, dict) else None
+        except Exception:
+            return  # the sim's status is the sim's business; nothing to catch up from
+        if isinstance(text, str) and text:
+            with self._lock:
+                if self._pending is None:
+                    self._pending = text
+                    self._wake.set()
 
     def _work(self) -> None:
         while not self._stop.is_set():
@@ -212,47 +140,41 @@ class LanguageNode(Node):
             try:
                 self.serve(text)
             except Exception as e:  # keep serving whatever comes next
-                self.rlog.error("internal", f"internal error serving "
+                self.rlog.error("internal", f"internal error reading "
                                 f"{rc.clip_text(text, 40)}: {type(e).__name__}: {e}")
             finally:
                 with self._lock:
                     self._busy = False
 
     # ---------------------------------------------------------------- serving
-    def serve(self, text: str) -> bool:
-        """Compute and publish the gate of ``text``; False (and a log line) if refused."""
-        from findshape_language.text import InstructionTextError, normalize_instruction
+    def serve(self, text: str):
+        """Read ``text`` and publish the reading (or the refusal); returns the Reading."""
+        from findshape_sim.reading import Reading
 
         if len(text) > self.max_chars:
-            return self._refuse(f"instruction of {len(text)} characters refused (at most "
-                                f"{self.max_chars}): {rc.clip_text(text, 40)}")
-        if "\ufffd" in text:  # what rclpy makes of bytes that are not UTF-8
-            return self._refuse(f"instruction {rc.clip_text(text, 40)} is not valid UTF-8 "
-                                "(it holds U+FFFD replacement characters)")
-        try:
-            normalize_instruction(text)
-            gate = self.gater.condition(text)
-        except (InstructionTextError, ValueError) as e:
-            return self._refuse(f"cannot encode instruction {rc.clip_text(text, 60)}: {e}")
-        gate = np.asarray(gate, dtype=np.float32)
-        if gate.shape != self.shape or not np.isfinite(gate).all():
-            return self._refuse(f"the gate of {rc.clip_text(text, 40)} is not finite or "
-                                f"has shape {gate.shape} (expected {self.shape}); not served")
-        msg = rc.gating_to_msg(gate, self.labels, instruction=text)
-        self.pub.publish(msg)
+            reading = Reading(text[: self.max_chars], refusal=f"the instruction has "
+                              f"{len(text)} characters; at most {self.max_chars} are read")
+        else:
+            reading = self.reader.read(text)
+        if reading.refused:
+            self.refused += 1
+            self.refused_pub.publish(String(data=reading.to_json()))
+            self.rlog.warn("refused", f"refused {rc.clip_text(text, 60)}: {reading.refusal}")
+            return reading
+        if self.current is not None and reading.id == self.current.id:
+            self.rlog.info("repeat", f"{rc.clip_text(text, 40)} is the current instruction; "
+                           "nothing to do (the sim's reset service starts it over)")
+            return reading
+        self.current = reading
+        self.reading_pub.publish(String(data=reading.to_json()))
+        self.gating_pub.publish(rc.gating_to_msg(reading.table(), TABLE_LABELS,
+                                                 stamp=reading.id))  # fmt: skip
         self.served += 1
-        self.last_instruction, self.last_id = text, rc.instruction_id(text)
-        self.rlog.info("served", f"gate {self.last_id} for {rc.clip_text(text, 60)} "
-                       f"(mean {float(gate.mean()) if gate.size else math.nan:.3f})")
-        return True
-
-    def _refuse(self, message: str) -> bool:
-        self.refused += 1
-        self.rlog.warn("instruction", message + "; the last good gate stays published")
-        return False
+        self.get_logger().info(f"{rc.clip_text(text, 60)} -> {reading.words}")
+        return reading
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
-        """True once no instruction is waiting to be encoded (for tests)."""
+        """True once no instruction is waiting to be read (for tests)."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             with self._lock:

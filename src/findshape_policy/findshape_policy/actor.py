@@ -11,16 +11,42 @@ from .runtime import PolicyBundle
 
 
 class PolicyActor:
-    """Acts in a BatchedWorld from each world's instruction text alone (never its targets)."""
+    """Acts in a BatchedWorld from each world's instruction text alone (never its targets):
+    the reader reads the text once; a table policy acts on the reading's table, any other
+    variant on its own gate of the reading's plain sentence (``Reading.sentence``). A
+    refused instruction gives the policy nothing to look for (an all-zero condition)."""
 
-    def __init__(self, bundle: PolicyBundle, greedy: bool = False, seed: int = 0) -> None:
+    def __init__(self, bundle: PolicyBundle, greedy: bool = False, seed: int = 0,
+                 reader=None) -> None:  # fmt: skip
         self.bundle = bundle
         self.name = f"policy:{bundle.checkpoint.path}"
         self.greedy = greedy
         self.seed = seed
-        self.gater = bundle.gater()
+        if reader is None:
+            from findshape_language.reader import Reader
+
+            reader = Reader.load()
+        self.reader = reader
+        self.table = tuple(bundle.condition_shape) == (2, 4) and bundle.config.uses_table
+        self.gater = None if self.table else bundle.gater()
+        self.readings: dict[str, object] = {}  # instruction -> its Reading
         self.memory: torch.Tensor | None = None
         self.cond: torch.Tensor | None = None
+
+    def condition(self, text: str) -> np.ndarray:
+        reading = self.readings.get(text)
+        if reading is None:
+            reading = self.readings[text] = self.reader.read(text)
+        if reading.refused:
+            return np.zeros(self.bundle.condition_shape, dtype=np.float32)
+        if self.table:
+            return reading.table()
+        return self.gater.condition(reading.sentence())
+
+    @property
+    def refused(self) -> list[str]:
+        """Instructions the reader refused so far."""
+        return [t for t, r in self.readings.items() if r.refused]
 
     def _rows(self, worlds: np.ndarray, agents: int) -> np.ndarray:
         if self.bundle.config.variant == "paper":
@@ -30,7 +56,7 @@ class PolicyActor:
     def _set_condition(self, worlds: np.ndarray, world) -> None:
         for n in worlds:
             text = world.world_tasks[n].instruction
-            self.cond[n] = torch.from_numpy(self.gater.condition(text))
+            self.cond[n] = torch.from_numpy(self.condition(text))
 
     def start(self, world) -> None:
         shape = self.bundle.condition_shape

@@ -48,7 +48,7 @@ import re
 import struct
 import time
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
@@ -57,17 +57,15 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 from torch.nn.functional import conv2d, linear, relu
 
-from findshape_language.language_node import (
+from findshape_sim import ros_common as rc
+from findshape_sim.constants import COLORS, NUM_ACTIONS, SHAPES, STILL
+from findshape_sim.ros_common import (
     bool_param,
-    condition_labels,
     float_param,
     int_param,
-    load_bundle,
     set_torch_threads,
     str_param,
 )
-from findshape_sim import ros_common as rc
-from findshape_sim.constants import NUM_ACTIONS, STILL
 
 from .model import _ONEHOT_OFFSETS, ONEHOT_PLANES, FleetPolicy, wanted_plane
 from .runtime import FleetRuntime
@@ -123,6 +121,47 @@ def action_cdr(text: str) -> bytes:
     """A serialized std_msgs/String (publishing bytes skips rclpy's message conversion)."""
     data = text.encode()
     return _CDR_LE + _U32.pack(len(data) + 1) + data + b"\x00"
+
+
+def condition_labels(variant: str, shape: Sequence[int]) -> tuple[str, ...]:
+    """Dim labels of a gating message for a checkpoint's variant and condition shape."""
+    if len(shape) == 3:
+        return ("row", "col", "channel")
+    if len(shape) == 1:
+        return ("embedding",) if variant == "concat" else ("feature",)
+    if len(shape) == 2:
+        return ("shape", "color")
+    return tuple(f"dim{i}" for i in range(len(shape)))
+
+
+def load_bundle(checkpoint: str):
+    """``PolicyBundle.load`` with a start-up error (``ValueError``: one line, exit 2) when the
+    shipped checkpoint is missing."""
+    from .checkpoint import DEFAULT_DIR, CheckpointError
+    from .runtime import PolicyBundle
+
+    try:
+        return PolicyBundle.load(checkpoint or "default")
+    except CheckpointError:
+        if checkpoint in ("", "default") and not (DEFAULT_DIR / "config.json").is_file():
+            raise CheckpointError(
+                f"the shipped checkpoint is not installed ({DEFAULT_DIR} is missing); pass "
+                "-p checkpoint:=PATH (a folder with model.safetensors and config.json; "
+                "findshape_policy.untrained.make_untrained_checkpoint makes one for wiring)"
+            ) from None
+        raise
+
+
+TABLE_LABELS = ("shape", "color")
+
+
+def table_from_kinds(kinds) -> np.ndarray:
+    """[[colour, shape], ...] (a status's or a reading's kinds) -> the (shapes, colours) table
+    gate; ValueError for anything else."""
+    out = np.zeros((len(SHAPES), len(COLORS)), dtype=np.float32)
+    for c, s in kinds:
+        out[SHAPES.index(s), COLORS.index(c)] = 1.0
+    return out
 
 
 _STATUS_FIELD = {k: re.compile(rb'"' + k.encode() + rb'"\s*:\s*"([0-9a-fA-F]*)"')
@@ -289,6 +328,10 @@ class PolicyNode(Node):
         # raw subscriptions: bytes that do not decode must not raise inside the executor
         self.create_subscription(Float32MultiArray, rc.GATING_TOPIC, self._guard(self._on_gate),
                                  rc.gating_qos(), raw=True)
+        self.reads_text = self.needs_gate and self.gate_labels != TABLE_LABELS
+        if self.reads_text:  # a gate that reads text: from each reading's plain sentence
+            self.create_subscription(String, rc.READING_TOPIC, self._guard(self._on_reading),
+                                     rc.reading_qos(), raw=True)
         if self.follow_status:
             self.create_subscription(String, rc.STATUS_TOPIC, self._guard(self._on_status),
                                      rc.status_qos(), raw=True)
@@ -329,6 +372,8 @@ class PolicyNode(Node):
             self._bad("gate", f"gate ignored: not a usable Float32MultiArray "
                       f"({type(e).__name__}: {e})")
             return
+        if self.reads_text and labels == TABLE_LABELS:
+            return  # the language node's table; this policy conditions on the reading
         if arr.shape != self.gate_shape or labels != self.gate_labels:
             got = dict(zip(labels, arr.shape, strict=True))
             want = dict(zip(self.gate_labels, self.gate_shape, strict=True))
@@ -338,12 +383,26 @@ class PolicyNode(Node):
             self._bad("gate", "gate ignored: it holds NaN or infinite values")
             return
         gid = stamp or "anon-" + hashlib.sha1(arr.tobytes()).hexdigest()[:12]
-        self.gates[gid] = np.array(arr, dtype=np.float32)
+        self._add_gate(gid, np.array(arr, dtype=np.float32))
+        self.latest_gate = gid
+        self._select_gate()
+
+    def _on_reading(self, raw: bytes) -> None:
+        from findshape_sim.reading import Reading
+
+        reading = Reading.from_json(deserialize_message(raw, String).data)
+        if reading.refused:
+            return
+        gate = self.bundle.gater().condition(reading.sentence())
+        self._add_gate(reading.id, np.asarray(gate, dtype=np.float32).reshape(self.gate_shape))
+        self.latest_gate = reading.id
+        self._select_gate()
+
+    def _add_gate(self, gid: str, gate: np.ndarray) -> None:
+        self.gates[gid] = gate
         self.gates.move_to_end(gid)
         while len(self.gates) > MAX_GATES:
             self.gates.popitem(last=False)
-        self.latest_gate = gid
-        self._select_gate()
 
     def _on_status(self, raw: bytes) -> None:
         # The sim publishes a status every step: look for the two fields in the bytes (a
@@ -366,7 +425,22 @@ class PolicyNode(Node):
         self.run_id = run_id or self.run_id
         if iid != self.status_instruction:
             self.status_instruction = iid
+            if iid and iid not in self.gates and self.gate_labels == TABLE_LABELS:
+                self._gate_from_status(raw, iid)
             self._select_gate()
+
+    def _gate_from_status(self, raw: bytes, iid: str) -> None:
+        """The sim's status names the kinds of its task: a table policy needs nothing else,
+        so a policy (re)started after the language node's gate is gone still acts on the
+        sim's task, never on another."""
+        try:
+            status = rc.msg_to_status(deserialize_message(raw, String))
+            table = table_from_kinds(status.get("kinds") or [])
+        except Exception as e:
+            self._bad("status", f"status kinds ignored ({type(e).__name__}: {e})")
+            return
+        if table.any():
+            self._add_gate(iid, table)
 
     def _select_gate(self) -> None:
         gid = self.latest_gate

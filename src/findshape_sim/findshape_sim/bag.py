@@ -50,6 +50,8 @@ def suite_topic_types(num_agents: int, depth: int = 100) -> dict[str, tuple[str,
 
     out = {
         rc.INSTRUCTION_TOPIC: ("std_msgs/msg/String", deep(rc.instruction_qos())),
+        rc.READING_TOPIC: ("std_msgs/msg/String", deep(rc.reading_qos())),
+        rc.REFUSED_TOPIC: ("std_msgs/msg/String", deep(rc.refused_qos())),
         rc.GATING_TOPIC: ("std_msgs/msg/Float32MultiArray", deep(rc.gating_qos())),
         rc.STATUS_TOPIC: ("std_msgs/msg/String", deep(rc.status_qos())),
         rc.RENDER_TOPIC: ("sensor_msgs/msg/Image", deep(rc.render_qos())),

@@ -133,8 +133,10 @@ class BatchedWorld:
         if not isinstance(task, Task):
             raise TypeError(f"expected a Task, got {type(task).__name__}")
         if len(task.targets) > self.max_targets:
+            task = task.compact()  # any set of kinds fits in one row per colour
+        if len(task.targets) > self.max_targets:
             raise ConfigError(
-                f"task {task.instruction!r} has {len(task.targets)} targets; "
+                f"task {task.instruction!r} needs {len(task.targets)} targets; "
                 f"this world accepts at most {self.max_targets}"
             )
         if len(task.targets) > self.config.num_objects:
@@ -156,6 +158,19 @@ class BatchedWorld:
     def set_tasks(self, tasks: Sequence[Task]) -> None:
         """Replace the task pool (takes effect at each world's next reset)."""
         self._set_tasks(tasks)
+
+    def retask(self, world: int, task: Task) -> int:
+        """Give ``world`` a new task now, keeping its grid, agents and step count; pins it
+        for later resets. Returns how many of its objects the new task asks for."""
+        self._check_task(task)
+        self._pinned[world] = task
+        self.world_tasks[world] = task
+        self.targets[world] = _target_rows(task, self.max_targets)
+        objects = (self.grid[world] == BALL) | (self.grid[world] == BOX)
+        colors, shapes = self.color[world][objects], self.grid[world][objects]
+        left = sum(task.matches(int(c), int(s)) for c, s in zip(colors, shapes, strict=True))
+        self.remaining[world] = left
+        return int(left)
 
     def set_task(self, world: int, task: Task | None, reset: bool = True) -> None:
         """Pin ``task`` on one world (None unpins); by default reset that world now."""
@@ -294,7 +309,7 @@ def _target_rows(task: Task, max_targets: int) -> np.ndarray:
     an object in row order, and a color-only or any-shape target must not take the one
     object that a color-and-shape target needs."""
     rows = task.as_array(max_targets)
-    used = rows[: len(task.targets)]
+    used = rows[: int((rows[:, 0] != -1).sum())]
     specificity = (used[:, 1] != 0).astype(int) * 2 + (used[:, 0] != 0).astype(int)
     rows[: len(used)] = used[np.argsort(-specificity, kind="stable")]
     return rows

@@ -23,7 +23,16 @@ from .constants import BALL, BOX, COLOR_CODES, GREEN, SHAPE_CODES, YELLOW
 from .grammar import InstructionError, parse_instruction
 from .tasks import Target, Task
 
-SHIPPED_SETS = ("paper", "train", "heldout_phrasings", "compositional_train", "compositional_test")
+OPERATOR_SETS = tuple(
+    f"operator/{n}"
+    for n in ("natural", "synonyms", "lists", "typos", "negation", "relative", "refuse", "dev")
+)
+"""Operator language written blind for measuring the reader (data/instructions/operator/):
+nobody tuned on them except ``operator/dev``."""
+SHIPPED_SETS = (
+    "paper", "train", "heldout_phrasings", "compositional_train", "compositional_test",
+    *OPERATOR_SETS,
+)  # fmt: skip
 
 RESERVED_PAIRS: tuple[Target, ...] = (Target(GREEN, BALL), Target(YELLOW, BOX))
 """(color, shape) conjunctions never asked for in compositional_train: green balls, yellow boxes.
@@ -67,9 +76,14 @@ def _as_target(pair: PairLike) -> Target:
 class InstructionSet:
     """A named list of instruction entries."""
 
-    def __init__(self, name: str, entries: Iterable[InstructionEntry]) -> None:
+    def __init__(
+        self, name: str, entries: Iterable[InstructionEntry], refusals: Iterable[str] = ()
+    ) -> None:
         self.name = name
         self.entries: list[InstructionEntry] = list(entries)
+        # texts of the file's {"instruction": ..., "expect": "refuse"} entries: a reader must
+        # refuse them; there is nothing to play for them
+        self.refusals: list[str] = list(refusals)
 
     def __len__(self) -> int:
         return len(self.entries)
@@ -144,7 +158,10 @@ def list_instruction_sets() -> list[str]:
 
 
 def _shipped_file(name: str):
-    return resources.files("findshape_sim").joinpath("data", "instructions", f"{name}.json")
+    parts = name.split("/")
+    return resources.files("findshape_sim").joinpath(
+        "data", "instructions", *parts[:-1], f"{parts[-1]}.json"
+    )
 
 
 def _entry_error(where: str, index: int, entry: object, why: str) -> InstructionFileError:
@@ -178,9 +195,19 @@ def _describe_targets(targets: Iterable[Target]) -> str:
 
 
 def parse_entries(
-    data: object, where: str = "<data>", check_grammar: bool = True
+    data: object, where: str = "<data>", check_grammar: bool = False
 ) -> list[InstructionEntry]:
-    """Validate decoded JSON ``data`` and return its entries; ``where`` names it in errors."""
+    """Validate decoded JSON ``data`` and return its entries with targets (``expect:
+    refuse`` entries are left out); ``where`` names it in errors."""
+    return split_entries(data, where, check_grammar)[0]
+
+
+def split_entries(
+    data: object, where: str = "<data>", check_grammar: bool = False
+) -> tuple[list[InstructionEntry], list[str]]:
+    """Validate decoded JSON ``data``: (entries with targets, texts of the ``{"instruction":
+    ..., "expect": "refuse"}`` entries). ``check_grammar`` also checks each entry's text
+    against the rule grammar (a test oracle for our own generated sets)."""
     if not isinstance(data, list):
         raise InstructionFileError(
             f"{where}: must be a JSON list of entries "
@@ -189,12 +216,16 @@ def parse_entries(
     if not data:
         raise InstructionFileError(f"{where}: the list is empty; it needs at least one entry")
     entries: list[InstructionEntry] = []
+    refusals: list[str] = []
     for i, entry in enumerate(data):
         if not isinstance(entry, dict):
             raise _entry_error(
                 where, i, entry, f'must be an object {{"instruction": ..., "targets": [...]}}, '
                 f"got {type(entry).__name__} {str(entry)[:60]!r}"
             )  # fmt: skip
+        if "expect" in entry:
+            refusals.append(_refusal_entry(where, i, entry))
+            continue
         missing = [key for key in _ENTRY_KEYS if key not in entry]
         if missing:
             raise _entry_error(where, i, entry, f"missing key(s) {missing}; needs {_ENTRY_KEYS}")
@@ -229,16 +260,26 @@ def parse_entries(
                     f"the targets, or pass check_grammar=False"
                 )  # fmt: skip
         entries.append(InstructionEntry(text, task))
-    return entries
+    return entries, refusals
+
+
+def _refusal_entry(where: str, i: int, entry: dict) -> str:
+    if sorted(entry) != ["expect", "instruction"] or entry["expect"] != "refuse":
+        raise _entry_error(where, i, entry, 'a refusal entry is exactly {"instruction": str, '
+                           '"expect": "refuse"}')  # fmt: skip
+    if not isinstance(entry["instruction"], str):
+        raise _entry_error(where, i, entry, "'instruction' must be a string")
+    return entry["instruction"]
 
 
 def load_instructions(
-    source: str | os.PathLike, check_grammar: bool = True, name: str | None = None
+    source: str | os.PathLike, check_grammar: bool = False, name: str | None = None
 ) -> InstructionSet:
-    """Load a shipped set by name (see ``list_instruction_sets()``) or a JSON file by path.
+    """Load a shipped set by name (see ``list_instruction_sets()``) or a JSON file by path,
+    whatever its wording: the targets are in the file.
 
-    Raises InstructionFileError for a missing or malformed file; with ``check_grammar`` (the
-    default) also when the grammar's reading of an entry's text differs from its targets.
+    Raises InstructionFileError for a missing or malformed file; with ``check_grammar`` also
+    when the rule grammar's reading of an entry's text differs from its targets.
     """
     if isinstance(source, InstructionSet):
         return source
@@ -274,7 +315,8 @@ def load_instructions(
         raise InstructionFileError(
             f"{where}: not valid JSON: {err.msg} at line {err.lineno} column {err.colno}"
         ) from None
-    return InstructionSet(label, parse_entries(data, where, check_grammar))
+    entries, refusals = split_entries(data, where, check_grammar)
+    return InstructionSet(label, entries, refusals)
 
 
 __all__ = [
@@ -286,4 +328,5 @@ __all__ = [
     "list_instruction_sets",
     "load_instructions",
     "parse_entries",
+    "split_entries",
 ]

@@ -4,7 +4,9 @@ Topics are relative names, so one suite lives under whatever namespace the node 
 in (the entry script uses ``/fleet``)::
 
     topic                  type                        from -> to              QoS (function)
-    instruction            std_msgs/String             user -> sim, language   instruction_qos
+    instruction            std_msgs/String             user -> language        instruction_qos
+    reading                std_msgs/String (JSON)      language -> sim, policy reading_qos
+    refused                std_msgs/String (JSON)      language -> sim, user   refused_qos
     gating                 std_msgs/Float32MultiArray  language -> policy      gating_qos
     agent_<i>/observation  std_msgs/UInt8MultiArray    sim -> policy           observation_qos
     agent_<i>/action       std_msgs/String             policy -> sim           action_qos
@@ -38,7 +40,6 @@ Status: a ``String`` holding one JSON object; see ``STATUS_FIELDS`` and ``make_s
 from __future__ import annotations
 
 import array
-import hashlib
 import json
 import re
 import signal
@@ -51,9 +52,12 @@ from typing import Any
 import numpy as np
 
 from .constants import ACTION_CODES, ACTION_NAMES, CHANNEL_NAMES, NUM_ACTIONS
+from .tasks import instruction_id
 
 # ----------------------------------------------------------------------------- topics
 INSTRUCTION_TOPIC = "instruction"
+READING_TOPIC = "reading"
+REFUSED_TOPIC = "refused"
 GATING_TOPIC = "gating"
 STATUS_TOPIC = "status"
 RENDER_TOPIC = "render"
@@ -102,6 +106,17 @@ def _qos(reliable: bool, transient_local: bool, depth: int):
 
 def instruction_qos():
     """Reliable, volatile, depth 10: what ``ros2 topic pub`` offers by default."""
+    return _qos(True, False, 10)
+
+
+def reading_qos():
+    """Reliable, transient_local, depth 1: the current task's reading (never a refusal), so a
+    node (re)started later catches up without anyone repeating the instruction."""
+    return _qos(True, True, 1)
+
+
+def refused_qos():
+    """Reliable, volatile, depth 10: every refused instruction, as it happens."""
     return _qos(True, False, 10)
 
 
@@ -269,27 +284,26 @@ def msg_to_obs(msg) -> tuple[np.ndarray, Stamp | None]:
 
 
 def gating_to_msg(
-    gate: np.ndarray, labels: Sequence[str] = GATING_LABELS, instruction: str | None = None
+    gate: np.ndarray,
+    labels: Sequence[str] = GATING_LABELS,
+    instruction: str | None = None,
+    stamp: str | None = None,
 ):
-    """A float gate -> ``Float32MultiArray``; ``instruction`` stamps it with its id."""
+    """A float gate -> ``Float32MultiArray``, stamped with ``stamp`` (an instruction id) or
+    the id of ``instruction``."""
     from std_msgs.msg import Float32MultiArray
 
     gate = np.asarray(gate, dtype=np.float32)
     if gate.ndim == 1 and tuple(labels) == GATING_LABELS:
         labels = ("feature",)
-    stamp = None if instruction is None else instruction_id(instruction)
+    if stamp is None and instruction is not None:
+        stamp = instruction_id(instruction)
     return to_multiarray(gate, labels, Float32MultiArray, stamp)
 
 
 def msg_to_gating(msg) -> tuple[np.ndarray, tuple[str, ...], str | None]:
     """``Float32MultiArray`` -> (float32 array, labels, instruction id or None)."""
     return from_multiarray(msg, np.float32)
-
-
-def instruction_id(text: str) -> str:
-    """A short id of an instruction, the same for any spacing or case."""
-    norm = " ".join(str(text).lower().split())
-    return hashlib.sha1(norm.encode("utf-8", "replace")).hexdigest()[:12]
 
 
 # ----------------------------------------------------------------------------- images
@@ -368,6 +382,52 @@ def parse_action(text: str) -> tuple[int, Stamp | None]:
         raise ActionMessageError(str(e)) from None
 
 
+# ----------------------------------------------------------------------------- parameters
+def int_param(desc: str, lo: int, hi: int, read_only: bool = True):
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
+
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_INTEGER, description=desc, read_only=read_only,
+        integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)],
+    )  # fmt: skip
+
+
+def float_param(desc: str, lo: float, hi: float, read_only: bool = False):
+    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE, description=desc, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)],
+    )  # fmt: skip
+
+
+def str_param(desc: str, read_only: bool = True):
+    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+    return ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=desc,
+                               read_only=read_only)  # fmt: skip
+
+
+def bool_param(desc: str, read_only: bool = True):
+    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc,
+                               read_only=read_only)  # fmt: skip
+
+
+def set_torch_threads(threads: int) -> None:
+    """One intra-op thread by default: on a shared machine torch's pool of spinning threads
+    makes a sub-millisecond forward pass cost tens of milliseconds."""
+    import contextlib
+
+    import torch
+
+    torch.set_num_threads(int(threads))
+    # RuntimeError: already set, or parallel work already ran in this process
+    with contextlib.suppress(RuntimeError):
+        torch.set_num_interop_threads(int(threads))
+
+
 # ----------------------------------------------------------------------------- status
 WAITING = "waiting"  # no instruction yet
 RUNNING = "running"  # an episode is under way
@@ -377,9 +437,12 @@ STATUS_FIELDS = {
     "state": "waiting | running | done",
     "message": "a human-readable line, e.g. 'waiting for instruction'",
     "instruction": "the instruction being served ('' before the first one)",
-    "instruction_id": "instruction_id(instruction) ('' before the first one)",
-    "task": "[{'color': ..., 'shape': ...}] the parsed targets ('na' = any)",
+    "instruction_id": "the id of its reading ('' before the first one)",
+    "reading": "what is being done, in words: 'collecting: red boxes, blue balls'",
+    "kinds": "[[colour, shape], ...] every kind of object the task asks for",
+    "task": "[{'color': ..., 'shape': ...}] the task's targets ('na' = any)",
     "task_text": "the targets in plain English",
+    "refusal": "{id, instruction, reason} of the last refused instruction, or null",
     "episode": "episode number since the sim started, from 0",
     "step": "steps taken in this episode",
     "max_steps": "the episode's step limit",
@@ -585,6 +648,8 @@ __all__ = [
     "INSTRUCTION_TOPIC",
     "MAX_INSTRUCTION_CHARS",
     "OBS_LABELS",
+    "READING_TOPIC",
+    "REFUSED_TOPIC",
     "RENDER_TOPIC",
     "RUNNING",
     "STATUS_FIELDS",
@@ -598,7 +663,9 @@ __all__ = [
     "action_name",
     "action_qos",
     "action_topic",
+    "bool_param",
     "clip_text",
+    "float_param",
     "format_action",
     "from_multiarray",
     "gating_qos",
@@ -608,6 +675,7 @@ __all__ = [
     "init_node_process",
     "instruction_id",
     "instruction_qos",
+    "int_param",
     "make_executor",
     "make_status",
     "msg_to_gating",
@@ -619,12 +687,16 @@ __all__ = [
     "observation_topic",
     "parse_action",
     "qualify",
+    "reading_qos",
+    "refused_qos",
     "render_qos",
     "rgb_to_image",
     "run_node",
+    "set_torch_threads",
     "status_qos",
     "status_sub_qos",
     "status_to_msg",
+    "str_param",
     "suite_topics",
     "to_multiarray",
 ]

@@ -2,11 +2,14 @@
 
     python -m findshape_sim.sim_node --ros-args -r __ns:=/fleet -p num_agents:=3
 
-Subscribes ``instruction`` and ``agent_<i>/action``; publishes ``agent_<i>/observation``,
-``status`` and ``render``. Formats and QoS are in ``findshape_sim.ros_common`` and
-docs/ros.md. Until an instruction arrives the world idles and ``status`` says
-"waiting for instruction". Bad input never stops the node: it is logged (rate-limited),
-named in ``status.error``, and the next good input is served.
+Subscribes ``reading`` (the language node's reading of the current instruction: the sim
+never reads instruction text itself), ``refused`` and ``agent_<i>/action``; publishes
+``agent_<i>/observation``, ``status`` and ``render``; serves ``reset`` (std_srvs/Trigger:
+start the current task over). Formats and QoS are in ``findshape_sim.ros_common`` and
+docs/ros.md. Until a reading arrives the world idles and ``status`` says "waiting for
+instruction". A reading with the id of the current one changes nothing. Bad input never
+stops the node: it is logged (rate-limited), named in ``status.error``, and the next good
+input is served.
 """
 
 from __future__ import annotations
@@ -31,17 +34,11 @@ from std_msgs.msg import String, UInt8MultiArray
 from . import ros_common as rc
 from .config import ConfigError, WorldConfig
 from .core import BatchedWorld
-from .tasks import Task
+from .reading import Reading
+from .tasks import Task, instruction_id
 
 STEP_MODES = ("lockstep", "rate")
 ON_INSTRUCTION = ("reset", "keep")
-
-
-def parse_instruction(text: str) -> Task:
-    """The grammar's parser (``findshape_sim.grammar``); raises ValueError naming the problem."""
-    from .grammar import parse_instruction as parse
-
-    return parse(text)
 
 
 def _render(world: BatchedWorld, tile: int) -> np.ndarray:
@@ -136,7 +133,8 @@ class SimNode(Node):
         p("on_instruction", "reset", _str("a new instruction resets the world, or keeps it "
                                           "and changes only the task", ON_INSTRUCTION))
         p("auto_reset", True, _bool("start the next episode when one ends", read_only=False))
-        p("instruction", "", _str("an instruction to start with (optional)"))
+        p("instruction", "", _str("an instruction to start with (optional): published on "
+                                  "'instruction' once a language node listens"))
         p("render", True, _bool("publish rendered frames on 'render'"))
         p("render_hz", 5.0, _float("frames per second on 'render' (0 = one per step)",
                                    0.0, 60.0))
@@ -169,7 +167,9 @@ class SimNode(Node):
         # ------------------------------------------------------------ state
         self.state = rc.WAITING
         self.task: Task | None = None
+        self.reading: Reading | None = None
         self.instruction = ""
+        self.refusal: dict | None = None
         self.episode = -1  # incremented as each episode starts: the first is 0
         self.collected = 0
         self.pickups = 0
@@ -179,7 +179,11 @@ class SimNode(Node):
         self.error: str | None = None
         self.error_count = 0
         self.run_id = os.urandom(4).hex()
-        self._pending: tuple[Task, str] | None = None
+        self._pending: tuple[Task, Reading] | None = None
+        self._initial_instruction = self._param("instruction")
+        # with an instruction parameter, other (latched) readings wait until ours is read
+        self._await_id = instruction_id(self._initial_instruction) if (
+            self._initial_instruction.strip()) else None
         self._actions: list[int | None] = [None] * self.num_agents
         self._obs_time = 0.0  # when the current observation was published
         self._step_time = 0.0
@@ -198,9 +202,16 @@ class SimNode(Node):
             from sensor_msgs.msg import Image
 
             self.render_pub = self.create_publisher(Image, rc.RENDER_TOPIC, rc.render_qos())
+        self.instruction_pub = self.create_publisher(String, rc.INSTRUCTION_TOPIC,
+                                                     rc.instruction_qos())
         # raw: a malformed message must not raise inside the executor
-        self.create_subscription(String, rc.INSTRUCTION_TOPIC, self._on_instruction_raw,
-                                 rc.instruction_qos(), raw=True)
+        self.create_subscription(String, rc.READING_TOPIC, self._on_reading_raw,
+                                 rc.reading_qos(), raw=True)
+        self.create_subscription(String, rc.REFUSED_TOPIC, self._on_refused_raw,
+                                 rc.refused_qos(), raw=True)
+        from std_srvs.srv import Trigger
+
+        self.create_service(Trigger, "reset", self._on_reset)
         for i in range(self.num_agents):
             self.create_subscription(String, rc.action_topic(i), self._action_cb(i),
                                      rc.action_qos(), raw=True)
@@ -216,11 +227,9 @@ class SimNode(Node):
 
         self.get_logger().info(
             f"sim ready: {self.config.size}x{self.config.size}, {self.num_agents} agents, "
-            f"{self.step_mode} steps, waiting for instruction on "
-            f"{self.resolve_topic_name(rc.INSTRUCTION_TOPIC)}"
+            f"{self.step_mode} steps, waiting for a reading on "
+            f"{self.resolve_topic_name(rc.READING_TOPIC)}"
         )
-        if g("instruction"):
-            self._on_instruction(g("instruction"))
         self._publish_status()
 
     # ---------------------------------------------------------------- helpers
@@ -249,58 +258,80 @@ class SimNode(Node):
     def stamp(self) -> rc.Stamp:
         return rc.Stamp(max(self.episode, 0), int(self.world.steps[0]))
 
-    # ---------------------------------------------------------------- instructions
-    def _on_instruction_raw(self, raw: bytes) -> None:
+    # ---------------------------------------------------------------- readings
+    def _decode_reading(self, raw: bytes, topic: str) -> Reading | None:
         try:
-            msg = deserialize_message(raw, String)
-        except Exception:
-            self._report("instruction", f"malformed instruction message ({len(raw)} bytes) "
-                         "is not a std_msgs/String; ignored")
-            return
-        self._on_instruction(msg.data)
+            return Reading.from_json(deserialize_message(raw, String).data)
+        except Exception as e:  # not a String, not JSON, not a reading
+            self._report(topic, f"malformed message on {topic} ({len(raw)} bytes) ignored: "
+                         f"{type(e).__name__}: {rc.clip_text(str(e), 120)}")
+            return None
 
-    def _on_instruction(self, text: str) -> None:
-        if not text.strip():
-            self._report("instruction", "empty instruction ignored; say e.g. "
-                         "'collect the red boxes and the blue balls'")
+    def _on_reading_raw(self, raw: bytes) -> None:
+        reading = self._decode_reading(raw, rc.READING_TOPIC)
+        if reading is None:
             return
-        if len(text) > rc.MAX_INSTRUCTION_CHARS:
-            self._report("instruction", f"instruction of {len(text)} characters ignored "
-                         f"(at most {rc.MAX_INSTRUCTION_CHARS}): {rc.clip_text(text, 40)}")
+        if reading.refused:
+            self._on_refusal(reading)
             return
+        if self._await_id is not None:
+            if reading.id != self._await_id:
+                return  # e.g. the latched reading of a fleet this sim replaces
+            self._await_id = None
+        current = self._pending[1] if self._pending is not None else self.reading
+        if current is not None and reading.id == current.id:
+            return  # the same instruction again (e.g. a restarted language node): no reset
         try:
-            task = parse_instruction(text)
-            self.world.check_task(task)  # fits this world: target count, balls/boxes present
+            task = reading.task()
+            self.world.check_task(task)  # fits this world: balls/boxes present
         except (ValueError, TypeError) as e:
-            self._report("instruction", f"cannot use instruction {rc.clip_text(text)}: {e}")
+            self._report("reading", f"cannot play {rc.clip_text(reading.instruction)}: {e}")
             return
-        # Apply at the next service tick: a flood of instructions costs one reset per tick.
-        self._pending = (task, text)
+        # Apply at the next service tick: a flood of readings costs one reset per tick.
+        self._pending = (task, reading)
 
-    def _apply_instruction(self, task: Task, text: str) -> None:
-        if task.instruction != text:
-            task = Task(task.targets, text)
+    def _on_refused_raw(self, raw: bytes) -> None:
+        reading = self._decode_reading(raw, rc.REFUSED_TOPIC)
+        if reading is not None:
+            self._on_refusal(reading)
+
+    def _on_refusal(self, reading: Reading) -> None:
+        if reading.id == self._await_id:
+            self._await_id = None
+            self._report("instruction", f"the instruction parameter was refused: "
+                         f"{reading.refusal}")
+        self.refusal = {"id": reading.id, "instruction": reading.instruction,
+                        "reason": reading.refusal or "refused"}
+        self._status_dirty = True
+        self.rlog.info("refused", f"instruction {rc.clip_text(reading.instruction, 60)} was "
+                       f"refused ({reading.refusal}); the task stays as it was")
+
+    def _on_reset(self, request, response):
+        if self.task is None:
+            response.success = False
+            response.message = "no task yet: publish an instruction first"
+            return response
+        self._start_episode()
+        response.success = True
+        response.message = f"episode {self.episode} started: {self.reading.words}"
+        return response
+
+    def _apply_reading(self, task: Task, reading: Reading) -> None:
         old = self.task
-        self.task, self.instruction = task, text
+        self.task, self.reading, self.instruction = task, reading, reading.instruction
         self.error = None
         keep = self.on_instruction == "keep" and self.state == rc.RUNNING and old is not None
         if keep:
-            w = self.world
-            w.set_task(0, task, reset=False)  # pinned for later resets; now rescore the grid
-            w.world_tasks[0] = task
-            w.targets[0] = task.as_array(w.max_targets)
-            objects = (w.grid[0] == 3) | (w.grid[0] == 4)
-            left = sum(task.matches(int(c), int(s))
-                       for c, s in zip(w.color[0][objects], w.grid[0][objects], strict=True))
-            w.remaining[0] = left
+            left = self.world.retask(0, task)
             self.collected = 0
             if left:
-                self.get_logger().info(f"task now {task.describe()!r} (world kept)")
+                self.get_logger().info(f"task now {reading.words} (world kept)")
                 self._status_dirty = True
                 return
             self.get_logger().info("no object matches the new task; starting a new episode")
         self.world.set_task(0, task, reset=False)
-        self.get_logger().info(f"instruction {rc.clip_text(text)}: collect {task.describe()}")
+        self.get_logger().info(f"instruction {rc.clip_text(reading.instruction)}: "
+                               f"{reading.words}")
         self._start_episode()
 
     # ---------------------------------------------------------------- episodes
@@ -404,9 +435,12 @@ class SimNode(Node):
     # ---------------------------------------------------------------- timers
     def _service(self) -> None:
         if self._pending is not None:
-            task, text = self._pending
+            task, reading = self._pending
             self._pending = None
-            self._apply_instruction(task, text)
+            self._apply_reading(task, reading)
+        if self._initial_instruction and self.instruction_pub.get_subscription_count():
+            self.instruction_pub.publish(String(data=self._initial_instruction))
+            self._initial_instruction = ""
         now = time.monotonic()
         if self.state == rc.RUNNING and self.step_mode == "lockstep":
             ready = all(a is not None for a in self._actions)
@@ -448,7 +482,7 @@ class SimNode(Node):
         task = self.task
         messages = {
             rc.WAITING: "waiting for instruction",
-            rc.RUNNING: f"collecting {task.describe()}" if task else "",
+            rc.RUNNING: self.reading.words if self.reading else "",
             rc.DONE: "episode over; waiting for instruction",
         }
         if state == rc.DONE and self.last_episode is not None:
@@ -457,9 +491,12 @@ class SimNode(Node):
             state=state,
             message=messages[state],
             instruction=self.instruction,
-            instruction_id=rc.instruction_id(self.instruction) if self.instruction else "",
+            instruction_id=self.reading.id if self.reading else "",
+            reading=self.reading.words if self.reading else "",
+            kinds=[list(k) for k in self.reading.kinds] if self.reading else [],
             task=[t.to_json() for t in task.targets] if task else [],
             task_text=task.describe() if task else "",
+            refusal=self.refusal,
             episode=max(self.episode, 0),
             step=int(self.world.steps[0]),
             max_steps=self.config.max_steps,

@@ -7,11 +7,19 @@ matches neither target, only the color of one and the shape of the other.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
 
 from .constants import ANY, COLOR_CODES, COLOR_NAMES, OBJECT_NAMES, SHAPE_CODES
+
+
+def instruction_id(text: str) -> str:
+    """A short id of an instruction, the same for any spacing or case: readings, gates and
+    the sim's status carry it so that every node can tell which instruction it works on."""
+    norm = " ".join(str(text).lower().split())
+    return hashlib.sha1(norm.encode("utf-8", "replace")).hexdigest()[:12]
 
 
 @dataclass(frozen=True, order=True)
@@ -83,11 +91,67 @@ class Task:
         """An order-free identity of the target set, for grouping results."""
         return tuple(sorted((t.color, t.shape) for t in self.targets))
 
+    def kinds(self) -> frozenset[tuple[int, int]]:
+        """The (color, shape) codes of every object kind this task asks for (1 to 8)."""
+        return frozenset(
+            (c, s) for s in SHAPE_CODES.values() for c in COLOR_CODES.values() if self.matches(c, s)
+        )
+
+    @classmethod
+    def from_kinds(cls, kinds, instruction: str = "") -> Task:
+        """A task asking for exactly ``kinds``: (color, shape) pairs of names ("red", "box")
+        or codes; the fewest targets that cover them (``compact``)."""
+        codes = set()
+        for c, s in kinds:
+            c = COLOR_CODES[c] if isinstance(c, str) else int(c)
+            s = SHAPE_CODES[s] if isinstance(s, str) else int(s)
+            codes.add((c, s))
+        if not codes:
+            raise ValueError("a task needs at least one kind of object")
+        return cls(_cover(codes), instruction)
+
+    def compact(self) -> Task:
+        """The same kinds with the fewest targets; any set of the 8 kinds needs at most 4
+        (one per colour), so every task fits a world's 4 target rows."""
+        return Task(_cover(set(self.kinds())), self.instruction)
+
     def as_array(self, max_targets: int) -> np.ndarray:
-        """(max_targets, 2) int8 rows of (color, shape); unused rows are -1."""
-        if len(self.targets) > max_targets:
-            raise ValueError(f"task has {len(self.targets)} targets, more than {max_targets}")
+        """(max_targets, 2) int8 rows of (color, shape); unused rows are -1. A task with more
+        targets is written in its ``compact`` form."""
+        targets = self.targets
+        if len(targets) > max_targets:
+            targets = self.compact().targets
+        if len(targets) > max_targets:
+            raise ValueError(f"task has {len(targets)} targets, more than {max_targets}")
         out = np.full((max_targets, 2), -1, dtype=np.int8)
-        for i, t in enumerate(self.targets):
+        for i, t in enumerate(targets):
             out[i] = (t.color, t.shape)
         return out
+
+
+def _cover(kinds: set[tuple[int, int]]) -> tuple[Target, ...]:
+    """Fewest targets covering exactly ``kinds`` ((color, shape) codes): the smaller of a
+    cover by whole shapes first and a cover by whole colours first."""
+    colors, shapes = list(COLOR_CODES.values()), list(SHAPE_CODES.values())
+    if kinds == {(c, s) for c in colors for s in shapes}:
+        return (Target(ANY, ANY),)
+
+    def by_shape() -> list[Target]:
+        out, left = [], set(kinds)
+        for s in shapes:
+            if all((c, s) in left for c in colors):
+                out.append(Target(ANY, s))
+                left -= {(c, s) for c in colors}
+        return out + by_color(left)
+
+    def by_color(left: set[tuple[int, int]]) -> list[Target]:
+        out = []
+        for c in colors:
+            have = [s for s in shapes if (c, s) in left]
+            if len(have) == len(shapes):
+                out.append(Target(c, ANY))
+            else:
+                out += [Target(c, s) for s in have]
+        return out
+
+    return tuple(min(by_shape(), by_color(set(kinds)), key=len))

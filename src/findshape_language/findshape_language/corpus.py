@@ -1,0 +1,472 @@
+"""A generated corpus of operator language, tagged word by word, for training the reader.
+
+    python -m findshape_language.corpus --n 5 --seed 0        # print a few examples
+
+Each example is a sentence, its words (``lexicon.words``), a tag per word (``lexicon.TAGS``)
+and what it asks for: a set of (colour, shape) kinds, or ``None`` when it must be refused.
+The kinds come from the generator's own meaning of what it wrote, not from the composer;
+``generate`` checks that composing the gold tags gives the same answer, so the corpus also
+tests ``compose.py``.
+
+What it covers: synonyms of the colours and shapes, typos, casing and punctuation noise,
+politeness and operator framing, one to six phrases joined in many ways, any-colour and
+any-shape phrases, colours after their noun ("every box that is red", "the boxes, they are
+red"), "or", exclusion and negation in their common forms, distractor words, and requests
+to refuse: chit-chat, motion commands, questions, other actions, other languages,
+out-of-world colours and shapes, partly understood requests, and requests that leave
+nothing to collect.
+
+Held out (``split="heldout"``): some colour and shape synonyms, verbs and framings that
+neither the training split nor the lexicon contains, and every sentence whose kinds include
+both a green box and a yellow ball.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+from dataclasses import dataclass
+
+from findshape_sim.constants import COLORS, SHAPES
+
+from . import lexicon as lx
+from .compose import KINDS, compose
+
+Chunk = tuple[str, str]  # (text, tag of each of its words)
+
+HELDOUT_COLOR_WORDS = {"red": ("vermilion",), "blue": ("cerulean",), "green": ("viridian",),
+                       "yellow": ("canary",)}  # fmt: skip
+HELDOUT_SHAPE_WORDS = {"ball": ("spheroid", "spheroids"), "box": ("coffer", "coffers")}
+HELDOUT_VERBS = ("procure", "get hold of", "pocket", "go pick up")
+HELDOUT_FRAMINGS = ("mission objective:", "new orders, robots:", "listen up crew,")
+HELDOUT_COMBINATION = {("green", "box"), ("yellow", "ball")}
+
+FRAMINGS = (
+    "", "", "", "", "please", "team,", "team, please", "alright fleet,", "hey robots,",
+    "i need you to", "i want you to", "can you", "could you please", "would you mind",
+    "your task is to", "mission:", "go ahead and", "time to", "let's", "i'd like you to",
+    "make sure you", "quickly", "everyone,", "agents,", "ok so", "okay team,", "fleet,",
+    "now", "right,", "guys, can you", "task:", "next,", "first,", "you should",
+    "i need every agent to", "all agents,", "hey, could you", "please go and",
+)  # fmt: skip
+SUFFIXES = (
+    "", "", "", "", "", "please", "thanks", "asap", "now", "for me", "thank you!",
+    "quickly", "as fast as you can", "on the map", "in the grid", "you can find", "too",
+    "only", "please and thank you", ", thanks", "!", "!!!", ".", "?", "right now",
+    "when you can", "if you see them", "on the field",
+)  # fmt: skip
+TRAIN_VERBS = tuple(v for v in lx.VERB_PHRASES if v not in ("want", "need", "like", "pick")) + (
+    "get me", "bring me", "fetch me", "find me", "grab me", "collect for me", "bring us"
+)
+DETERMINERS = (
+    "", "", "the", "the", "all the", "all", "every", "each", "any", "some", "all of the",
+    "those", "both", "every single", "each of the", "any of the",
+)  # fmt: skip
+JOINERS = (
+    "and", "and", "and", ",", ", and", "or", "plus", "as well as", "&", "along with", ";",
+    "and also", "and then", "+", "/", "together with", ", also", "then",
+)  # fmt: skip
+RELATIVES = ("that are", "which are", "that is", "which is", "in", "colored", "coloured",
+             "painted", "that look")  # fmt: skip
+THINGS = ("objects", "things", "items", "stuff", "object", "thing", "shapes", "pieces")
+ALL_THINGS = ("everything", "anything", "all objects", "all the things", "every object",
+              "all items", "all the stuff", "every item")  # fmt: skip
+MODIFIERS = ("", "", "", "", "", "light", "dark", "bright", "pale", "deep")
+NEG_BEFORE = ("except", "except for", "but", "other than", "apart from", "aside from",
+              "excluding", "but not", "save for", "minus", "not including", "besides")  # fmt: skip
+NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "don't touch", "do not collect",
+              "don't pick up", "never mind", "forget", "don't grab", "do not take")  # fmt: skip
+CHITCHAT = (
+    "hello", "hi there", "how are you", "good job", "thanks", "thank you", "well done",
+    "good morning", "nice work team", "you are doing great", "hey", "what's up", "bye",
+    "make me a sandwich", "play some music", "turn on the lights", "tell me a joke",
+    "i am hungry", "the weather is nice", "asdf qwerty", "lorem ipsum dolor", "zzz",
+    "...", "???", "!!!", "ok", "yes", "no", "maybe later", "test test", "1 2 3",
+    "colorless ideas sleep furiously", "banana", "open the door", "close the window",
+)  # fmt: skip
+MOTION = (
+    "go left", "turn left", "turn right", "turn around", "move forward", "go forward",
+    "move back", "stop", "wait", "wait here", "stay", "come back", "return to base",
+    "go north", "head south", "explore the map", "follow me", "shut down", "halt",
+    "go home", "spread out", "move two steps forward", "rotate", "go right", "freeze",
+    "keep going", "patrol the area", "line up", "hold position", "reset",
+)  # fmt: skip
+FOREIGN = (
+    "recoge las pelotas rojas", "ramasse les balles rouges", "sammle die roten bälle",
+    "raccogli le palle blu", "pega as caixas verdes", "集めて赤いボール", "收集红色的球",
+    "собери синие коробки", "haal de gele dozen", "zbierz czerwone pudełka",
+    "coge las cajas azules", "prends les boîtes vertes", "hol die blauen kisten",
+)  # fmt: skip
+OTHER_ACTIONS = ("paint", "kick", "push", "throw", "stack", "destroy", "sort", "count",
+                 "describe", "hide", "wash", "arrange", "break", "open", "show me",
+                 "list", "draw", "rotate", "move", "burn", "swap")  # fmt: skip
+UNK_TAILS = ("open the door", "dance", "make me a sandwich", "sing a song", "close the window",
+             "turn off the lights", "paint the wall", "call me", "write a report",
+             "take a photo", "bake a cake", "charge your batteries")  # fmt: skip
+QUESTIONS = (
+    ("how many", "are there?"), ("where are", "?"), ("where is", "?"), ("is there", "?"),
+    ("are there any", "left?"), ("do you see", "?"), ("what colour is", "?"),
+    ("which", "are closest?"), ("can you see", "?"), ("how far are", "?"),
+    ("why are there", "?"), ("what about", "?"),
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Example:
+    text: str
+    words: tuple[str, ...]
+    tags: tuple[str, ...]
+    kinds: frozenset[tuple[str, str]] | None  # None: must be refused
+    category: str
+
+
+class _Gen:
+    def __init__(self, rng: random.Random, split: str) -> None:
+        self.r = rng
+        self.held = split == "heldout"
+        self.colors = {c: lx.COLOR_WORDS[c] + (HELDOUT_COLOR_WORDS[c] if self.held else ())
+                       for c in COLORS}  # fmt: skip
+        self.verbs = TRAIN_VERBS + (HELDOUT_VERBS if self.held else ())
+        self.framings = FRAMINGS + (HELDOUT_FRAMINGS if self.held else ())
+
+    def pick(self, seq):
+        return self.r.choice(seq)
+
+    def color_word(self, c: str) -> str:
+        ws = self.colors[c]
+        if self.held and self.r.random() < 0.3:
+            return self.pick(HELDOUT_COLOR_WORDS[c])
+        return ws[0] if self.r.random() < 0.6 else self.pick(ws)
+
+    def shape_word(self, s: str, plural: bool) -> str:
+        pool = [w for w in lx.SHAPE_WORDS[s] if w != "boxs"]
+        if self.held and self.r.random() < 0.3:
+            pool = list(HELDOUT_SHAPE_WORDS[s])
+        elif self.r.random() < 0.6:
+            pool = [s, "boxes" if s == "box" else "balls"]
+        cands = [w for w in pool if w.endswith("s") == plural] or pool
+        return self.pick(cands)
+
+    def colors_chunks(self, cs: list[str]) -> list[Chunk]:
+        out: list[Chunk] = []
+        for i, c in enumerate(cs):
+            if i:
+                out.append((self.pick(("and", "or", ",", "&", "/", "and")), "AND"))
+            mod = self.pick(MODIFIERS)
+            if mod:
+                out.append((mod, "O"))
+            out.append((self.color_word(c), c.upper()))
+        return out
+
+    # ---------------------------------------------------------------- object phrases
+    def phrase(
+        self, prev_shape: str | None, prev_colored: bool, last: bool = True
+    ) -> tuple[list[Chunk], set, str | None, bool]:
+        """An object phrase: (chunks, its kinds, its shape or None, has a colour). Colours
+        after their noun are one colour unless the phrase is the last of its list ("boxes
+        that are red and blue balls" would be ambiguous)."""
+        r = self.r
+        det = [(self.pick(DETERMINERS), "O")]
+        ncol = 1 if r.random() < 0.8 else 2 + int(r.random() < 0.25)
+        cs = r.sample(COLORS, ncol)
+        shape = self.pick(SHAPES) if r.random() < 0.75 else None
+        plural = r.random() < 0.75
+        if shape:
+            noun = (self.shape_word(shape, plural), shape.upper())
+        else:
+            noun = (self.pick(THINGS), "THING")
+        shapes = [shape] if shape else list(SHAPES)
+        form = r.random()
+        if prev_colored and prev_shape and form < 0.06:  # "... and the blue ones"
+            return ([("the", "O"), *self.colors_chunks(cs[:1]), ("ones", "ONES")],
+                    {(cs[0], prev_shape)}, prev_shape, True)
+        if last and prev_colored and prev_shape and form < 0.09:  # "red balls and blue"
+            return self.colors_chunks(cs[:1]), {(cs[0], prev_shape)}, prev_shape, True
+        if form < 0.55:  # the red (and blue) boxes
+            return det + self.colors_chunks(cs) + [noun], _product(cs, shapes), shape, True
+        post = cs if last else cs[:1]
+        if form < 0.68:  # the boxes that are red
+            cs = post
+            chunks = det + [noun, (self.pick(RELATIVES), "REL"), *self.colors_chunks(cs)]
+            return chunks, _product(cs, shapes), shape, True
+        if form < 0.72 and shape:  # the boxes, they are red
+            rel = self.pick(("they are", "they're", "those are", "the ones that are"))
+            tag = "REL"
+            chunks = det + [noun, (",", "AND"), (rel, tag), *self.colors_chunks(cs[:1])]
+            return chunks, _product(cs[:1], shapes), shape, True
+        if form < 0.78:  # anything red / everything that is blue
+            cs = post
+            thing = self.pick(("anything", "everything", "something", "all things"))
+            mid = [(self.pick(RELATIVES[:4]), "REL")] if r.random() < 0.4 else []
+            chunks = [(thing, "THING"), *mid, *self.colors_chunks(cs)]
+            return chunks, _product(cs, list(SHAPES)), None, True
+        if form < 0.82 and shape:  # the boxes, the green ones
+            chunks = det + [noun, (",", "AND"), ("the", "O"), *self.colors_chunks(cs[:1]),
+                            ("ones", "ONES")]  # fmt: skip
+            return chunks, _product(cs[:1], shapes), shape, True
+        if form < 0.93 and shape:  # every box (of any colour)
+            tail = [(self.pick(("of any colour", "of any color", "of every colour",
+                                "whatever their colour", "regardless of colour")), "O")]
+            chunks = det + [noun] + (tail if r.random() < 0.3 else [])
+            return chunks, _product(list(COLORS), shapes), shape, False
+        if form < 0.97:  # everything
+            return [(self.pick(ALL_THINGS), "THING")], set(KINDS), None, False
+        return det + self.colors_chunks(cs) + [noun], _product(cs, shapes), shape, True
+
+    def phrase_list(self, n: int) -> tuple[list[Chunk], set]:
+        chunks: list[Chunk] = []
+        kinds: set = set()
+        prev_shape, prev_colored = None, False
+        for i in range(n):
+            if i:
+                last = i == n - 1
+                j = self.pick((", and", "and", "and")) if last and n > 2 and self.r.random() < 0.5 \
+                    else self.pick(JOINERS if not (n > 2 and not last) else (",", ",", "and", ";", "plus"))
+                chunks.append((j, "AND"))
+            c, k, prev_shape, prev_colored = self.phrase(prev_shape, prev_colored, i == n - 1)
+            chunks += c
+            kinds |= k
+        return chunks, kinds
+
+    def verb(self) -> list[Chunk]:
+        v = self.pick(self.verbs)
+        return [(v, "POS")]
+
+    def frame(self, body: list[Chunk], verb: bool = True) -> list[Chunk]:
+        pre = [(self.pick(self.framings), "O")]
+        return pre + (self.verb() if verb else []) + body + [(self.pick(SUFFIXES), "O")]
+
+    # ---------------------------------------------------------------- sentences
+    def request(self) -> tuple[list[Chunk], set, str]:
+        n = self.pick((1, 1, 1, 2, 2, 2, 3, 3, 4, 5, 6))
+        body, kinds = self.phrase_list(n)
+        if self.r.random() < 0.12:  # a bare noun phrase: "RED BALLS!!!"
+            return [*body, (self.pick(SUFFIXES + ("only", "only, please", "!!!")), "O")], kinds, "request"
+        return self.frame(body), kinds, "request"
+
+    def everything_else(self) -> tuple[list[Chunk], set, str]:
+        """"leave X, take everything else" / "collect X and ignore the rest"."""
+        r = self.r
+        items, named = self.phrase_list(self.pick((1, 1, 2)))
+        rest = self.pick((("everything", "else"), ("anything", "else"), ("the", "rest"),
+                          ("all the", "rest"), ("the", "others"), ("all", "others"),
+                          ("whatever is", "left"), ("all the", "remainder")))  # fmt: skip
+        other = [(rest[0], "OTHER" if rest[0] in ("everything", "anything") else "O"),
+                 (rest[1], "OTHER")]  # fmt: skip
+        sep = (self.pick((" and", ",", ";", ". ", " but", " and then")), "AND")
+        frame = (self.pick(self.framings), "O")
+        if r.random() < 0.5:  # not these: all the others
+            chunks = [frame, (self.pick(NEG_IGNORE), "NEG"), *items, sep, *self.verb(), *other]
+            return chunks + [(self.pick(SUFFIXES), "O")], set(KINDS) - named, "exclusion"
+        chunks = [frame, *self.verb(), *items, sep, (self.pick(NEG_IGNORE), "NEG"), *other]
+        return chunks + [(self.pick(SUFFIXES), "O")], named, "exclusion"
+
+    def exclusion(self) -> tuple[list[Chunk], set, str]:
+        r = self.r
+        if r.random() < 0.15:
+            return self.everything_else()
+        form = r.random()
+        neg, unwanted = self.phrase_list(self.pick((1, 1, 2, 2, 3)))
+        if form < 0.35:  # everything except X
+            base = [(self.pick(ALL_THINGS), "THING")]
+            wanted = set(KINDS)
+            if r.random() < 0.4:
+                base, wanted, *_ = self.phrase(None, False)
+            body = base + [(self.pick(NEG_BEFORE), "NEG")] + neg
+            chunks = self.frame(body, verb=r.random() < 0.7)
+        elif form < 0.6:  # ignore X and collect Y
+            pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
+            sep = self.pick((" and", ",", ";", ". ", " and then", " but", " - just"))
+            chunks = [(self.pick(self.framings), "O"), (self.pick(NEG_IGNORE), "NEG"), *neg,
+                      (sep, "AND"), *self.verb(), *pos, (self.pick(SUFFIXES), "O")]
+            if r.random() < 0.3:  # collect Y, ignore X
+                chunks = [(self.pick(self.framings), "O"), *self.verb(), *pos, (sep, "AND"),
+                          (self.pick(NEG_IGNORE), "NEG"), *neg]
+        elif form < 0.75:  # collect Y but not X
+            pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
+            mid = self.pick(("but not", ", not", "and not", "but no", ", but not", "not"))
+            chunks = self.frame(pos + [(mid, "NEG")] + neg)
+        elif form < 0.87:  # not X (alone): everything else
+            lead = self.pick(("not", "anything but", "everything but", "all but", "no",
+                              "everything except", "anything except", "all except"))
+            tag = "NEG" if lead in ("not", "no") else None
+            if tag:
+                chunks = [(self.pick(self.framings), "O"), (lead, "NEG"), *neg]
+            else:
+                first, rest = lead.split(" ", 1)
+                chunks = [(self.pick(self.framings), "O"), *(self.verb() if r.random() < 0.5 else []),
+                          (first, "THING"), (rest, "NEG"), *neg]
+            wanted = set(KINDS)
+        else:  # not X but Y / Y, not X / everything that is not X
+            pos, wanted = self.phrase_list(1)
+            if r.random() < 0.5:
+                chunks = self.frame([("not", "NEG"), *neg, (self.pick((", but", "but", "- instead")), "POS"), *pos])
+            else:
+                thing = self.pick(("everything", "anything", "all objects", "the things"))
+                lead, negation = self.pick((("that", "is not"), ("that", "isn't"),
+                                            ("which", "is not"), ("that", "aren't"),
+                                            ("which", "aren't"), ("that", "are not")))
+                cs = r.sample(COLORS, 1 + int(r.random() < 0.3))
+                chunks = self.frame([(thing, "THING"), (lead, "O"), (negation, "NEG"),
+                                     *self.colors_chunks(cs)])
+                unwanted = _product(cs, list(SHAPES))
+                wanted = set(KINDS)
+        kinds = wanted - unwanted
+        return chunks, kinds, "exclusion"
+
+    def refusal(self) -> tuple[list[Chunk], str]:
+        r = self.r
+        form = r.random()
+        if form < 0.14:
+            return [(self.pick(CHITCHAT), "O")], "chitchat"
+        if form < 0.26:
+            return [(self.pick(self.framings), "O"), (self.pick(MOTION), "O"),
+                    (self.pick(SUFFIXES), "O")], "motion"
+        if form < 0.38:
+            q, tail = self.pick(QUESTIONS)
+            body, _ = self.phrase_list(self.pick((1, 1, 2)))
+            return [(q, "Q"), *body, (tail, "O")], "question"
+        if form < 0.46:
+            return [(self.pick(FOREIGN), "UNK")], "foreign"
+        if form < 0.62:  # an out-of-world colour or shape in an otherwise good request
+            chunks, _, _ = self.request()
+            spots = [i for i, (_, t) in enumerate(chunks) if t in lx.COLOR_TAGS + lx.SHAPE_TAGS]
+            if not spots:
+                return [(self.pick(("collect the", "grab the")), "POS"),
+                        (self.pick(lx.UNKNOWN_SHAPES), "UNK_SHAPE")], "unknown_shape"
+            i = self.pick(spots)
+            if chunks[i][1] in lx.COLOR_TAGS:
+                chunks[i] = (self.pick(lx.UNKNOWN_COLORS), "UNK_COLOR")
+                return chunks, "unknown_color"
+            chunks[i] = (self.pick(lx.UNKNOWN_SHAPES), "UNK_SHAPE")
+            return chunks, "unknown_shape"
+        if form < 0.74:  # another action on objects
+            body, _ = self.phrase_list(self.pick((1, 1, 2)))
+            return [(self.pick(self.framings), "O"), (self.pick(OTHER_ACTIONS), "UNK"), *body,
+                    (self.pick(SUFFIXES), "O")], "other_action"
+        if form < 0.88:  # partly understood: a good request and something else
+            chunks, _, _ = self.request()
+            tail = self.pick(UNK_TAILS).split(" ")
+            words = [(w, "UNK" if w not in ("the", "a", "me", "your", "off", "on") else "O")
+                     for w in tail]
+            return [*chunks, (self.pick(("and", ", then", "and then")), "AND"), *words], "partial"
+        # nothing left to collect
+        lead = self.pick(("don't pick up", "do not collect", "ignore", "don't collect", "skip"))
+        obj = self.pick(("anything", "everything", "any of them", "all objects"))
+        tag = "O" if obj == "any of them" else "THING"
+        if obj == "any of them":
+            return [(lead, "NEG"), ("any of", "O"), ("them", "O")], "nothing_left"
+        return [(self.pick(self.framings), "O"), (lead, "NEG"), (obj, tag)], "nothing_left"
+
+
+def _product(cs, shapes) -> set[tuple[str, str]]:
+    return {(c, s) for c in cs for s in shapes}
+
+
+# ---------------------------------------------------------------- noise
+_TYPO_TAGS = (*lx.COLOR_TAGS, *lx.SHAPE_TAGS, "THING", "NEG", "POS")
+
+
+def _typo(word: str, r: random.Random) -> str:
+    if len(word) < 4 or not word.isalpha():
+        return word
+    i = r.randrange(1, len(word) - 1)
+    op = r.random()
+    if op < 0.3:
+        return word[:i] + word[i + 1 :]
+    if op < 0.55:
+        return word[:i] + word[i + 1] + word[i] + word[i + 2 :]
+    if op < 0.8:
+        return word[:i] + r.choice("abcdefghijklmnopqrstuvwxyz") + word[i + 1 :]
+    return word[:i] + word[i] + word[i:]
+
+
+def _render(chunks: list[Chunk], r: random.Random) -> tuple[str, list[str], list[str]]:
+    """Chunks -> (text, words, tags) with casing, punctuation and typo noise."""
+    typo_rate = r.choice((0.0, 0.0, 0.0, 0.08, 0.2))
+    hyphen = r.random() < 0.08
+    pieces: list[str] = []
+    ws: list[str] = []
+    tags: list[str] = []
+    for text, tag in chunks:
+        for w in lx.words(text):
+            if tag in _TYPO_TAGS and r.random() < typo_rate:
+                typo = _typo(w, r)
+                if tag == "POS" or lx.typo_class(typo) == tag:
+                    w = typo
+            if ws and hyphen and tag in lx.SHAPE_TAGS and tags[-1] in lx.COLOR_TAGS:
+                pieces.append("-")
+                ws.append("-")
+                tags.append("O")
+            pieces.append(w)
+            ws.append(w)
+            tags.append(tag)
+    text = ""
+    for p in pieces:
+        if not text or p == "-" or text.endswith("-") or (not p[0].isalnum() and p not in "&+/("):
+            text += p
+        else:
+            text += " " + p
+    case = r.random()
+    if case < 0.12:
+        text = text.upper()
+    elif case < 0.5:
+        text = text[:1].upper() + text[1:]
+    if r.random() < 0.1:
+        text = text.replace(", ", ",")
+    return text, ws, tags
+
+
+def generate(n: int, seed: int = 0, split: str = "train", refuse_share: float = 0.25) -> list[Example]:
+    """``n`` examples of ``split`` ("train" or "heldout"); deterministic per seed."""
+    if split not in ("train", "heldout"):
+        raise ValueError(f"split must be 'train' or 'heldout', got {split!r}")
+    r = random.Random(f"{split}-{seed}")
+    g = _Gen(r, split)
+    out: list[Example] = []
+    seen: set[str] = set()
+    tries = 0
+    while len(out) < n:
+        tries += 1
+        if tries > 50 * n:
+            raise RuntimeError("the corpus generator cannot find enough distinct sentences")
+        u = r.random()
+        if u < refuse_share:
+            chunks, category = g.refusal()
+            kinds = None
+        else:
+            chunks, kinds, category = g.exclusion() if u < refuse_share + 0.2 else g.request()
+            if not kinds:
+                kinds, category = None, "nothing_left"
+        text, ws, tags = _render(chunks, r)
+        if not ws or text in seen:
+            continue
+        if kinds is not None:
+            if split == "train" and HELDOUT_COMBINATION <= set(kinds):
+                continue
+        got = compose(ws, tags)
+        want_refused = kinds is None
+        if got.refused != want_refused or (not want_refused and got.kinds != kinds):
+            raise AssertionError(f"corpus and composer disagree on {text!r}: {ws} {tags} -> "
+                                 f"{got}, generated {sorted(kinds or [])}")
+        seen.add(text)
+        out.append(Example(text, tuple(ws), tuple(tags),
+                           None if kinds is None else frozenset(kinds), category))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--split", default="train", choices=("train", "heldout"))
+    a = ap.parse_args(argv)
+    for ex in generate(a.n, a.seed, a.split):
+        want = "REFUSE" if ex.kinds is None else sorted(ex.kinds)
+        print(f"{ex.category:13s} {ex.text!r} -> {want}")
+        print("              " + " ".join(f"{w}/{t}" for w, t in zip(ex.words, ex.tags, strict=True)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,246 @@
+"""Words of operator language, the tags the reader gives them, and word-level hints.
+
+The reader (``reader.py``) tags every word of an instruction with one of ``TAGS``; the tags
+are then combined into a task by ``compose.py``. This module holds what is known about words
+before any model runs: how text is split into words, and a lexicon of word classes with a
+one-edit typo match. The lexicon is an input *hint* to the trained tagger, not a grammar:
+the tagger decides from context (and from words the lexicon does not list) what each word
+means. No torch here.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+from collections.abc import Iterable, Sequence
+
+from findshape_sim.constants import COLORS, SHAPES
+
+# What a word can be, for the composer (compose.py):
+#   O          says nothing about what to collect (articles, politeness, framing, punctuation)
+#   <colour>   one of this world's colours;  BALL / BOX: one of its shapes
+#   THING      any shape ("objects", "things", "everything", "anything")
+#   ONES       "one(s)": the shape of the phrase before, or any shape
+#   OTHER      "else", "the rest", "the others": every kind the other part does not name
+#   AND        joins phrases ("and", "or", ",", "plus", "&")
+#   REL        introduces a colour after its noun ("that are", "which is", "they are", "in")
+#   NEG        starts what not to collect ("except", "but", "not", "ignore", "don't")
+#   POS        starts what to collect ("collect", "pick up", "find", "go to", "but" after "not")
+#   Q          a question ("how many", "where", "is there")
+#   UNK_COLOR  a colour this world does not have;  UNK_SHAPE: an object it does not have
+#   UNK        any other word that asks for something this world cannot do or has not got
+COLOR_TAGS = tuple(c.upper() for c in COLORS)
+SHAPE_TAGS = tuple(s.upper() for s in SHAPES)
+TAGS = (
+    "O", *COLOR_TAGS, *SHAPE_TAGS, "THING", "ONES", "OTHER", "AND", "REL", "NEG", "POS", "Q",
+    "UNK_COLOR", "UNK_SHAPE", "UNK",
+)  # fmt: skip
+TAG_INDEX = {t: i for i, t in enumerate(TAGS)}
+
+# Lexicon classes: the tags plus FILLER (a word known to carry no meaning here).
+HINT_CLASSES = (*TAGS[1:], "FILLER")
+_HINT_INDEX = {c: i for i, c in enumerate(HINT_CLASSES)}
+
+COLOR_WORDS: dict[str, tuple[str, ...]] = {
+    "red": ("red", "reddish", "crimson", "scarlet", "ruby", "cherry", "rouge"),
+    "blue": ("blue", "bluish", "blueish", "navy", "azure", "cobalt", "sapphire"),
+    "green": ("green", "greenish", "emerald", "jade", "lime", "olive"),
+    "yellow": ("yellow", "yellowish", "gold", "golden", "lemon", "amber", "mustard"),
+}
+SHAPE_WORDS: dict[str, tuple[str, ...]] = {
+    "ball": ("ball", "balls", "sphere", "spheres", "orb", "orbs", "globe", "globes", "marble",
+             "marbles"),
+    "box": ("box", "boxes", "boxs", "crate", "crates", "cube", "cubes", "carton", "cartons",
+            "chest", "chests", "block", "blocks", "package", "packages", "parcel", "parcels",
+            "container", "containers"),
+}  # fmt: skip
+THING_WORDS = (
+    "object", "objects", "thing", "things", "item", "items", "stuff", "shape", "shapes",
+    "everything", "anything", "something", "piece", "pieces",
+)  # fmt: skip
+ONES_WORDS = ("one", "ones")
+OTHER_WORDS = ("else", "rest", "others", "remainder", "everything else", "anything else",
+               "all the rest", "the rest", "all others")  # fmt: skip
+UNKNOWN_COLORS = (
+    "purple", "violet", "orange", "pink", "white", "black", "brown", "grey", "gray", "silver",
+    "magenta", "cyan", "teal", "turquoise", "beige", "indigo", "lavender", "maroon", "tan",
+    "bronze", "copper", "cream", "ivory", "rainbow", "transparent", "striped",
+)  # fmt: skip
+UNKNOWN_SHAPES = (
+    "triangle", "triangles", "cone", "cones", "pyramid", "pyramids", "cylinder", "cylinders",
+    "star", "stars", "circle", "circles", "square", "squares", "disc", "discs", "disk",
+    "disks", "ring", "rings", "key", "keys", "door", "doors", "coin", "coins", "bottle",
+    "bottles", "cup", "cups", "toy", "toys", "tube", "tubes", "rock", "rocks", "stick",
+    "sticks", "bag", "bags", "hexagon", "hexagons", "rectangle", "rectangles", "balloon",
+    "balloons", "brick", "bricks", "barrel", "barrels", "can", "cans",
+)  # fmt: skip
+VERB_PHRASES = (
+    "collect", "pick up", "pick", "grab", "get", "fetch", "gather", "find", "locate",
+    "search for", "look for", "go to", "go get", "go and get", "go grab", "head to",
+    "head for", "move to", "move towards", "move toward", "go towards", "go toward", "bring",
+    "retrieve", "take", "obtain", "seek", "hunt for", "hunt down", "round up", "scoop up",
+    "nab", "snag", "acquire", "track down", "navigate to", "drive to", "approach",
+    "pick out", "clear", "clean up", "sweep up", "capture", "harvest", "secure",
+    "want", "need", "like", "going after", "go after",
+)  # fmt: skip
+NEG_PHRASES = (
+    "except", "except for", "excluding", "exclude", "but", "not", "no", "ignore", "skip",
+    "avoid", "leave", "without", "other than", "apart from", "aside from", "save for",
+    "don't", "dont", "do not", "never", "instead of", "minus", "omit", "bar", "barring",
+    "besides", "isn't", "aren't", "is not", "are not", "nothing but",
+)  # fmt: skip
+UNKNOWN_ACTIONS = (
+    "paint", "kick", "push", "throw", "drop", "stack", "open", "close", "destroy", "break",
+    "sort", "build", "describe", "list", "show", "dance", "sing", "eat", "cook", "make",
+    "rotate", "spin", "jump", "draw", "hide", "burn", "wash", "arrange", "swap", "count",
+    "sandwich", "coffee", "window", "table", "chair", "pizza", "music", "lights", "report",
+)  # fmt: skip
+AND_PHRASES = (
+    "and", "or", ",", ";", "&", "+", "/", "plus", "as well as", "along with", "together with",
+    "also", "then", "and then", "as well", "in addition to", "nor", "either",
+)  # fmt: skip
+REL_PHRASES = (
+    "that are", "which are", "that is", "which is", "they are", "they're", "theyre",
+    "those are", "it is", "it's", "in", "colored", "coloured", "painted", "of color",
+    "of colour", "with the color", "with the colour", "that look", "that happen to be",
+)  # fmt: skip
+QUESTION_PHRASES = (
+    "how many", "how", "what", "where", "which", "is there", "are there", "do you see",
+    "can you see", "why", "who", "when", "whats", "what's",
+)  # fmt: skip
+FILLER_WORDS = (
+    "the", "a", "an", "every", "each", "any", "some", "of", "please", "pls", "plz", "kindly",
+    "team", "fleet", "agents", "agent", "robots", "robot", "guys", "everyone", "folks",
+    "now", "quickly", "asap", "thanks", "thank", "you", "i", "we", "me", "us", "for",
+    "could", "would", "can", "will", "should", "must", "to", "up", "ahead", "go", "ok",
+    "okay", "alright", "right", "hey", "hi", "only", "just", "too", "single", "those",
+    "these", "that", "this", "there", "here", "around", "on", "field", "map", "grid", "world",
+    "area", "board", "your", "our", "my", "mind", "is", "are", "be", "it", "them", "their",
+    "its", "with", "at", "all", "every", "shade", "colour", "color", "coloured", "colored",
+    "light", "dark", "bright", "pale", "deep", "sky", "royal", "forest", "baby", "little",
+    "small", "big", "large", "so", "let's", "lets", "like", "want", "need", "start",
+    "begin", "mission", "task", "job", "next", "first", "then", "finally", "really", "very",
+    "remaining", "nearby", "closest", "nearest", "visible", "loose", "scattered", "available",
+    "spare", "lone", "individual", "leftover", "same",
+    "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
+)  # fmt: skip
+
+_TYPO_CLASSES = (*COLOR_TAGS, *SHAPE_TAGS, "THING", "NEG", "UNK_COLOR", "UNK_SHAPE")
+
+
+def _entries() -> dict[tuple[str, ...], str]:
+    """Every lexicon phrase (as a word tuple) -> its hint class; later classes win."""
+    table: dict[tuple[str, ...], str] = {}
+
+    def add(phrases: Iterable[str], cls: str) -> None:
+        for p in phrases:
+            table[tuple(words(p))] = cls
+
+    add(FILLER_WORDS, "FILLER")
+    add(QUESTION_PHRASES, "Q")
+    add(REL_PHRASES, "REL")
+    add(AND_PHRASES, "AND")
+    add(VERB_PHRASES, "POS")
+    add(NEG_PHRASES, "NEG")
+    add(UNKNOWN_ACTIONS, "UNK")
+    add(ONES_WORDS, "ONES")
+    add(OTHER_WORDS, "OTHER")
+    add(THING_WORDS, "THING")
+    add(UNKNOWN_COLORS, "UNK_COLOR")
+    add(UNKNOWN_SHAPES, "UNK_SHAPE")
+    for color, ws in COLOR_WORDS.items():
+        add(ws, color.upper())
+    for shape, ws in SHAPE_WORDS.items():
+        add(ws, shape.upper())
+    return table
+
+
+_WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)?|[^\w\s]", re.UNICODE)
+
+
+def words(text: str) -> list[str]:
+    """Lower-case words and punctuation marks, in order: "Red-balls, please!" ->
+    ["red", "-", "balls", ",", "please", "!"]."""
+    text = text.lower().replace("\u2019", "'").replace("\u2018", "'")
+    return _WORD.findall(text)
+
+
+@functools.cache
+def lexicon() -> dict[tuple[str, ...], str]:
+    return _entries()
+
+
+@functools.cache
+def _typo_targets() -> dict[str, str]:
+    """Single words of the classes a typo match may suggest, longest first."""
+    out = {p[0]: c for p, c in lexicon().items() if len(p) == 1 and c in _TYPO_CLASSES}
+    return {w: out[w] for w in sorted(out, key=len, reverse=True) if len(w) >= 3}
+
+
+def one_edit_apart(a: str, b: str) -> bool:
+    """True when a and b differ by one insertion, deletion, substitution or swap of
+    neighbours (Damerau distance 1)."""
+    if a == b or abs(len(a) - len(b)) > 1:
+        return False
+    if len(a) == len(b):
+        diff = [i for i in range(len(a)) if a[i] != b[i]]
+        if len(diff) == 1:
+            return True
+        return len(diff) == 2 and diff[1] == diff[0] + 1 and a[diff[0]] == b[diff[1]] and (
+            a[diff[1]] == b[diff[0]]
+        )
+    short, long_ = (a, b) if len(a) < len(b) else (b, a)
+    i = 0
+    while i < len(short) and short[i] == long_[i]:
+        i += 1
+    return short[i:] == long_[i + 1 :]
+
+
+@functools.lru_cache(maxsize=65536)
+def typo_class(word: str) -> str | None:
+    """The class of the lexicon word ``word`` is one edit away from, for words of 3 letters
+    or more that the lexicon does not list ("blu" -> BLUE, "bxoes" -> BOX); None if none or
+    if two classes are equally near."""
+    if len(word) < 3 or not word.isalpha() or (word,) in lexicon():
+        return None
+    found = {c for w, c in _typo_targets().items() if one_edit_apart(word, w)}
+    return found.pop() if len(found) == 1 else None
+
+
+def hints(ws: Sequence[str]) -> list[tuple[str | None, str | None]]:
+    """Per word: (the lexicon class of the longest listed phrase covering it, the class a
+    one-edit typo match suggests)."""
+    table = lexicon()
+    longest = max(len(p) for p in table)
+    exact: list[str | None] = [None] * len(ws)
+    i = 0
+    while i < len(ws):
+        for n in range(min(longest, len(ws) - i), 0, -1):
+            cls = table.get(tuple(ws[i : i + n]))
+            if cls is not None:
+                exact[i : i + n] = [cls] * n
+                i += n
+                break
+        else:
+            i += 1
+    return [(e, None if e is not None else typo_class(w)) for e, w in zip(exact, ws, strict=True)]
+
+
+HINT_FEATURES = 2 * len(HINT_CLASSES) + 3
+
+
+def hint_features(ws: Sequence[str]) -> list[list[float]]:
+    """Per word: one-hot exact class, one-hot typo class, is-punctuation, is-number,
+    unknown-to-the-lexicon."""
+    out = []
+    for w, (exact, typo) in zip(ws, hints(ws), strict=True):
+        row = [0.0] * HINT_FEATURES
+        if exact is not None:
+            row[_HINT_INDEX[exact]] = 1.0
+        if typo is not None:
+            row[len(HINT_CLASSES) + _HINT_INDEX[typo]] = 1.0
+        row[-3] = float(not w[0].isalnum())
+        row[-2] = float(w.isdigit())
+        row[-1] = float(exact is None and typo is None)
+        out.append(row)
+    return out

@@ -1,0 +1,238 @@
+"""The reader: instruction text -> a ``Reading`` (a task, or a refusal with its reason).
+
+    reader = Reader.load()                  # shipped weights, bundled MiniLM encoder
+    reader.read("Team, grab every red box and the blue balls too").words
+    -> 'collecting: red boxes, blue balls'
+
+The one path from text to task, used by the language node, evaluation, training and the
+benchmark:
+
+    text --normalize_instruction--> words (lexicon.words) --encoder (frozen transformer)-->
+    word states --+ lexicon hints --> WordTagger (attention layer -> tag per word) -->
+    compose (tags -> kinds or refusal) --> Reading
+
+``WordTagger`` is trained with supervision on a generated corpus (``corpus.py``,
+``train_reader.py``); the composer is fixed set algebra (``compose.py``). A reading is
+refused, never guessed, when a word's second most likely tag would change the task
+(``ambiguity``), so an unsure reading is a refusal that names the word.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections import OrderedDict
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from . import lexicon as lx
+from .compose import Composition, compose
+from .encoder import TextEncoder
+from findshape_sim.reading import Reading
+from .text import InstructionTextError, normalize_instruction
+
+SHIPPED_DIR = Path(__file__).resolve().parent / "data" / "reader"
+MAX_WORDS = 120
+
+
+class WordTagger(nn.Module):
+    """(B, W, D) word states + (B, W, H) lexicon hints -> (B, W, len(TAGS)) tag logits: a
+    projection, one self-attention layer over the sentence's words, a linear read-out."""
+
+    def __init__(self, embed_dim: int, hidden: int = 128, heads: int = 4, layers: int = 1):
+        super().__init__()
+        self.embed_dim, self.hidden, self.heads, self.layers = embed_dim, hidden, heads, layers
+        self.proj = nn.Sequential(nn.Linear(embed_dim + lx.HINT_FEATURES, hidden), nn.GELU())
+        layer = nn.TransformerEncoderLayer(hidden, heads, 2 * hidden, dropout=0.1,
+                                           batch_first=True, norm_first=True)  # fmt: skip
+        self.context = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+        self.out = nn.Linear(hidden, len(lx.TAGS))
+
+    def forward(self, states: torch.Tensor, hints: torch.Tensor, mask: torch.Tensor):
+        """``mask`` (B, W) True on real words."""
+        x = self.proj(torch.cat([states, hints], dim=-1))
+        x = self.context(x, src_key_padding_mask=~mask)
+        return self.out(x)
+
+    def config_dict(self) -> dict:
+        return {"embed_dim": self.embed_dim, "hidden": self.hidden, "heads": self.heads,
+                "layers": self.layers, "tags": list(lx.TAGS),
+                "hint_classes": list(lx.HINT_CLASSES)}  # fmt: skip
+
+
+def word_states(encoder: TextEncoder, sentences: Sequence[Sequence[str]]) -> list[torch.Tensor]:
+    """Per sentence, (W, D): the encoder's last hidden states averaged over each word's
+    pieces. Refuses (InstructionTextError) sentences over the encoder's token limit."""
+    batch = encoder.tokenizer([list(s) for s in sentences], is_split_into_words=True,
+                              padding=True, truncation=False, return_tensors="pt")  # fmt: skip
+    n_tokens = batch["attention_mask"].sum(1)
+    for i, n in enumerate(n_tokens.tolist()):
+        if n > encoder.max_tokens:
+            raise InstructionTextError(f"instruction is too long: {n} tokens; the limit is "
+                                       f"{encoder.max_tokens} tokens")
+    inputs = {k: batch[k].to(encoder.device) for k in ("input_ids", "attention_mask")}
+    if "token_type_ids" in batch and encoder._accepts_token_types:
+        inputs["token_type_ids"] = batch["token_type_ids"].to(encoder.device)
+    with torch.inference_mode():
+        hidden = encoder.model(**inputs).last_hidden_state.float()
+    out = []
+    for i, s in enumerate(sentences):
+        ids = batch.word_ids(i)
+        index = torch.tensor([-1 if w is None else w for w in ids])
+        keep = index >= 0
+        h = hidden[i, : len(ids)][keep]
+        idx = index[keep]
+        sums = torch.zeros(len(s), h.shape[1]).index_add_(0, idx, h)
+        counts = torch.zeros(len(s)).index_add_(0, idx, torch.ones(len(idx))).clamp_min(1)
+        out.append(sums / counts[:, None])
+    return out
+
+
+def pad(rows: Sequence[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+    """(W_i, F) tensors -> (B, W, F) zero-padded and (B, W) mask."""
+    width = max(len(r) for r in rows)
+    out = torch.zeros(len(rows), width, rows[0].shape[-1])
+    mask = torch.zeros(len(rows), width, dtype=torch.bool)
+    for i, r in enumerate(rows):
+        out[i, : len(r)] = r
+        mask[i, : len(r)] = True
+    return out, mask
+
+
+def decide(words: Sequence[str], probs: np.ndarray, ambiguity: float) -> tuple[Composition, float]:
+    """Tags from per-word probabilities (W, len(TAGS)) -> (composition, confidence). A word
+    whose second tag has probability >= ``ambiguity`` and would change the composition
+    makes it a refusal naming that word."""
+    order = np.argsort(-probs, axis=1)
+    tags = [lx.TAGS[i] for i in order[:, 0]]
+    best = compose(words, tags)
+    confidence = float(probs[np.arange(len(words)), order[:, 0]].min()) if len(words) else 1.0
+    for w in range(len(words)):
+        alt = order[w, 1]
+        if probs[w, alt] < ambiguity:
+            continue
+        other = list(tags)
+        other[w] = lx.TAGS[alt]
+        if compose(words, other) != best:
+            return Composition(refusal=f"I'm not sure what '{words[w]}' means here; please "
+                               "rephrase"), confidence  # fmt: skip
+    return best, confidence
+
+
+class Reader:
+    """Reads instructions into ``Reading``s (see the module doc); thread-safe, cached."""
+
+    def __init__(self, encoder: TextEncoder, tagger: WordTagger, ambiguity: float = 0.2,
+                 cache_size: int = 1024) -> None:  # fmt: skip
+        if tagger.embed_dim != encoder.model_dim:
+            raise ValueError(f"reader weights expect an encoder of width {tagger.embed_dim}; "
+                             f"{encoder.name_or_path} has {encoder.model_dim}")
+        self.encoder = encoder
+        self.tagger = tagger.eval()
+        self.ambiguity = float(ambiguity)
+        self.cache_size = cache_size
+        self._cache: OrderedDict[str, Reading] = OrderedDict()
+        self._lock = threading.Lock()
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, encoder: TextEncoder | None = None,
+             **kwargs) -> Reader:  # fmt: skip
+        """Weights from ``path`` (a folder with tagger.safetensors and config.json; None: the
+        shipped reader); the encoder its config names unless one is given. Loading reads
+        tensors and JSON only, never code."""
+        from safetensors.torch import load_file
+
+        folder = Path(path) if path else SHIPPED_DIR
+        cfg_file, weights = folder / "config.json", folder / "tagger.safetensors"
+        if not cfg_file.is_file() or not weights.is_file():
+            raise FileNotFoundError(f"no reader in {folder}: it needs config.json and "
+                                    "tagger.safetensors (make reader writes the shipped one)")
+        cfg = json.loads(cfg_file.read_text())
+        t = cfg["tagger"]
+        if t["tags"] != list(lx.TAGS) or t["hint_classes"] != list(lx.HINT_CLASSES):
+            raise ValueError(f"reader {folder} was trained with other tags or lexicon classes; "
+                             "retrain it with make reader")
+        tagger = WordTagger(t["embed_dim"], t["hidden"], t["heads"], t["layers"])
+        tagger.load_state_dict(load_file(str(weights)))
+        if encoder is None:
+            name = cfg["encoder"]["name_or_path"]
+            encoder = TextEncoder(None if name == "default" else name,
+                                  max_tokens=cfg["encoder"]["max_tokens"])  # fmt: skip
+        kwargs.setdefault("ambiguity", cfg.get("ambiguity", 0.2))
+        return cls(encoder, tagger, **kwargs)
+
+    def probabilities(self, sentences: Sequence[Sequence[str]]) -> list[np.ndarray]:
+        """Per sentence (W, len(TAGS)) tag probabilities."""
+        states = word_states(self.encoder, sentences)
+        hints = [torch.tensor(lx.hint_features(s)) for s in sentences]
+        x, mask = pad(states)
+        h, _ = pad(hints)
+        with torch.inference_mode():
+            p = self.tagger(x, h, mask).softmax(-1)
+        return [p[i, : len(s)].numpy() for i, s in enumerate(sentences)]
+
+    def read(self, text: object) -> Reading:
+        """The reading of ``text``; bad text (not a string, empty, too long, not UTF-8) is a
+        refusal too, never an exception."""
+        try:
+            clean = normalize_instruction(text)
+        except InstructionTextError as e:
+            shown = text if isinstance(text, str) else repr(text)
+            return Reading(instruction=shown[:500], refusal=str(e), confidence=1.0)
+        with self._lock:
+            hit = self._cache.get(clean)
+            if hit is not None:
+                self._cache.move_to_end(clean)
+                return hit
+        reading = self._read(clean)
+        with self._lock:
+            self._cache[clean] = reading
+            while len(self._cache) > self.cache_size:
+                self._cache.popitem(last=False)
+        return reading
+
+    def _read(self, clean: str) -> Reading:
+        if "\ufffd" in clean:
+            return Reading(clean, refusal="the instruction is not valid UTF-8 text (it holds "
+                           "U+FFFD replacement characters)")  # fmt: skip
+        ws = lx.words(clean)
+        if not ws:
+            return Reading(clean, refusal="this is not a request to collect objects; say "
+                           "what to collect, e.g. 'collect the red boxes'")  # fmt: skip
+        if len(ws) > MAX_WORDS:
+            return Reading(clean, refusal=f"the instruction has {len(ws)} words; at most "
+                           f"{MAX_WORDS} are read")  # fmt: skip
+        try:
+            probs = self.probabilities([ws])[0]
+        except InstructionTextError as e:
+            return Reading(clean, refusal=str(e))
+        comp, confidence = decide(ws, probs, self.ambiguity)
+        return Reading(clean, kinds=tuple(sorted(comp.kinds)), refusal=comp.refusal,
+                       confidence=confidence)  # fmt: skip
+
+    def config_dict(self) -> dict:
+        return {"encoder": self.encoder.config_dict(), "tagger": self.tagger.config_dict(),
+                "ambiguity": self.ambiguity}  # fmt: skip
+
+
+def load_reader(path: str | Path | None = None, encoder: str | None = None,
+                threads: int | None = 1) -> Reader:  # fmt: skip
+    """``Reader.load`` with an optional encoder override (a Hugging Face name or path) and
+    torch's intra-op threads set (1 suits a shared machine; None leaves them)."""
+    from .text import EncoderNotFoundError
+
+    if threads is not None:
+        torch.set_num_threads(int(threads))
+    try:
+        enc = None
+        if encoder:
+            cfg = json.loads((Path(path or SHIPPED_DIR) / "config.json").read_text())
+            enc = TextEncoder(None if encoder == "default" else encoder,
+                              max_tokens=cfg["encoder"]["max_tokens"])  # fmt: skip
+        return Reader.load(path, enc)
+    except EncoderNotFoundError as e:
+        raise RuntimeError(str(e)) from None

@@ -1,0 +1,225 @@
+"""The reader: words, lexicon hints, the composer, the corpus, readings and the trained
+reader on the path the nodes use (text -> Reading)."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from findshape_language import lexicon as lx
+from findshape_language.compose import compose
+from findshape_language.corpus import HELDOUT_COMBINATION, HELDOUT_COLOR_WORDS, generate
+from findshape_sim.instructions import InstructionFileError, load_instructions
+from findshape_sim.reading import KINDS, Reading, kinds_of_targets
+from findshape_sim.tasks import Task
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _compose(tagged: str):
+    """'red/RED boxes/BOX' -> compose(words, tags)."""
+    pairs = [p.rsplit("/", 1) for p in tagged.split()]
+    return compose([w for w, _ in pairs], [t for _, t in pairs])
+
+
+BALLS = {(c, "ball") for c in ("red", "blue", "green", "yellow")}
+
+
+@pytest.mark.parametrize("tagged, kinds", [
+    ("red/RED objects/THING and/AND blue/BLUE boxes/BOX",
+     {("red", "ball"), ("red", "box"), ("blue", "box")}),
+    ("every/O box/BOX that/REL is/REL red/RED", {("red", "box")}),
+    ("red/RED or/AND blue/BLUE balls/BALL", {("red", "ball"), ("blue", "ball")}),
+    ("go/POS to/POS the/O boxes/BOX ,/AND they/REL are/REL red/RED", {("red", "box")}),
+    ("the/O boxes/BOX ,/AND the/O green/GREEN ones/ONES", {("green", "box")}),
+    ("the/O red/RED boxes/BOX and/AND the/O blue/BLUE ones/ONES",
+     {("red", "box"), ("blue", "box")}),
+    ("red/RED balls/BALL and/AND blue/BLUE", {("red", "ball"), ("blue", "ball")}),
+    ("everything/THING except/NEG the/O green/GREEN balls/BALL",
+     set(KINDS) - {("green", "ball")}),
+    ("not/NEG the/O red/RED ones/ONES", {k for k in KINDS if k[0] != "red"}),
+    ("anything/THING but/NEG yellow/YELLOW", {k for k in KINDS if k[0] != "yellow"}),
+    ("ignore/NEG the/O boxes/BOX and/AND collect/POS the/O red/RED balls/BALL",
+     {("red", "ball")}),
+    ("all/O balls/BALL which/REL aren't/NEG yellow/YELLOW", BALLS - {("yellow", "ball")}),
+    ("everything/THING red/RED ,/AND and/AND the/O blue/BLUE boxes/BOX",
+     {("red", "ball"), ("red", "box"), ("blue", "box")}),
+])  # fmt: skip
+def test_composer_reads_structure(tagged, kinds):
+    got = _compose(tagged)
+    assert not got.refused, got.refusal
+    assert set(got.kinds) == kinds
+
+
+@pytest.mark.parametrize("tagged, words", [
+    ("collect/POS the/O purple/UNK_COLOR balls/BALL", ["'purple'", "red, blue, green"]),
+    ("pick/POS up/POS the/O triangles/UNK_SHAPE", ["'triangles'", "balls and boxes"]),
+    ("how/Q many/Q red/RED boxes/BOX", ["question"]),
+    ("go/O left/O", ["not a request"]),
+    ("paint/UNK the/O red/RED boxes/BOX", ["'paint'"]),
+    ("don't/NEG pick/NEG up/NEG anything/THING", ["nothing to collect"]),
+])  # fmt: skip
+def test_composer_refuses_with_a_reason(tagged, words):
+    got = _compose(tagged)
+    assert got.refused and not got.kinds
+    for w in words:
+        assert w in got.refusal
+
+
+def test_words_and_typo_hints():
+    assert lx.words("Red-balls,green  BOXES!!") == ["red", "-", "balls", ",", "green", "boxes",
+                                                    "!", "!"]  # fmt: skip
+    assert lx.typo_class("yelow") == "YELLOW"
+    assert lx.typo_class("bxoes") == "BOX"
+    assert lx.typo_class("red") is None  # listed words are not typos
+    assert lx.one_edit_apart("grean", "green") and not lx.one_edit_apart("gren", "grain")
+    assert len(lx.hint_features(["the", "blu", "ballz"])[0]) == lx.HINT_FEATURES
+
+
+def test_corpus_checks_itself_and_keeps_held_out_parts_out_of_training():
+    train = generate(600, seed=3, split="train")
+    again = generate(600, seed=3, split="train")
+    assert [e.text for e in train] == [e.text for e in again]  # deterministic
+    held_words = {w for ws in HELDOUT_COLOR_WORDS.values() for w in ws}
+    assert not any(held_words & set(e.words) for e in train)
+    assert not any(e.kinds and HELDOUT_COMBINATION <= e.kinds for e in train)
+    assert {e.kinds is None for e in train} == {True, False}
+    held = generate(600, seed=3, split="heldout")
+    assert any(held_words & set(e.words) for e in held)
+    for e in train[:50]:  # the gold tags compose to the example's meaning
+        got = compose(e.words, e.tags)
+        assert got.refused == (e.kinds is None)
+
+
+def test_every_set_of_kinds_is_a_task_of_at_most_four_targets():
+    for n in range(1, 9):
+        for kinds in itertools.combinations(KINDS, n):
+            task = Task.from_kinds(kinds)
+            assert len(task.targets) <= 4
+            named = {(c, s) for c, s in kinds}
+            assert kinds_of_targets([t.to_json() for t in task.targets]) == named
+
+
+def test_reading_round_trip_and_table_layout():
+    from findshape_policy.model import TABLE_COLORS, TABLE_SHAPES
+    from findshape_sim.constants import COLOR_NAMES, OBJECT_NAMES
+
+    r = Reading("grab red stuff and blue boxes",
+                kinds=(("red", "ball"), ("red", "box"), ("blue", "box")))  # fmt: skip
+    assert r.words == "collecting: red objects, blue boxes"
+    assert r.sentence() == "collect the red objects and the blue boxes"
+    assert Reading.from_json(r.to_json()) == r
+    table = r.table()
+    for i, s in enumerate(TABLE_SHAPES):
+        for j, c in enumerate(TABLE_COLORS):
+            assert table[i, j] == ((COLOR_NAMES[c], OBJECT_NAMES[s]) in r.kinds)
+    with pytest.raises(ValueError, match="either kinds or a refusal"):
+        Reading("x")
+    with pytest.raises(ValueError, match="unknown kinds"):
+        Reading("x", kinds=(("purple", "ball"),))
+    with pytest.raises(ValueError, match="not a reading"):
+        Reading.from_json('{"kinds": []}')
+
+
+def test_instruction_files_skip_refusal_entries(tmp_path):
+    f = tmp_path / "mixed.json"
+    f.write_text(json.dumps([
+        {"instruction": "bring me every crimson orb", "targets": [{"shape": "ball",
+                                                                   "color": "red"}]},
+        {"instruction": "make me a sandwich", "expect": "refuse"},
+    ]))  # fmt: skip
+    s = load_instructions(f)
+    assert len(s.entries) == 1 and s.refusals == ["make me a sandwich"]
+    f.write_text(json.dumps([{"instruction": "x", "expect": "maybe"}]))
+    with pytest.raises(InstructionFileError, match="refusal entry"):
+        load_instructions(f)
+
+
+# ----------------------------------------------------------------------------- trained
+@pytest.fixture(scope="module")
+def reader():
+    from findshape_language.reader import load_reader
+
+    return load_reader()
+
+
+@pytest.mark.parametrize("text, kinds", [
+    ("Team, I need every red box picked up, and grab the blue balls too",
+     {("red", "box"), ("blue", "ball")}),
+    ("Blue balls only, please", {("blue", "ball")}),
+    ("go to the boxes, they are red", {("red", "box")}),
+    ("move towards the yellow balls", {("yellow", "ball")}),
+    ("GRAB THE BLU BALLZ!!", {("blue", "ball")}),
+    ("fetch the crimson cubes", {("red", "box")}),
+    ("everything except the green balls", set(KINDS) - {("green", "ball")}),
+])  # fmt: skip
+def test_shipped_reader_reads_operator_language(reader, text, kinds):
+    r = reader.read(text)
+    assert not r.refused, r.refusal
+    assert set(r.kinds) == kinds
+    assert r.table().sum() == len(kinds)
+
+
+@pytest.mark.parametrize("text, named", [
+    ("collect the purple balls", "purple"),
+    ("pick up the triangles", "triangles"),
+    ("make me a sandwich", ""),
+    ("how many red boxes are there?", ""),
+    ("", "empty"),
+    ("x" * 600, "too long"),
+    ("collect the red \ufffd\ufffd boxes", "UTF-8"),
+    ("recoge las pelotas rojas", ""),
+])  # fmt: skip
+def test_shipped_reader_refuses_with_a_reason(reader, text, named):
+    r = reader.read(text)
+    assert r.refused and not r.kinds and r.refusal
+    assert named in r.refusal
+    assert r.words.startswith("refused: ")
+
+
+def test_reader_caches_and_serves_after_bad_input(reader):
+    reader.read(None)
+    first = reader.read("collect the red boxes")
+    assert reader.read("collect the red boxes") is first
+    assert first.kinds == (("red", "box"),)
+
+
+def test_read_cli_and_evaluate_language(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "findshape_language.read", "grab the red boxes",
+                          "--json"], capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["kinds"] == [["red", "box"]]
+    f = tmp_path / "set.json"
+    f.write_text(json.dumps([
+        {"instruction": "grab the red boxes", "targets": [{"shape": "box", "color": "red"}]},
+        {"instruction": "pick up the triangles", "expect": "refuse"},
+    ]))  # fmt: skip
+    j = tmp_path / "lang.json"
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate_language.py"),
+                          "--instructions", str(f), "--json", str(j)],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    data = json.loads(j.read_text())
+    assert set(data["overall"]) == {"entries", "exact_match", "refused_when_expected",
+                                    "false_refusals", "misread"}  # fmt: skip
+    assert data["overall"]["exact_match"] == 1.0
+    assert data["overall"]["refused_when_expected"] == 1.0
+    row = data["per_instruction"][0]
+    assert set(row) >= {"instruction", "expected", "reading", "refused", "reason", "correct"}
+    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate_language.py"),
+                          "--instructions", str(tmp_path / "nope.json")],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_policy_table_from_status_kinds():
+    from findshape_policy.policy_node import table_from_kinds
+
+    r = Reading("x", kinds=(("green", "box"), ("yellow", "ball")))
+    assert np.array_equal(table_from_kinds([list(k) for k in r.kinds]), r.table())
