@@ -510,7 +510,8 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
              executor=None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
 
-    Returns 0 on a signal or a normal end (no traceback). ``make_node`` is called after
+    Returns 0 on a signal or a normal end (no traceback). ``executor``: an executor, or an
+    executor class to build after ``rclpy.init``. ``make_node`` is called after
     ``rclpy.init``; if the node has a ``close()`` method it is called before the node is
     destroyed (e.g. to close a bag). Use as::
 
@@ -526,6 +527,8 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
     code = 0
     try:
         node = make_node()
+        if isinstance(executor, type):
+            executor = executor()
         exe = executor or SingleThreadedExecutor()
         exe.add_node(node)
         exe.spin()

@@ -6,7 +6,10 @@ Subscribes ``instruction`` and ``agent_<i>/action``; publishes ``agent_<i>/obser
 ``status`` and ``render``. Formats and QoS are in ``findshape_sim.ros_common`` and
 docs/ros.md. Until an instruction arrives the world idles and ``status`` says
 "waiting for instruction". Bad input never stops the node: it is logged (rate-limited),
-named in ``status.error``, and the next good input is served.
+named in ``status.error``, and the next good input is served. With
+``accept_actions_from:=policy`` (what scripts/fleet.py sets) actions from any other node
+move nothing and are logged at most once per second, naming the publisher's node
+(``findshape_sim.action_sources``).
 """
 
 from __future__ import annotations
@@ -29,11 +32,14 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import String, UInt8MultiArray
 
 from . import ros_common as rc
+from .action_sources import ActionSources, GidExecutor, gid_of, parse_allowed, want_publisher_gid
 from .config import ConfigError, WorldConfig
 from .core import BatchedWorld
 from .tasks import Task
 
 STEP_MODES = ("lockstep", "rate")
+UNATTRIBUTED_WAIT = 1.0  # s an action may wait for the graph to name its publisher's node
+UNATTRIBUTED_MAX = 1000  # actions waiting so at most; more are refused at once
 ON_INSTRUCTION = ("reset", "keep")
 
 
@@ -144,6 +150,9 @@ class SimNode(Node):
         p("status_hz", 1.0, _float("heartbeat status messages per second", 0.1, 100.0))
         p("log_period", 2.0, _float("seconds between repeated log lines about bad input",
                                     0.0, 3600.0))
+        p("accept_actions_from", "", _str("take actions only from these nodes (comma-"
+                                          "separated; relative names are in the sim's "
+                                          "namespace, e.g. 'policy'); '' or 'any': anyone"))
 
         g = self._param
         for name in self._float_ranges:  # check every number now, used or not
@@ -164,6 +173,14 @@ class SimNode(Node):
         self.world = BatchedWorld(num_worlds=1, config=self.config, auto_reset=False,
                                   seed=None if seed < 0 else seed)
         self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
+        try:
+            allowed = parse_allowed(g("accept_actions_from"))
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        # Refused actions: one log line per second at most, naming the publisher's node.
+        self.sources = None if allowed is None else ActionSources(self, allowed)
+        self.refused_log = rc.RateLimitedLog(self.get_logger(), max(1.0, g("log_period")))
+        self.actions_refused = 0
         self.num_agents = self.config.num_agents
 
         # ------------------------------------------------------------ state
@@ -186,6 +203,7 @@ class SimNode(Node):
         self._republish_time = 0.0
         self._status_time = 0.0
         self._status_dirty = True
+        self._unattributed: deque[tuple[float, int, bytes, bytes]] = deque()
 
         # ------------------------------------------------------------ topics
         self.obs_pubs = [
@@ -201,9 +219,13 @@ class SimNode(Node):
         # raw: a malformed message must not raise inside the executor
         self.create_subscription(String, rc.INSTRUCTION_TOPIC, self._on_instruction_raw,
                                  rc.instruction_qos(), raw=True)
+        self.action_topics = [self.resolve_topic_name(rc.action_topic(i))
+                              for i in range(self.num_agents)]
         for i in range(self.num_agents):
-            self.create_subscription(String, rc.action_topic(i), self._action_cb(i),
-                                     rc.action_qos(), raw=True)
+            sub = self.create_subscription(String, rc.action_topic(i), self._action_cb(i),
+                                           rc.action_qos(), raw=True)
+            if self.sources is not None:
+                want_publisher_gid(sub)  # GidExecutor passes (raw, info with the GID)
 
         # ------------------------------------------------------------ timers
         self.create_timer(0.01, self._guard(self._service))
@@ -216,8 +238,9 @@ class SimNode(Node):
 
         self.get_logger().info(
             f"sim ready: {self.config.size}x{self.config.size}, {self.num_agents} agents, "
-            f"{self.step_mode} steps, waiting for instruction on "
-            f"{self.resolve_topic_name(rc.INSTRUCTION_TOPIC)}"
+            f"{self.step_mode} steps, actions from "
+            f"{'anyone' if self.sources is None else self.sources.describe() + ' only'}, "
+            f"waiting for instruction on {self.resolve_topic_name(rc.INSTRUCTION_TOPIC)}"
         )
         if g("instruction"):
             self._on_instruction(g("instruction"))
@@ -355,7 +378,7 @@ class SimNode(Node):
             self._status_dirty = True
 
     # ---------------------------------------------------------------- actions
-    def _action_cb(self, agent: int) -> Callable[[bytes], None]:
+    def _action_cb(self, agent: int) -> Callable[..., None]:
         def callback(raw: bytes) -> None:
             try:
                 self._on_action(agent, raw)
@@ -363,7 +386,74 @@ class SimNode(Node):
                 self._report(f"action{agent}", f"agent {agent}: action ignored: "
                              f"{type(e).__name__}: {e}")
 
-        return callback
+        def filtered(raw: bytes, info) -> None:
+            try:
+                if self._admit(agent, raw, info):
+                    self._on_action(agent, raw)
+            except Exception as e:
+                self._report(f"action{agent}", f"agent {agent}: action ignored: "
+                             f"{type(e).__name__}: {e}")
+
+        return callback if self.sources is None else filtered
+
+    # A GID cached as the allowed node's costs one dict lookup per action. An unknown one
+    # (the graph has not named the publisher's node yet, e.g. a policy that just started)
+    # refreshes that topic's publishers from the graph, at most every 50 ms, and the action
+    # waits (in order) up to UNATTRIBUTED_WAIT for it; then it is refused.
+    def _admit(self, agent: int, raw: bytes, info) -> bool:
+        gid = gid_of(info)
+        if gid is None:
+            self._refuse(agent, "a publisher this executor cannot name (no publisher GID; "
+                         "run the sim as `python -m findshape_sim.sim_node`)")
+            return False
+        if any(p[3] == gid for p in self._unattributed):  # keep its actions in order
+            self._unattributed.append((time.monotonic(), agent, raw, gid))
+            return False
+        source = self.sources.lookup(self.action_topics[agent], gid)
+        if source is None:
+            if len(self._unattributed) >= UNATTRIBUTED_MAX:
+                self._refuse(agent, "a publisher the ROS graph does not name")
+            else:
+                self._unattributed.append((time.monotonic(), agent, raw, gid))
+            return False
+        if not source.allowed:
+            self._refuse(agent, source.node)
+            return False
+        return True
+
+    def _serve_unattributed(self, now: float) -> None:
+        waiting: deque[tuple[float, int, bytes, bytes]] = deque()
+        held: set[bytes] = set()
+        while self._unattributed:
+            item = self._unattributed.popleft()
+            t, agent, raw, gid = item
+            source = None if gid in held else self.sources.lookup(self.action_topics[agent], gid)
+            if source is None:
+                if now - t < UNATTRIBUTED_WAIT:
+                    waiting.append(item)
+                    held.add(gid)
+                else:
+                    self._refuse(agent, "a publisher the ROS graph does not name")
+            elif source.allowed:
+                try:
+                    self._on_action(agent, raw)
+                except Exception as e:
+                    self._report(f"action{agent}", f"agent {agent}: action ignored: "
+                                 f"{type(e).__name__}: {e}")
+            else:
+                self._refuse(agent, source.node)
+        self._unattributed = waiting
+
+    def _refuse(self, agent: int, who: str) -> None:
+        """An action from a node that accept_actions_from does not name: it moves nothing;
+        a log line at most once per second names the publisher, and status.error."""
+        self.actions_refused += 1
+        message = (f"agent {agent}: action from {who} refused; this sim takes actions only "
+                   f"from {self.sources.describe()} (accept_actions_from)")
+        self.error = message
+        self.error_count += 1
+        self._status_dirty = True
+        self.refused_log.warn("refused", message)
 
     def _on_action(self, agent: int, raw: bytes) -> None:
         try:
@@ -403,6 +493,8 @@ class SimNode(Node):
 
     # ---------------------------------------------------------------- timers
     def _service(self) -> None:
+        if self._unattributed:
+            self._serve_unattributed(time.monotonic())
         if self._pending is not None:
             task, text = self._pending
             self._pending = None
@@ -434,9 +526,10 @@ class SimNode(Node):
     def _publish_observations(self, only_missing: bool = False) -> None:
         stamp = self.stamp
         obs = self.world.obs[0]
+        held = {agent for _, agent, _, _ in self._unattributed} if only_missing else ()
         for i, pub in enumerate(self.obs_pubs):
-            if only_missing and self._actions[i] is not None:
-                continue
+            if only_missing and (self._actions[i] is not None or i in held):
+                continue  # answered, or its answer waits for the graph to name the sender
             pub.publish(rc.obs_to_msg(obs[i], stamp))
         now = time.monotonic()
         self._republish_time = now
@@ -501,7 +594,9 @@ class SimNode(Node):
 
 
 def main(args=None) -> int:
-    return rc.run_node(SimNode, args)
+    # GidExecutor: rclpy's single-threaded executor, with the publisher's GID for the
+    # action subscriptions when accept_actions_from is set
+    return rc.run_node(SimNode, args, executor=GidExecutor)
 
 
 if __name__ == "__main__":
