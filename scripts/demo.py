@@ -7,6 +7,8 @@ Runs scripts/fleet.py with the shipped policy checkpoint (``findshape_policy`` "
 Without one it says so and uses an untrained checkpoint, so the wiring still shows (the
 agents then wander). Writes out/demo/bag (rosbag2, MCAP) and out/demo/demo.gif; replay the
 bag's frames with ``python -m findshape_sim.tools.bag_to_gif out/demo/bag replay.gif``.
+Like fleet.py it keeps ROS traffic on this machine unless ``--network`` is passed on
+(docs/ros.md, "Security").
 """
 
 from __future__ import annotations

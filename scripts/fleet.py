@@ -11,7 +11,15 @@ prints one line per finished episode and stops after ``--episodes`` (0: until Ct
 ``--record DIR`` writes every suite topic to a rosbag2 bag (MCAP, metadata version 9, the
 publishers' offered QoS), ``--gif PATH`` the rendered frames of the run. Ctrl-C or SIGTERM
 stop everything cleanly: exit 0, the bag closed. Exit 1: a node failed or --timeout passed;
-2: bad arguments.
+2: bad arguments; 3: --secure asked for DDS-Security and this middleware has none.
+
+Who can reach the fleet (docs/ros.md, "Security"): by default this machine only
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` for fleet.py and the nodes, unless set in the
+environment, and with Fast DDS a profile that binds it to the loopback interface);
+``--network`` opens discovery to the subnet, ``--domain-id`` picks the DDS domain. The sim
+takes agents' actions only from the policy node (``--accept-actions-from any`` for
+hand-typed ones). ``--secure KEYSTORE`` runs every process with SROS2
+(``ROS_SECURITY_ENABLE=true``, Enforce) in its enclave ``/findshape/<node>``.
 """
 
 from __future__ import annotations
@@ -29,6 +37,9 @@ import time
 from collections import deque
 from pathlib import Path
 
+DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")  # what rcl accepts on Jazzy
+EXIT_NO_SECURITY = 3
 MODULES = {
     "sim": "findshape_sim.sim_node",
     "language": "findshape_language.language_node",
@@ -70,6 +81,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--node-arg", action="append", default=[], metavar="NODE:NAME:=VALUE",
                    help="extra parameter for one node, e.g. sim:render_tile:=8 (repeatable)")
+    g = p.add_argument_group("who can reach the fleet (docs/ros.md, Security)")
+    g.add_argument("--network", action="store_true",
+                   help=f"discover and be discovered on the subnet ({DISCOVERY}=SUBNET); "
+                        "anyone on that network and domain can then command the fleet. "
+                        "Default: this machine only (LOCALHOST), unless the environment "
+                        f"sets {DISCOVERY}")
+    g.add_argument("--domain-id", type=int, default=None, metavar="N",
+                   help="ROS_DOMAIN_ID for fleet.py and the nodes (0..232; default: the "
+                        "environment's, else 0)")
+    g.add_argument("--accept-actions-from", default="policy", metavar="NODES",
+                   help="the sim takes agents' actions only from these nodes (default: the "
+                        "policy node); 'any' also takes hand-typed ones")
+    g.add_argument("--secure", default=None, metavar="KEYSTORE",
+                   help="run with SROS2 DDS-Security (Enforce), each process in its enclave "
+                        "/findshape/<node> of KEYSTORE; exit 3 if the middleware has none")
     return p
 
 
@@ -77,7 +103,78 @@ def _float(x: float) -> str:
     return repr(float(x))  # rclpy types "1" as an integer; declared doubles need "1.0"
 
 
+# --------------------------------------------------------------------------- environment
+def ros_environment(args: argparse.Namespace,
+                    environ: dict[str, str]) -> tuple[dict[str, str | None], str]:
+    """The ROS variables fleet.py sets for itself and its nodes (None: remove), and the one
+    line that says who can reach the fleet. ValueError on a value rcl would refuse."""
+    from findshape_sim.dds_security import LOOPBACK_PROFILE, PROFILE_VARIABLES, uses_fast_dds
+
+    env: dict[str, str | None] = {}
+    user_range = environ.get(DISCOVERY, "").strip().upper()
+    if user_range and user_range not in RANGES:
+        raise ValueError(f"{DISCOVERY}={environ[DISCOVERY]!r}: accepted {', '.join(RANGES)}")
+    if args.network:
+        rng = "SUBNET"
+        if environ.get("ROS_LOCALHOST_ONLY"):  # the deprecated switch would win in rcl
+            env["ROS_LOCALHOST_ONLY"] = None
+    elif user_range:
+        rng = user_range
+        if environ.get("ROS_LOCALHOST_ONLY", "").strip() == "1":
+            rng = "LOCALHOST"  # rcl lets the deprecated ROS_LOCALHOST_ONLY=1 win
+    else:
+        rng = "LOCALHOST"
+    env[DISCOVERY] = rng
+    if args.domain_id is not None:
+        if not 0 <= args.domain_id <= 232:
+            raise ValueError(f"--domain-id {args.domain_id}: accepted 0..232")
+        env["ROS_DOMAIN_ID"] = str(args.domain_id)
+    domain = env.get("ROS_DOMAIN_ID") or environ.get("ROS_DOMAIN_ID") or "0"
+    peers = environ.get("ROS_STATIC_PEERS", "").strip()
+    transport = ""
+    if (rng == "LOCALHOST" and not peers and uses_fast_dds(environ)
+            and not any(environ.get(v) for v in PROFILE_VARIABLES)):
+        # LOCALHOST alone leaves the sockets on every interface (a host naming this one in
+        # ROS_STATIC_PEERS gets in); this profile binds them to 127.0.0.1 (and shared memory)
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(LOOPBACK_PROFILE)
+        transport = ", Fast DDS on loopback only"
+    if rng in ("LOCALHOST", "OFF"):
+        line = (f"network: this machine only ({DISCOVERY}={rng}{transport}, "
+                f"ROS_DOMAIN_ID={domain}{', ROS_STATIC_PEERS=' + peers if peers else ''}); "
+                "--network opens the fleet to the subnet")
+    else:
+        line = (f"WARNING: network discovery ({DISCOVERY}={rng}, ROS_DOMAIN_ID={domain}): "
+                f"anyone on this network using domain {domain} can read and command the fleet")
+    return env, line
+
+
+def security_environment(args: argparse.Namespace,
+                         environ: dict[str, str]) -> dict[str, str | None] | None:
+    """SROS2 variables when security is asked for (--secure, or ROS_SECURITY_ENABLE=true in
+    the environment), else None. Always Enforce: never fall back to running unsecured."""
+    if not args.secure and environ.get("ROS_SECURITY_ENABLE", "").strip().lower() != "true":
+        return None
+    keystore = args.secure or environ.get("ROS_SECURITY_KEYSTORE", "").strip()
+    if not keystore:
+        raise ValueError("ROS_SECURITY_ENABLE=true needs a keystore: --secure KEYSTORE or "
+                         "ROS_SECURITY_KEYSTORE")
+    return {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce",
+            "ROS_SECURITY_KEYSTORE": str(Path(keystore).resolve()),
+            "ROS_SECURITY_ENCLAVE_OVERRIDE": None}  # each process has its own enclave
+
+
+def apply_environment(updates: dict[str, str | None]) -> None:
+    """Into os.environ, which rclpy.init here and every node process then read."""
+    for key, value in updates.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
 def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
+    from findshape_sim.dds_security import enclave
+
     py = sys.executable
     base = ["--ros-args", "-r", f"__ns:={args.namespace}", "--log-level", args.log_level]
     sim = [
@@ -85,6 +182,7 @@ def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
         "-p", f"seed:={args.seed}", "-p", f"max_steps:={args.max_steps}",
         "-p", f"step_mode:={args.step_mode}",
         "-p", f"action_timeout:={_float(args.action_timeout)}",
+        "-p", f"accept_actions_from:={args.accept_actions_from}",
     ]
     if args.step_mode == "lockstep":
         sim += ["-p", f"max_step_hz:={_float(args.step_hz)}"]
@@ -101,7 +199,8 @@ def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
             raise SystemExit(f"--node-arg {item!r}: expected NODE:NAME:=VALUE, NODE one of "
                              f"{', '.join(MODULES)}")
         extra[name] += ["-p", param]
-    return {name: [py, "-m", MODULES[name], *base, *extra[name]] for name in MODULES}
+    return {name: [py, "-m", MODULES[name], *base, "--enclave", enclave(name), *extra[name]]
+            for name in MODULES}
 
 
 # --------------------------------------------------------------------------- processes
@@ -114,10 +213,10 @@ def _die_with_parent() -> None:
 class Child:
     """One node process; its output lines are printed with a ``[name]`` prefix."""
 
-    def __init__(self, name: str, cmd: list[str]) -> None:
+    def __init__(self, name: str, cmd: list[str], environ: dict[str, str]) -> None:
         self.name = name
         self.tail: deque[str] = deque(maxlen=40)
-        env = dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
+        env = dict(environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
         self.proc = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=env, start_new_session=True, preexec_fn=_die_with_parent, text=True,
@@ -192,6 +291,34 @@ class FleetRun:
             print(f"error: --record {args.record} exists already; a bag is always a new folder",
                   file=sys.stderr)
             return 2
+        from findshape_sim.action_sources import parse_allowed
+        from findshape_sim.dds_security import enclave, middleware_security, missing_enclaves
+
+        try:
+            parse_allowed(args.accept_actions_from)
+            env, reach = ros_environment(args, dict(os.environ))
+            secure = security_environment(args, dict(os.environ))
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        apply_environment(env)  # the nodes inherit it (Child passes os.environ on)
+        print(reach, flush=True)
+        if secure is not None:
+            apply_environment(secure)
+            ok, detail = middleware_security()
+            if ok is False:
+                print(f"error: DDS-Security was asked for, but {detail}; not starting "
+                      "unsecured (docs/ros.md, Security)", file=sys.stderr, flush=True)
+                return EXIT_NO_SECURITY
+            keystore = secure["ROS_SECURITY_KEYSTORE"]
+            missing = missing_enclaves(keystore, [*names, "fleet"])
+            if missing:
+                print(f"error: keystore {keystore} lacks enclave(s) {', '.join(missing)}; "
+                      "create them with `ros2 security create_enclave "
+                      f"{keystore} <enclave>`", file=sys.stderr)
+                return 2
+            print(f"security: DDS-Security enforced, keystore {keystore}, enclaves "
+                  f"{', '.join(enclave(n) for n in [*names, 'fleet'])}", flush=True)
         signal.signal(signal.SIGINT, self._on_signal)
         signal.signal(signal.SIGTERM, self._on_signal)
 
@@ -203,10 +330,18 @@ class FleetRun:
         from findshape_sim.tools.client import FleetClient
 
         self.rc = rc
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # ours handle signals
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
+        try:  # ours handle signals
+            rclpy.init(args=["fleet", "--ros-args", "--enclave", enclave("fleet")],
+                       signal_handler_options=SignalHandlerOptions.NO)
+            self.client = FleetClient(args.num_agents, node_name="fleet",
+                                      namespace=args.namespace, history=50)
+        except rclpy_implementation.RCLError as e:  # e.g. security the middleware lacks
+            print(f"error: cannot start a ROS node: {str(e).splitlines()[0]}", file=sys.stderr)
+            rclpy.try_shutdown()
+            return EXIT_NO_SECURITY if secure is not None else 1
         self.executor = rc.make_executor()
-        self.client = FleetClient(args.num_agents, node_name="fleet",
-                                  namespace=args.namespace, history=50)
         self.client.on_status = self._on_status
         self.executor.add_node(self.client)
         self.recorder = None
@@ -227,7 +362,7 @@ class FleetRun:
         try:
             commands = node_commands(args)
             for name in names:
-                self.children[name] = Child(name, commands[name])
+                self.children[name] = Child(name, commands[name], dict(os.environ))
             self._wait_ready(names)
             if args.instruction:
                 self._send(args.instruction)

@@ -167,11 +167,13 @@ def test_fleet_ctrl_c_mid_run_exits_clean_with_a_complete_bag(checkpoint, tmp_pa
 
 
 def test_fleet_sigterm_with_an_outside_policy(tmp_path):
-    """--nodes sim: the policy runs elsewhere (here, in the test); SIGTERM to the entry
-    script ends its sim and closes the bag."""
+    """--nodes sim: the policy runs elsewhere (here, in the test, named ``policy``: the
+    node fleet.py's sim takes actions from); SIGTERM to the entry script ends its sim and
+    closes the bag."""
     ns = fresh_namespace("e2e_term")
     bag = tmp_path / "bag"
-    policy = ScriptedPolicy(AGENTS, ns, lambda a, s: "forward" if s.step % 3 else "right")
+    policy = ScriptedPolicy(AGENTS, ns, lambda a, s: "forward" if s.step % 3 else "right",
+                            name="policy")
     proc = _fleet(ns, "--nodes", "sim", "--episodes", "0", "--instruction",
                   "collect the green objects", "--record", str(bag), "--quiet",
                   "--timeout", "120")

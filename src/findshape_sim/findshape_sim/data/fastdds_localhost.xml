@@ -1,0 +1,31 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  FindShape Fleet, local runs (scripts/fleet.py without network discovery): Fast DDS uses
+  only the loopback interface and shared memory, so its sockets are bound to 127.0.0.1.
+  ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST alone only stops multicast discovery: a host that
+  names this one in its ROS_STATIC_PEERS still reaches the fleet (docs/ros.md, Security).
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>findshape_loopback</transport_id>
+      <type>UDPv4</type>
+      <interfaceWhiteList>
+        <address>127.0.0.1</address>
+      </interfaceWhiteList>
+    </transport_descriptor>
+    <transport_descriptor>
+      <transport_id>findshape_shm</transport_id>
+      <type>SHM</type>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="findshape_local" is_default_profile="true">
+    <rtps>
+      <userTransports>
+        <transport_id>findshape_loopback</transport_id>
+        <transport_id>findshape_shm</transport_id>
+      </userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+    </rtps>
+  </participant>
+</profiles>
