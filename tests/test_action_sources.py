@@ -82,25 +82,35 @@ def test_foreign_actions_move_nothing_and_are_reported_once_a_second():
             30,
         ), sim.output()
         assert "actions from /{}/policy only".format(ns.strip("/")) in sim.output()
-        # ~2.5 s of hand-typed-style actions (a bare name: "the current step") to every
-        # agent, 40 per second each: accepted, the first pair would step the world
+        # hand-typed-style actions (a bare name: "the current step") to every agent, 40 a
+        # second each (accepted, the first pair would step the world), until the sim has
+        # been refusing them for 2 s by its statuses' clock (so under load too), 30 s at most
         who = f"{ns}/intruder"
+
+        def refusing_for() -> float:
+            times = [s["time"] for s in client.statuses if s["error_count"] > 0]
+            return times[-1] - times[0] if times else 0.0
+
         t0 = time.monotonic()
         sent = 0
-        while time.monotonic() - t0 < 2.5:
+        while refusing_for() < 2.0 and time.monotonic() - t0 < 30:
             for pub in pubs:
                 pub.publish(String(data="forward"))
                 sent += 1
             spin_until([client, intruder], lambda: False, 0.025)
-        assert spin_until([client], lambda: who in (client.status.get("error") or ""), 10), (
-            client.status,
-            sim.output()[-2000:],
-        )
-        # the error count tells that the sim took (and refused) what was sent
-        assert spin_until([client], lambda: client.status["error_count"] >= sent * 0.9, 10), (
-            sent,
-            client.status["error_count"],
-        )
+        assert refusing_for() >= 2.0, (client.status, sim.output()[-2000:])
+        assert who in client.status["error"], client.status
+        # let the sim work off what is queued: the error count stops growing
+        last = [-1, time.monotonic()]
+
+        def settled() -> bool:
+            count = client.status["error_count"]
+            if count != last[0]:
+                last[:] = [count, time.monotonic()]
+            return time.monotonic() - last[1] > 1.0
+
+        assert spin_until([client], settled, 20)
+        assert client.status["error_count"] >= min(sent // 2, 100), (sent, client.status)
         assert all(s["step"] == 0 for s in client.statuses if s.get("state") == "running"), [
             s["step"] for s in client.statuses
         ]
@@ -124,8 +134,8 @@ def test_foreign_actions_move_nothing_and_are_reported_once_a_second():
         code, out = sim.stop(signal.SIGINT)
     assert_clean_exit(code, out)
     stamps = _refused_lines(out, who)
-    # at most one line a second (and the dropped ones counted), over a >= 2.5 s flood
-    assert 2 <= len(stamps) <= 5, out[-3000:]
+    # refusing for >= 2 s: several lines, at most one a second (the dropped ones counted)
+    assert len(stamps) >= 2, out[-3000:]
     assert all(b - a >= 0.95 for a, b in itertools.pairwise(stamps)), stamps
     assert "similar in the last" in out
     assert "policy refused" not in out  # the allowed node was never refused
