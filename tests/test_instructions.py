@@ -45,21 +45,26 @@ def sets() -> dict[str, InstructionSet]:
     return {name: load_instructions(name) for name in list_instruction_sets()}
 
 
+GENERATED = ["paper", "train", "heldout_phrasings", "compositional_train", "compositional_test"]
+
+
 def test_shipped_names() -> None:
-    assert list_instruction_sets() == [
-        "paper", "train", "heldout_phrasings", "compositional_train", "compositional_test",
-    ]  # fmt: skip
+    assert list_instruction_sets()[:5] == GENERATED
+    for name in list_instruction_sets()[5:]:  # the blind operator-language sets
+        assert name.startswith("operator")
 
 
 def test_every_shipped_set_loads_and_parses(sets) -> None:
     for name, s in sets.items():
-        assert s.name == name and len(s) > 0
+        assert s.name == name and len(s) + len(s.refusals) > 0
         for entry in s.entries:
             assert isinstance(entry, InstructionEntry)
             assert entry.task.instruction == entry.instruction
-            assert parse_instruction(entry.instruction).key() == entry.task.key()
+            if name in GENERATED:  # the grammar is the oracle of the sets we generated
+                assert parse_instruction(entry.instruction).key() == entry.task.key()
         texts = [norm(t) for t in s.instructions]
-        assert len(texts) == len(set(texts)), f"{name} repeats a phrasing"
+        if name in GENERATED:  # operators may type one phrase two ways ("RED BALLS!!!")
+            assert len(texts) == len(set(texts)), f"{name} repeats a phrasing"
 
 
 def test_paper_covers_exactly_the_original_sets(sets) -> None:
@@ -169,7 +174,7 @@ def write(tmp_path: Path, data, raw: str | None = None) -> Path:
 def test_bad_file_names_the_entry(tmp_path: Path, data, fragments: list[str]) -> None:
     path = write(tmp_path, data)
     with pytest.raises(InstructionFileError) as err:
-        load_instructions(path)
+        load_instructions(path, check_grammar=True)
     message = str(err.value)
     assert str(path) in message
     for fragment in fragments:

@@ -10,7 +10,8 @@ setup(
         ", baselines and the simulator node."
     ),
     packages=find_packages(exclude=["test"]),
-    package_data={PACKAGE: ["data/*", "data/instructions/*.json", "data/instructions/operator/*.json"]},
+    package_data={PACKAGE: ["data/*", "data/instructions/*.json", "data/instructions/operator/*.json",
+                          "data/instructions/operator_b/*.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

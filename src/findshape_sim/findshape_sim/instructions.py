@@ -23,12 +23,13 @@ from .constants import BALL, BOX, COLOR_CODES, GREEN, SHAPE_CODES, YELLOW
 from .grammar import InstructionError, parse_instruction
 from .tasks import Target, Task
 
-OPERATOR_SETS = tuple(
-    f"operator/{n}"
-    for n in ("natural", "synonyms", "lists", "typos", "negation", "relative", "refuse", "dev")
-)
-"""Operator language written blind for measuring the reader (data/instructions/operator/):
-nobody tuned on them except ``operator/dev``."""
+OPERATOR_SETS = (
+    *(f"operator/{n}" for n in ("natural", "synonyms", "lists", "typos", "negation",
+                                "relative", "refuse", "dev")),
+    "operator_b/negation", "operator_b/mixed",
+)  # fmt: skip
+"""Operator language written blind for measuring the reader (data/instructions/operator*/;
+docs/reader.md says which were looked at while the reader was built)."""
 SHIPPED_SETS = (
     "paper", "train", "heldout_phrasings", "compositional_train", "compositional_test",
     *OPERATOR_SETS,
