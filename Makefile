@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 PKGS := src/findshape_sim src/findshape_language src/findshape_policy
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
 
-.PHONY: setup demo test lint train reader evaluate evaluate-language ablation bench bench-setup colcon clean
+.PHONY: setup demo test lint train reader reader-results evaluate evaluate-language ablation bench bench-setup colcon clean
 
 setup: $(STAMP)
 
@@ -42,6 +42,10 @@ OPERATOR_SETS := natural synonyms lists typos negation relative refuse
 evaluate-language: setup
 	$(PY) scripts/evaluate_language.py --json docs/reader/operator.json \
 		--instructions paper $(foreach s,$(OPERATOR_SETS),operator/$(s)) $(ARGS)
+
+# The reader alone and with the shipped policy on every operator set: docs/reader/results.md
+reader-results: setup
+	$(PY) scripts/reader_results.py $(ARGS)
 
 evaluate: setup
 	$(PY) scripts/results.py --compositional src/findshape_policy/findshape_policy/data/compositional $(ARGS)

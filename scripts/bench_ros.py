@@ -73,7 +73,7 @@ SHAPES = ("boxes", "balls")
 
 
 def instructions(k: int, salt: int) -> list[str]:
-    """k distinct instructions the grammar accepts (different per ``salt``)."""
+    """k distinct instructions (different per ``salt``)."""
     singles = [f"{c} {s}" for c in COLORS for s in SHAPES]
     pool = [f"collect the {a}" for a in singles]
     pool += [f"collect the {a} and the {b}" for a in singles for b in singles if a != b]
@@ -312,8 +312,7 @@ def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) ->
     sim = node_proc("findshape_sim.sim_node", ns, {
         **world, "step_mode": "lockstep", "render": False, "action_timeout": 5.0,
         "status_hz": 1.0, "log_period": 5.0}, "sim")
-    lang = node_proc("findshape_language.language_node", ns,
-                     {"checkpoint": checkpoint, "log_period": 5.0}, "language")
+    lang = node_proc("findshape_language.language_node", ns, {"log_period": 5.0}, "language")
     pol = node_proc("findshape_policy.policy_node", ns,
                     {"checkpoint": checkpoint, "num_agents": n, "log_period": 5.0}, "policy")
     procs = [sim, lang, pol]
@@ -324,7 +323,7 @@ def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) ->
                 if not p.alive():
                     raise RuntimeError(f"{p.name} exited:\n{p.output()[-3000:]}")
             return ("policy ready" in pol.output() and "language ready" in lang.output()
-                    and probe.instr.get_subscription_count() >= 2 and probe.status is not None)
+                    and probe.instr.get_subscription_count() >= 1 and probe.status is not None)
 
         if not spin_until(probe.exe, up, 120):
             raise RuntimeError("the suite did not come up:\n" + "\n".join(

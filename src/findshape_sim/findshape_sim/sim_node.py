@@ -5,7 +5,8 @@
 Subscribes ``reading`` (the language node's reading of the current instruction: the sim
 never reads instruction text itself), ``refused`` and ``agent_<i>/action``; publishes
 ``agent_<i>/observation``, ``status`` and ``render``; serves ``reset`` (std_srvs/Trigger:
-start the current task over). Formats and QoS are in ``findshape_sim.ros_common`` and
+start the current task over) and ``stop`` (std_srvs/Trigger: end the episode and wait).
+Formats and QoS are in ``findshape_sim.ros_common`` and
 docs/ros.md. Until a reading arrives the world idles and ``status`` says "waiting for
 instruction". A reading with the id of the current one changes nothing. Bad input never
 stops the node: it is logged (rate-limited), named in ``status.error``, and the next good
@@ -230,6 +231,7 @@ class SimNode(Node):
         from std_srvs.srv import Trigger
 
         self.create_service(Trigger, "reset", self._on_reset)
+        self.create_service(Trigger, "stop", self._on_stop)
         self.action_topics = [self.resolve_topic_name(rc.action_topic(i))
                               for i in range(self.num_agents)]
         for i in range(self.num_agents):
@@ -339,6 +341,17 @@ class SimNode(Node):
         response.message = f"episode {self.episode} started: {self.reading.words}"
         return response
 
+    def _on_stop(self, request, response):
+        """Stop the fleet: the episode under way ends (not as a success) and the sim waits;
+        the next new instruction, or ``reset``, starts it again."""
+        if self.state != rc.RUNNING:
+            response.success, response.message = False, f"nothing to stop ({self.state})"
+            return response
+        self._end_episode(False, stopped=True)
+        response.success = True
+        response.message = f"episode {self.episode} stopped after {self.world.steps[0]} steps"
+        return response
+
     def _apply_reading(self, task: Task, reading: Reading) -> None:
         old = self.task
         self.task, self.reading, self.instruction = task, reading, reading.instruction
@@ -386,7 +399,7 @@ class SimNode(Node):
             self._status_dirty = True
         self._publish_status()
 
-    def _end_episode(self, success: bool) -> None:
+    def _end_episode(self, success: bool, stopped: bool = False) -> None:
         self.episodes_done += 1
         self.last_episode = {
             "episode": self.episode,
@@ -398,10 +411,11 @@ class SimNode(Node):
         }
         self.recent_episodes.append(self.last_episode)
         self.get_logger().info(
-            f"episode {self.episode} {'succeeded' if success else 'timed out'} after "
+            f"episode {self.episode} "
+            f"{'succeeded' if success else 'was stopped' if stopped else 'timed out'} after "
             f"{self.last_episode['steps']} steps, {self.collected} collected"
         )
-        if self._param("auto_reset"):
+        if self._param("auto_reset") and not stopped:
             self._publish_status_now(rc.DONE, success)
             self._start_episode()
         else:

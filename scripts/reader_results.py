@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""The reader's figures on the blind operator-language sets, alone and with the policy.
+
+    python scripts/reader_results.py [--episodes 200] [--out docs/reader]   (make reader-results)
+
+For every set: the reader alone (``evaluate_language.py``'s figures) and, for the sets with
+targets, ``evaluate.py --policy default`` on the full world (``--episodes`` episodes, seed
+0): success and precision scored against the file's targets while the policy acts on what
+the reader read. Writes ``results.json`` and ``results.md`` (the table docs/reader.md and
+the README quote) to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SEEN = {"operator/dev": "looked at while building the reader",
+        "operator/negation": "its policy run was seen once while building (see docs/reader.md)"}
+
+
+def _run(args: list[str]) -> None:
+    subprocess.run([sys.executable, *args], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "reader")
+    ap.add_argument("--sets", nargs="*", default=None, help="default: paper + operator sets")
+    a = ap.parse_args(argv)
+    os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+    sys.path.insert(0, str(ROOT / "src" / "findshape_sim"))
+    from findshape_sim.instructions import OPERATOR_SETS, load_instructions
+
+    sets = a.sets or ["paper", *OPERATOR_SETS]
+    a.out.mkdir(parents=True, exist_ok=True)
+    tmp = a.out / "tmp"
+    tmp.mkdir(exist_ok=True)
+    t0 = time.perf_counter()
+    lang = tmp / "language.json"
+    _run(["scripts/evaluate_language.py", "--json", str(lang), "--instructions", *sets])
+    per_file = json.loads(lang.read_text())["per_file"]
+    overall = json.loads(lang.read_text())["overall"]
+    rows = []
+    for name in sets:
+        row = {"set": name, "reader": per_file[name], "note": SEEN.get(name, "blind")}
+        if load_instructions(name).entries:
+            out = tmp / (name.replace("/", "_") + ".json")
+            _run(["scripts/evaluate.py", "--policy", "default", "--instructions", name,
+                  "--episodes", str(a.episodes), "--seed", "0", "--json", str(out)])  # fmt: skip
+            res = json.loads(out.read_text())
+            row["policy"] = {**res["overall"], "reader_refused": len(res["reader_refused"])}
+        rows.append(row)
+        print(f"{name}: done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    doc = {"command": "python scripts/reader_results.py", "episodes": a.episodes,
+           "reader_overall": overall, "sets": rows, "loadavg": os.getloadavg(),
+           "wall_s": round(time.perf_counter() - t0, 1)}  # fmt: skip
+    (a.out / "results.json").write_text(json.dumps(doc, indent=2) + "\n")
+
+    def pct(x) -> str:
+        return "–" if x is None else f"{100 * x:.1f}%"
+
+    lines = [
+        f"`python scripts/reader_results.py` ({a.episodes} episodes per set on the full world, "
+        f"seed 0; load average {doc['loadavg'][0]:.1f}).",
+        "",
+        "| set | entries | exact match | refused when expected | false refusals | misread "
+        "| policy success | policy precision | note |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        m, p = r["reader"], r.get("policy")
+        lines.append(
+            f"| {r['set']} | {m['entries']} | {pct(m['exact_match'])} | "
+            f"{pct(m['refused_when_expected'])} | {pct(m['false_refusals'])} | "
+            f"{pct(m['misread'])} | {pct(p['success_rate']) if p else '–'} | "
+            f"{pct(p['precision']) if p else '–'} | {r['note']} |"
+        )
+    o = overall
+    lines.append(f"| **all** | {o['entries']} | {pct(o['exact_match'])} | "
+                 f"{pct(o['refused_when_expected'])} | {pct(o['false_refusals'])} | "
+                 f"{pct(o['misread'])} | | | |")  # fmt: skip
+    (a.out / "results.md").write_text("\n".join(lines) + "\n")
+    for f in tmp.iterdir():
+        f.unlink()
+    tmp.rmdir()
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
