@@ -41,6 +41,7 @@ from findshape_policy.policy_node import (
 from findshape_policy.runtime import PolicyBundle
 from findshape_policy.untrained import make_untrained_checkpoint
 from findshape_sim import ros_common as rc
+from findshape_sim.reading import Reading
 
 A = 3
 TEXT = "collect the red boxes"
@@ -375,12 +376,13 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
     test.create_subscription(String, rc.STATUS_TOPIC,
                              lambda m: status.update(json.loads(m.data)), rc.status_sub_qos())
     gate_pub = test.create_publisher(Float32MultiArray, rc.GATING_TOPIC, rc.gating_qos())
-    instr = test.create_publisher(String, rc.INSTRUCTION_TOPIC, rc.instruction_qos())
+    # what a language node would publish: the reading the sim plays (the test is the reader)
+    instr = test.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
     restarted = None
     try:
         gate_pub.publish(rc.gating_to_msg(_gate(), ("feature",), instruction=TEXT))
         assert spin_until([test], lambda: instr.get_subscription_count() >= 1, 30), sim.output()
-        instr.publish(String(data=TEXT))
+        instr.publish(String(data=Reading(TEXT, kinds=(("red", "box"),)).to_json()))
         assert spin_until([test], lambda: status.get("step", 0) >= 20, 40), (
             status, policy.output()[-2000:])
         episode = status["episode"]

@@ -13,6 +13,9 @@ by the reader and the corpus generator's self-check:
   "ones" ("the red boxes and the blue ones"); after a phrase without one, "ones" narrows it
   ("the boxes, the green ones").
 - A shape with no colour is every colour; a colour with no shape is every shape.
+- A sentence end ("." or "!") closes a negative part: "Not the boxes. Just the yellow
+  balls." A shape after ``REL`` names what an "any shape" phrase is: "everything that is a
+  box", "the blue ones that are boxes".
 - Only negative parts: everything except them ("not the red ones", "anything but yellow").
 - ``OTHER`` ("everything else", "the rest") is every kind the parts of the other polarity do
   not name: "leave the yellow balls, take everything else"; "collect the red balls and
@@ -29,6 +32,7 @@ from findshape_sim.constants import COLORS, SHAPES
 from findshape_sim.reading import KINDS
 _COLOR_OF = {c.upper(): c for c in COLORS}
 _SHAPE_OF = {s.upper(): s for s in SHAPES}
+_SENTENCE_ENDS = (".", "!")
 WORLD_COLORS = ", ".join(COLORS[:-1]) + " and " + COLORS[-1]
 
 
@@ -48,6 +52,7 @@ class Composition:
 class _Phrase:
     colors: list[str]
     shape: str | None  # "ball", "box" or None for any shape
+    anaphor: bool = False  # from "ones": its shape may still be named ("ones that are boxes")
 
 
 def _bind(tags: Sequence[str]) -> list[_Phrase]:
@@ -57,7 +62,7 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
     rel = False
     joined = False  # an AND came between the last phrase and the pending colours
     prev = ""
-    for tag in tags:
+    for i, tag in enumerate(tags):
         repeated, prev = tag == prev and not pending, tag
         if repeated and (tag in _SHAPE_OF or tag == "THING"):
             continue  # "all things", "boxes crates": one noun
@@ -67,15 +72,24 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
                 last.colors.append(_COLOR_OF[tag])
             else:
                 pending.append(_COLOR_OF[tag])
+        elif tag in _SHAPE_OF and rel and phrases and (
+            phrases[-1].shape is None or phrases[-1].anaphor
+        ):
+            phrases[-1].shape = _SHAPE_OF[tag]  # "everything that is a box"
+            phrases[-1].anaphor = False
+            phrases[-1].colors.extend(pending)
+            pending = []
         elif tag in _SHAPE_OF or tag == "THING":
             phrases.append(_Phrase(pending, _SHAPE_OF.get(tag)))
             pending, rel, joined = [], False, False
         elif tag == "ONES":
             last = phrases[-1] if phrases else None
-            if last is not None and not last.colors and pending:
+            named = _names_shape_after(tags, i)  # "the green ones that are balls"
+            if named is None and last is not None and not last.colors and pending:
                 last.colors.extend(pending)  # "the boxes, the green ones"
             else:  # "the red boxes and the blue ones"; "the red ones"
-                phrases.append(_Phrase(pending, last.shape if last is not None else None))
+                shape = named or (last.shape if last is not None else None)
+                phrases.append(_Phrase(pending, shape, True))
             pending, rel, joined = [], False, False
         elif tag == "REL":
             rel = True
@@ -95,6 +109,16 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
         else:  # "red balls and blue" (ellipsis), or a colour alone ("collect red")
             phrases.append(_Phrase(pending, last.shape if last is not None else None))
     return phrases
+
+
+def _names_shape_after(tags: Sequence[str], i: int) -> str | None:
+    """The shape a "ones" at ``i`` is said to be by a REL right after it, or None."""
+    j = i + 1
+    if j >= len(tags) or tags[j] != "REL":
+        return None
+    while j < len(tags) and tags[j] in ("REL", "O"):
+        j += 1
+    return _SHAPE_OF.get(tags[j]) if j < len(tags) else None
 
 
 def _kinds(phrases: Sequence[_Phrase]) -> set[tuple[str, str]]:
@@ -132,7 +156,11 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
                            "I can only collect balls and boxes by colour")
     parts: list[tuple[bool, list[str]]] = [(True, [])]
     prev = "O"
-    for tag in tags:
+    for word, tag in zip(words, tags, strict=True):
+        if word in _SENTENCE_ENDS and not parts[-1][0] and parts[-1][1]:
+            parts.append((True, []))  # "Not the boxes. Just the yellow balls."
+            prev = "O"
+            continue
         if tag == "NEG" and (parts[-1][0] or parts[-1][1]):
             parts.append((False, []))
         elif tag == "POS" and prev != "NEG" and not parts[-1][0]:

@@ -67,11 +67,13 @@ JOINERS = (
     "and also", "and then", "+", "/", "together with", ", also", "then",
 )  # fmt: skip
 RELATIVES = ("that are", "which are", "that is", "which is", "in", "colored", "coloured",
-             "painted", "that look")  # fmt: skip
+             "painted", "that look", "with a", "whose colour is", "with the colour",
+             "that's", "that are all")  # fmt: skip
 THINGS = ("objects", "things", "items", "stuff", "object", "thing", "shapes", "pieces")
 ALL_THINGS = ("everything", "anything", "all objects", "all the things", "every object",
               "all items", "all the stuff", "every item")  # fmt: skip
-MODIFIERS = ("", "", "", "", "", "light", "dark", "bright", "pale", "deep")
+MODIFIERS = ("", "", "", "", "", "", "", "light", "dark", "bright", "pale", "deep", "royal",
+             "forest", "sky", "grass", "sea", "blood", "neon", "baby", "midnight", "lemon")
 NEG_BEFORE = ("except", "except for", "but", "other than", "apart from", "aside from",
               "excluding", "but not", "save for", "minus", "not including", "besides")  # fmt: skip
 NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "don't touch", "do not collect",
@@ -83,6 +85,8 @@ CHITCHAT = (
     "i am hungry", "the weather is nice", "asdf qwerty", "lorem ipsum dolor", "zzz",
     "...", "???", "!!!", "ok", "yes", "no", "maybe later", "test test", "1 2 3",
     "colorless ideas sleep furiously", "banana", "open the door", "close the window",
+    "thanks, that's all", "that's all for now", "that is all", "all done", "all good",
+    "all set, thanks", "that will be all", "ok that's it", "we're done here", "good night",
 )  # fmt: skip
 MOTION = (
     "go left", "turn left", "turn right", "turn around", "move forward", "go forward",
@@ -107,7 +111,10 @@ QUESTIONS = (
     ("how many", "are there?"), ("where are", "?"), ("where is", "?"), ("is there", "?"),
     ("are there any", "left?"), ("do you see", "?"), ("what colour is", "?"),
     ("which", "are closest?"), ("can you see", "?"), ("how far are", "?"),
-    ("why are there", "?"), ("what about", "?"),
+    ("why are there", "?"), ("what about", "?"), ("are the", "heavy?"), ("is the", "far away?"),
+    ("are all the", "gone?"), ("did you find the", "?"), ("have you seen the", "?"),
+    ("can you tell me where the", "are?"), ("is the", "near the wall?"), ("are", "nearby?"),
+    ("do we have any", "?"), ("how big are the", "?"),
 )  # fmt: skip
 
 
@@ -200,6 +207,17 @@ class _Gen:
             mid = [(self.pick(RELATIVES[:4]), "REL")] if r.random() < 0.4 else []
             chunks = [(thing, "THING"), *mid, *self.colors_chunks(cs)]
             return chunks, _product(cs, list(SHAPES)), None, True
+        if form < 0.80 and shape:  # everything that is a box / the red ones that are boxes
+            head = self.pick(("everything", "anything", "every object", "all things",
+                              "the ones", "all items"))  # fmt: skip
+            lead = [(w, "THING" if w in lx.THING_WORDS else "ONES" if w in lx.ONES_WORDS
+                     else "O") for w in head.split()]  # fmt: skip
+            mid = [(self.pick(("that is a", "that are", "which are", "which is a",
+                               "that are all")), "REL")]  # fmt: skip
+            if r.random() < 0.5:  # the red ones that are boxes
+                lead = [("the", "O"), *self.colors_chunks(cs[:1]), ("ones", "ONES")]
+                return lead + mid + [noun], _product(cs[:1], shapes), shape, True
+            return lead + mid + [noun], _product(list(COLORS), shapes), shape, False
         if form < 0.82 and shape:  # the boxes, the green ones
             chunks = det + [noun, (",", "AND"), ("the", "O"), *self.colors_chunks(cs[:1]),
                             ("ones", "ONES")]  # fmt: skip
@@ -383,7 +401,7 @@ def _typo(word: str, r: random.Random) -> str:
 
 def _render(chunks: list[Chunk], r: random.Random) -> tuple[str, list[str], list[str]]:
     """Chunks -> (text, words, tags) with casing, punctuation and typo noise."""
-    typo_rate = r.choice((0.0, 0.0, 0.0, 0.08, 0.2))
+    typo_rate = r.choice((0.0, 0.0, 0.05, 0.1, 0.25))
     hyphen = r.random() < 0.08
     pieces: list[str] = []
     ws: list[str] = []
@@ -393,6 +411,10 @@ def _render(chunks: list[Chunk], r: random.Random) -> tuple[str, list[str], list
             if tag in _TYPO_TAGS and r.random() < typo_rate:
                 typo = _typo(w, r)
                 if tag == "POS" or lx.typo_class(typo) == tag:
+                    w = typo
+            elif tag == "O" and r.random() < typo_rate / 2 and len(w) >= 3:
+                typo = _typo(w, r) if len(w) > 3 else w[1] + w[0] + w[2:]  # "teh"
+                if lx.typo_class(typo) == "FILLER":
                     w = typo
             if ws and hyphen and tag in lx.SHAPE_TAGS and tags[-1] in lx.COLOR_TAGS:
                 pieces.append("-")

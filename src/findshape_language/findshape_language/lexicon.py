@@ -103,6 +103,7 @@ REL_PHRASES = (
     "that are", "which are", "that is", "which is", "they are", "they're", "theyre",
     "those are", "it is", "it's", "in", "colored", "coloured", "painted", "of color",
     "of colour", "with the color", "with the colour", "that look", "that happen to be",
+    "with", "with a", "whose colour is", "whose color is", "that's", "thats",
 )  # fmt: skip
 QUESTION_PHRASES = (
     "how many", "how", "what", "where", "which", "is there", "are there", "do you see",
@@ -121,11 +122,13 @@ FILLER_WORDS = (
     "small", "big", "large", "so", "let's", "lets", "like", "want", "need", "start",
     "begin", "mission", "task", "job", "next", "first", "then", "finally", "really", "very",
     "remaining", "nearby", "closest", "nearest", "visible", "loose", "scattered", "available",
-    "spare", "lone", "individual", "leftover", "same",
+    "spare", "lone", "individual", "leftover", "same", "both", "grass", "sea", "ocean",
+    "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
 
-_TYPO_CLASSES = (*COLOR_TAGS, *SHAPE_TAGS, "THING", "NEG", "UNK_COLOR", "UNK_SHAPE")
+_TYPO_CLASSES = (*COLOR_TAGS, *SHAPE_TAGS, "THING", "OTHER", "NEG", "POS", "UNK_COLOR",
+                 "UNK_SHAPE", "FILLER")  # fmt: skip
 
 
 def _entries() -> dict[tuple[str, ...], str]:

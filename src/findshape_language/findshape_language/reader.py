@@ -103,24 +103,57 @@ def pad(rows: Sequence[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
     return out, mask
 
 
-def decide(words: Sequence[str], probs: np.ndarray, ambiguity: float) -> tuple[Composition, float]:
-    """Tags from per-word probabilities (W, len(TAGS)) -> (composition, confidence). A word
-    whose second tag has probability >= ``ambiguity`` and would change the composition
-    makes it a refusal naming that word."""
+_OBJECT_TAGS = (*lx.SHAPE_TAGS, "THING", "ONES")
+
+
+def decide(
+    words: Sequence[str], probs: np.ndarray, ambiguity: float, unlisted: Sequence[bool] = ()
+) -> tuple[Composition, float]:
+    """Tags from per-word probabilities (W, len(TAGS)) -> (composition, confidence).
+
+    Refused, naming the word, when a word's second tag has probability >= ``ambiguity``
+    (for a word the lexicon does not list, ``unlisted``: >= a tenth of it) and would
+    change the composition, or when a word the lexicon does not list and the tagger reads
+    as nothing stands where a colour would ("the vermilion balls", "balls that are
+    vermilion"), or is read as "any shape": either would silently widen the task."""
     order = np.argsort(-probs, axis=1)
     tags = [lx.TAGS[i] for i in order[:, 0]]
     best = compose(words, tags)
     confidence = float(probs[np.arange(len(words)), order[:, 0]].min()) if len(words) else 1.0
+    unlisted = list(unlisted) or [False] * len(words)
+
+    def unsure(w: int) -> tuple[Composition, float]:
+        return Composition(refusal=f"I'm not sure what '{words[w]}' means here; please "
+                           "rephrase"), confidence  # fmt: skip
+
+    if best.refused:
+        return best, confidence
     for w in range(len(words)):
+        if unlisted[w] and tags[w] == "THING" and words[w].isalpha():
+            # "objects", "things", "stuff"... are all listed: an unlisted noun read as "any
+            # shape" is a guess that would widen the task to both shapes
+            return Composition(refusal=f"I don't know '{words[w]}': this world has balls "
+                               "and boxes"), confidence  # fmt: skip
+        if unlisted[w] and tags[w] == "O" and words[w].isalpha():
+            after = tags[w + 1] if w + 1 < len(tags) else ""
+            before = next((t for t in reversed(tags[:w]) if t != "O"), "")
+            if after in _OBJECT_TAGS or after in lx.COLOR_TAGS or before == "REL":
+                return Composition(refusal=f"I don't know '{words[w]}' here: this world's "
+                                   "objects are red, blue, green and yellow balls and boxes"
+                                   ), confidence  # fmt: skip
         alt = order[w, 1]
-        if probs[w, alt] < ambiguity:
+        if probs[w, alt] < (ambiguity / 10 if unlisted[w] else ambiguity):
             continue
         other = list(tags)
         other[w] = lx.TAGS[alt]
         if compose(words, other) != best:
-            return Composition(refusal=f"I'm not sure what '{words[w]}' means here; please "
-                               "rephrase"), confidence  # fmt: skip
+            return unsure(w)
     return best, confidence
+
+
+def unlisted_words(ws: Sequence[str]) -> list[bool]:
+    """Per word: the lexicon lists it neither exactly nor as a one-edit typo."""
+    return [exact is None and typo is None for exact, typo in lx.hints(ws)]
 
 
 class Reader:
@@ -210,7 +243,7 @@ class Reader:
             probs = self.probabilities([ws])[0]
         except InstructionTextError as e:
             return Reading(clean, refusal=str(e))
-        comp, confidence = decide(ws, probs, self.ambiguity)
+        comp, confidence = decide(ws, probs, self.ambiguity, unlisted_words(ws))
         return Reading(clean, kinds=tuple(sorted(comp.kinds)), refusal=comp.refusal,
                        confidence=confidence)  # fmt: skip
 

@@ -1,7 +1,6 @@
 """Generate the corpus and train the reader's word tagger (supervised, not RL).
 
-    python -m findshape_language.train_reader --out src/findshape_language/findshape_language/data/reader
-    (make reader)
+    python -m findshape_language.train_reader          (make reader; --help lists the flags)
 
 The encoder stays frozen: each corpus sentence is encoded once, then the tagger trains on
 the stored word states. Prints, per epoch, the loss, the tag accuracy and the exact-match
@@ -25,16 +24,16 @@ from torch import nn
 from . import lexicon as lx
 from .corpus import Example, generate
 from .encoder import TextEncoder
-from .reader import SHIPPED_DIR, WordTagger, decide, pad, word_states
+from .reader import SHIPPED_DIR, WordTagger, decide, pad, unlisted_words, word_states
 
 
 @dataclass
 class ReaderTrainConfig:
-    train_sentences: int = 16000
-    val_sentences: int = 1500
-    heldout_sentences: int = 2000
+    train_sentences: int = 12000
+    val_sentences: int = 800
+    heldout_sentences: int = 1200
     seed: int = 0
-    epochs: int = 12
+    epochs: int = 14
     batch: int = 128
     lr: float = 2e-3
     hidden: int = 128
@@ -102,7 +101,7 @@ def score(tagger: WordTagger, examples: list[Example], data, ambiguity: float) -
     for idx in batches(len(examples), 256, None):
         for i, probs in zip(idx, predict(tagger, data, idx), strict=True):
             ex = examples[i]
-            comp, _ = decide(ex.words, probs, ambiguity)
+            comp, _ = decide(ex.words, probs, ambiguity, unlisted_words(ex.words))
             pred = probs.argmax(1)
             tag_right += int((pred == data[2][i].numpy()).sum())
             tag_total += len(pred)
