@@ -176,3 +176,14 @@ def test_run_node_exits_cleanly_on_sigint_and_sigterm(tmp_path):
         out, _ = p.communicate(timeout=10)
         assert p.returncode == 0, out
         assert "closed" in out and "Traceback" not in out, out
+
+
+def test_docs_state_the_instruction_length_limit_the_code_enforces():
+    """docs/ros.md said 1,000 characters where the nodes refuse anything over 500."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
+    limits = re.findall(r"over-long instructions \(more than\s+([\d,]+)\s+characters", text)
+    assert limits, "docs/ros.md no longer states the instruction length limit"
+    assert {int(n.replace(",", "")) for n in limits} == {rc.MAX_INSTRUCTION_CHARS}, limits
