@@ -18,6 +18,7 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 import pytest
+import rclpy
 from rosfleet_util import (
     ROOT,
     ScriptedPolicy,
@@ -25,6 +26,7 @@ from rosfleet_util import (
     ros_context,
     spin_until,
 )
+from std_msgs.msg import String
 
 from findshape_sim import ros_common as rc
 from findshape_sim.bag import bag_info, read_bag
@@ -191,6 +193,73 @@ def test_fleet_sigterm_with_an_outside_policy(tmp_path):
     for agent in range(AGENTS):
         assert len(obs[agent][0]) >= 3
         assert set(act[agent][0]) <= set(obs[agent][0])
+
+
+
+MALFORMED_STATUSES = ["42", '{"recent_episodes": 5}', "{not json", "[]",
+                      '{"state": "running", "recent_episodes": [5]}']
+
+
+def test_client_drops_malformed_statuses_and_keeps_the_last_good_one():
+    ns = fresh_namespace("badstatus")
+    client = FleetClient(namespace=ns, node_name="client")
+    pub_node = rclpy.create_node("status_faker", namespace=ns)
+    pub = pub_node.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+    seen = []
+
+    def handler(status):  # a watcher that breaks on one status must not end the spin
+        seen.append(status)
+        if len(seen) == 1:
+            raise RuntimeError("watcher bug")
+
+    client.on_status = handler
+    try:
+        assert spin_until([client, pub_node], lambda: pub.get_subscription_count() >= 1, 10)
+        good = rc.make_status(state=rc.WAITING, message="waiting for instruction",
+                              instruction="", instruction_id="", task=[], task_text="",
+                              episode=0, step=0, max_steps=5, targets_left=0, collected=0,
+                              pickups=0, recent_episodes=[], episodes_done=0, run_id="ab12",
+                              num_agents=1, step_mode="lockstep", error_count=0)
+        pub.publish(rc.status_to_msg(good))
+        assert spin_until([client, pub_node], lambda: client.status_count == 1, 10)
+        for n, text in enumerate(MALFORMED_STATUSES, 1):  # one at a time: depth 1
+            pub.publish(String(data=text))
+            assert spin_until([client, pub_node], lambda n=n: client.bad_statuses == n, 10), text
+        assert client.status["run_id"] == "ab12" and client.status_count == 1
+        pub.publish(rc.status_to_msg(dict(good, step=1)))
+        assert spin_until([client, pub_node], lambda: client.status_count == 2, 10)
+        assert client.status["step"] == 1 and len(seen) == 2
+    finally:
+        pub_node.destroy_node()
+        client.destroy_node()
+
+
+def test_fleet_survives_malformed_statuses():
+    """One '42' on the status topic used to end fleet.py (and every node with it)."""
+    ns = fresh_namespace("e2e_badstatus")
+    proc = _fleet(ns, "--nodes", "sim", "--episodes", "0", "--max-steps", "5",
+                  "--action-timeout", "0.05", "--instruction", "collect the balls",
+                  "--timeout", "120", "--quiet", "--log-level", "info")
+    node = rclpy.create_node("status_faker", namespace=ns)
+    pub = node.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+    try:
+        _wait_line(proc, "instruction: 'collect the balls'", 120)
+        assert spin_until([node], lambda: pub.get_subscription_count() >= 1, 30)
+        for text in MALFORMED_STATUSES:
+            pub.publish(String(data=text))
+            spin_until([node], lambda: False, 0.1)
+        _wait_line(proc, "malformed status", 30)
+        lines = _wait_line(proc, "episode ", 30)  # still counting the sim's episodes
+        assert proc.poll() is None, "".join(lines)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        node.destroy_node()
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out and "SIGINT: stopping" in out, out
+    assert not _children_of(ns)
 
 
 def test_trained_policy_reaches_success_on_an_easy_instruction(tmp_path):

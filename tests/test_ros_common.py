@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -117,6 +118,51 @@ def test_status_fields_and_json():
     assert json.loads(msg.data)["error"] is None
     with pytest.raises(KeyError):
         rc.make_status(bogus=1)
+
+
+
+def _full_status(**fields) -> dict:
+    """A status as the sim makes one, one finished episode in it."""
+    ep = {"episode": 0, "instruction": "collect the balls", "steps": 5, "collected": 0,
+          "pickups": 0, "success": False}
+    base = dict(state=rc.RUNNING, message="collecting balls", instruction="collect the balls",
+                instruction_id=rc.instruction_id("collect the balls"),
+                task=[{"color": "na", "shape": "ball"}], task_text="balls", episode=1, step=2,
+                max_steps=5, targets_left=3, collected=0, pickups=0, success=None,
+                last_episode=ep, recent_episodes=[ep], episodes_done=1, run_id="abcd0123",
+                num_agents=1, step_mode="lockstep", error=None, error_count=0)
+    base.update(fields)
+    return rc.make_status(**base)
+
+
+def test_parse_status_takes_a_status_and_refuses_anything_else():
+    good = _full_status()
+    assert rc.parse_status(rc.status_to_msg(good).data) == json.loads(json.dumps(good))
+    waiting = _full_status(state=rc.WAITING, instruction="", instruction_id="", task=[],
+                           last_episode=None, recent_episodes=[], episodes_done=0)
+    assert rc.parse_status(json.dumps(waiting))["last_episode"] is None
+    episode = dict(good["last_episode"])
+    bad = {
+        "42": "int",
+        '{"recent_episodes": 5}': "missing",
+        "[1, 2]": "list",
+        "null": "NoneType",
+        '"running"': "str",
+        "{not json": "not JSON",
+        json.dumps({**good, "recent_episodes": 5}): "recent_episodes",
+        json.dumps({**good, "recent_episodes": [5]}): "recent_episodes[0]",
+        json.dumps({**good, "recent_episodes": [{**episode, "episode": "3"}]}): "episode",
+        json.dumps({**good, "last_episode": {"steps": 4}}): "last_episode",
+        json.dumps({**good, "step": True}): "step",
+        json.dumps({**good, "step": 2.5}): "step",
+        json.dumps({**good, "run_id": 7}): "run_id",
+        json.dumps({**good, "error": ["x"]}): "error",
+    }
+    for text, expected in bad.items():
+        with pytest.raises(rc.StatusError, match=re.escape(expected)):
+            rc.parse_status(text)
+    with pytest.raises(rc.StatusError):
+        rc.parse_status(b"\xff\xfe")
 
 
 def test_rate_limited_log_counts_drops():

@@ -422,6 +422,75 @@ def msg_to_status(msg) -> dict:
     return json.loads(msg.data)
 
 
+class StatusError(ValueError):
+    """A status message that is not what ``make_status`` makes; the message says how."""
+
+
+_NUMBER = (int, float)
+# The type of each status field (None: the field may be null). Fields not listed here are
+# only required to be present.
+_STATUS_TYPES: dict[str, tuple[type, ...]] = {
+    "state": (str,), "message": (str,), "instruction": (str,), "instruction_id": (str,),
+    "task": (list,), "task_text": (str,), "episode": (int,), "step": (int,),
+    "max_steps": (int,), "targets_left": (int,), "collected": (int,), "pickups": (int,),
+    "success": (bool, type(None)), "last_episode": (dict, type(None)),
+    "recent_episodes": (list,), "episodes_done": (int,), "run_id": (str,),
+    "num_agents": (int,), "step_mode": (str,), "error": (str, type(None)),
+    "error_count": (int,), "time": _NUMBER,
+}
+_EPISODE_TYPES: dict[str, tuple[type, ...]] = {
+    "episode": (int,), "instruction": (str,), "steps": (int,), "collected": (int,),
+    "success": (bool,),
+}
+
+
+def _type_error(where: str, value: Any, types: tuple[type, ...]) -> str | None:
+    ok = isinstance(value, types) and not (
+        isinstance(value, bool) and bool not in types)  # JSON true is no number
+    if ok:
+        return None
+    names = " or ".join("null" if t is type(None) else t.__name__ for t in types)
+    return f"{where} is {type(value).__name__} {clip_text(value, 40)}, expected {names}"
+
+
+def _check_episode(where: str, ep: Any) -> None:
+    if not isinstance(ep, dict):
+        raise StatusError(f"{where} is {type(ep).__name__} {clip_text(ep, 40)}, expected an "
+                          "object {episode, instruction, steps, collected, success}")
+    for key, types in _EPISODE_TYPES.items():
+        if key not in ep:
+            raise StatusError(f"{where} has no {key!r}")
+        problem = _type_error(f"{where}.{key}", ep[key], types)
+        if problem:
+            raise StatusError(problem)
+
+
+def parse_status(data: str | bytes) -> dict:
+    """The status dict in a status message's text, checked: a JSON object with every field of
+    ``STATUS_FIELDS``, each of its documented type (episodes included). Raises
+    ``StatusError`` naming the first problem, so a reader can drop the message and carry on.
+    """
+    try:
+        status = json.loads(data)
+    except (ValueError, TypeError) as e:  # JSONDecodeError, undecodable bytes
+        raise StatusError(f"not JSON: {e}") from None
+    if not isinstance(status, dict):
+        raise StatusError(f"a JSON {type(status).__name__} {clip_text(status, 40)}, expected an "
+                          "object")
+    missing = [k for k in STATUS_FIELDS if k not in status]
+    if missing:
+        raise StatusError(f"fields missing: {', '.join(missing)}")
+    for key, types in _STATUS_TYPES.items():
+        problem = _type_error(key, status[key], types)
+        if problem:
+            raise StatusError(problem)
+    if status["last_episode"] is not None:
+        _check_episode("last_episode", status["last_episode"])
+    for i, ep in enumerate(status["recent_episodes"]):
+        _check_episode(f"recent_episodes[{i}]", ep)
+    return status
+
+
 # ----------------------------------------------------------------------------- logging
 def guarded(fn: Callable, report: Callable[[str, str], None]) -> Callable:
     """A callback that hands its exceptions to ``report(key, message)`` (a rate-limited log
@@ -594,6 +663,7 @@ __all__ = [
     "LayoutError",
     "RateLimitedLog",
     "Stamp",
+    "StatusError",
     "action_code",
     "action_name",
     "action_qos",
@@ -618,6 +688,7 @@ __all__ = [
     "observation_qos",
     "observation_topic",
     "parse_action",
+    "parse_status",
     "qualify",
     "render_qos",
     "rgb_to_image",

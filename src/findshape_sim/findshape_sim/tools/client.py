@@ -34,6 +34,8 @@ class FleetClient(Node):
         self.status: dict | None = None
         self.statuses: deque[dict] = deque(maxlen=history)
         self.status_count = 0
+        self.bad_statuses = 0  # messages on the status topic that were no status
+        self.rlog = rc.RateLimitedLog(self.get_logger(), period=2.0)
         self.actions: dict[int, deque[str]] = {}
         self.action_counts: Counter[int] = Counter()
         self.observations: dict[int, rc.Stamp | None] = {}
@@ -51,15 +53,23 @@ class FleetClient(Node):
 
     # ------------------------------------------------------------------ callbacks
     def _on_status(self, msg: String) -> None:
+        """Keep a status that is what the sim publishes; anything else on the topic (another
+        publisher, a hand-typed ``ros2 topic pub``) is logged, rate-limited, and dropped."""
         try:
-            status = rc.msg_to_status(msg)
-        except ValueError:
+            status = rc.parse_status(msg.data)
+        except rc.StatusError as e:
+            self.bad_statuses += 1
+            self.rlog.warn("status", f"malformed status on "
+                           f"{self.resolve_topic_name(rc.STATUS_TOPIC)} ignored: {e}")
             return
         self.status = status
         self.statuses.append(status)
         self.status_count += 1
         if self.on_status is not None:
-            self.on_status(status)
+            try:
+                self.on_status(status)
+            except Exception as e:  # a watcher's bug must not end the spin
+                self.rlog.error("on_status", f"status handler failed: {type(e).__name__}: {e}")
 
     def _on_action(self, agent: int, msg: String) -> None:
         self.actions[agent].append(msg.data)

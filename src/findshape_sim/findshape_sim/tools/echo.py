@@ -11,7 +11,6 @@ Ctrl-C stops it (exit 0); ``--count N`` stops after N messages.
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
@@ -57,7 +56,11 @@ class EchoNode:
         if self.raw:
             self.show(msg.data)
             return
-        s = json.loads(msg.data)
+        try:
+            s = rc.parse_status(msg.data)
+        except rc.StatusError as e:
+            self.show(f"malformed status: {e}")
+            return
         err = f"  error: {s['error']}" if s.get("error") else ""
         self.show(f"[{s['state']}] ep {s['episode']} step {s['step']}/{s['max_steps']} "
                   f"collected {s['collected']} left {s['targets_left']} "
