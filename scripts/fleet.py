@@ -26,7 +26,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections import deque
+from collections import OrderedDict, deque
 from pathlib import Path
 
 MODULES = {
@@ -156,8 +156,11 @@ class FleetRun:
         self.children: dict[str, Child] = {}
         self.stop_reason: str | None = None
         self.exit_code = 0
-        self.printed: set[tuple[str, int]] = set()
-        self.results: list[dict] = []
+        # Finished episodes: counts only, and per sim run the newest episode printed (the
+        # status repeats the last 8, oldest first), so a run of any length holds the same.
+        self.printed: OrderedDict[str, int] = OrderedDict()  # run_id -> last episode printed
+        self.episodes_seen = 0
+        self.episodes_won = 0
         self.frames: list = []
         self.frame_stride = 1
         self.frame_count = 0
@@ -345,15 +348,20 @@ class FleetRun:
         if err and err not in self.seen_errors and len(self.seen_errors) < 100:
             self.seen_errors.add(err)
             print(f"sim: {err[:300]}", flush=True)
+        run = self.run_id or ""
         for ep in status.get("recent_episodes") or []:
-            key = (self.run_id or "", int(ep["episode"]))
-            if key in self.printed or (self.args.episodes
-                                       and len(self.results) >= self.args.episodes):
+            episode = int(ep["episode"])
+            if episode <= self.printed.get(run, -1) or (
+                    self.args.episodes and self.episodes_seen >= self.args.episodes):
                 continue
-            self.printed.add(key)
-            self.results.append(ep)
+            self.printed[run] = episode
+            self.printed.move_to_end(run)
+            while len(self.printed) > 16:  # sims restarted long ago
+                self.printed.popitem(last=False)
+            self.episodes_seen += 1
+            self.episodes_won += bool(ep["success"])
             total = f"/{self.args.episodes}" if self.args.episodes else ""
-            print(f"\repisode {len(self.results)}{total}: {ep['instruction']!r}  "
+            print(f"\repisode {self.episodes_seen}{total}: {ep['instruction']!r}  "
                   f"steps {ep['steps']}  collected {ep['collected']}  "
                   f"success {'yes' if ep['success'] else 'no'}", flush=True)
 
@@ -364,7 +372,7 @@ class FleetRun:
         while True:
             self._check()
             self._spin(0.1)
-            if args.episodes and len(self.results) >= args.episodes:
+            if args.episodes and self.episodes_seen >= args.episodes:
                 return
             status = self.client.status or {}
             now = time.monotonic()
@@ -374,7 +382,7 @@ class FleetRun:
             if not args.quiet and status.get("state") == "running" and (
                     now - last_progress > (0.5 if tty else 10.0)):
                 last_progress = now
-                line = (f"  episode {len(self.results) + 1}: step {status['step']}/"
+                line = (f"  episode {self.episodes_seen + 1}: step {status['step']}/"
                         f"{status['max_steps']}  collected {status['collected']}  "
                         f"left {status['targets_left']}")
                 print(("\r" + line + "   ") if tty else line, end="" if tty else "\n",
@@ -411,9 +419,8 @@ class FleetRun:
                 print(f"gif: {path} ({len(self.frames)} frames)", flush=True)
             else:
                 print("gif: no frames were rendered; none written", file=sys.stderr)
-        if self.results:
-            won = sum(bool(r["success"]) for r in self.results)
-            print(f"{len(self.results)} episode(s), {won} succeeded", flush=True)
+        if self.episodes_seen:
+            print(f"{self.episodes_seen} episode(s), {self.episodes_won} succeeded", flush=True)
         import rclpy
 
         self.executor.shutdown()

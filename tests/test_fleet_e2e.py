@@ -196,6 +196,58 @@ def test_fleet_sigterm_with_an_outside_policy(tmp_path):
 
 
 
+
+class _LineCounter:
+    """A stdout that counts the episode lines fleet.py prints and keeps nothing."""
+
+    def __init__(self) -> None:
+        self.episodes = 0
+
+    def write(self, text: str) -> int:
+        self.episodes += text.count("\repisode ")
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+def test_fleet_memory_stays_bounded_over_many_episodes():
+    """--episodes 0 kept every finished episode (about 1 KiB each) for the whole run."""
+    import contextlib
+    import importlib.util
+    import tracemalloc
+
+    spec = importlib.util.spec_from_file_location("fleet_script", FLEET)
+    fleet = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fleet)
+    run = fleet.FleetRun(fleet.build_parser().parse_args(["--episodes", "0", "--quiet"]))
+
+    def status(run_id: str, episode: int) -> dict:  # as the sim sends it: the last 8 episodes
+        recent = [{"episode": e, "instruction": "collect the red boxes and the blue balls",
+                   "steps": 200, "collected": e % 3, "pickups": e % 5, "success": e % 2 == 0}
+                  for e in range(max(0, episode - 7), episode + 1)]
+        return {"run_id": run_id, "error": None, "recent_episodes": recent,
+                "last_episode": recent[-1], "state": "running", "episode": episode + 1}
+
+    out = _LineCounter()
+    with contextlib.redirect_stdout(out):
+        for e in range(500):
+            run._on_status(status("run-a", e))
+            run._on_status(status("run-a", e))  # the same status twice: counted once
+        tracemalloc.start()
+        try:
+            before = tracemalloc.get_traced_memory()[0]
+            for e in range(500, 5500):
+                run._on_status(status("run-a", e))
+            grown = tracemalloc.get_traced_memory()[0] - before
+        finally:
+            tracemalloc.stop()
+        for e in range(10):  # the sim restarted: its episodes count from 0 again
+            run._on_status(status("run-b", e))
+    assert out.episodes == 5510
+    assert grown < 100_000, f"{grown} bytes more after 5,000 episodes"
+
+
 MALFORMED_STATUSES = ["42", '{"recent_episodes": 5}', "{not json", "[]",
                       '{"state": "running", "recent_episodes": [5]}']
 
