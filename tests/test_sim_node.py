@@ -261,3 +261,106 @@ def test_bad_parameters_exit_with_one_line():
     code, out = sim.stop()
     assert code == 2, out
     assert "step_mode='sideways'" in out and "Traceback" not in out
+
+
+
+# Writable sim parameters; the sim reads each where it is used, so a new value takes effect
+# at once (test_parameters_set_at_runtime... shows it for max_step_hz).
+SIM_WRITABLE = {"max_step_hz", "action_timeout", "republish_period", "auto_reset",
+                "render_tile"}
+
+
+def test_parameter_types_are_enforced_in_process():
+    from rclpy.parameter import Parameter
+
+    from findshape_sim.sim_node import SimNode
+
+    ns = fresh_namespace("ptypes")
+    sim = SimNode(namespace=ns, parameter_overrides=[  # integers for doubles: converted
+        Parameter("rate_hz", value=20), Parameter("max_step_hz", value=50),
+        Parameter("render", value=False)])
+    try:
+        for name in ("rate_hz", "max_step_hz"):
+            value = sim.get_parameter(name).value
+            assert isinstance(value, float) and value in (20.0, 50.0), (name, value)
+        names = sim.list_parameters([], 0).names
+        writable = {n for n, d in zip(names, sim.describe_parameters(names), strict=True)
+                    if not d.read_only and n != "use_sim_time"}
+        assert writable == SIM_WRITABLE
+        cases = [
+            ("max_step_hz", 5000, "0..1000"),  # an integer out of range passed before
+            ("max_step_hz", 5000.0, "1000"),
+            ("max_step_hz", -1, "0..1000"),
+            ("action_timeout", "fast", "double"),  # a string for a double was stored raw
+            ("action_timeout", True, "double"),
+            ("action_timeout", float("nan"), "3600"),
+            ("republish_period", [1.0, 2.0], "double"),
+            ("render_tile", 8.5, "INTEGER"),
+            ("render_tile", 1000, "64"),
+            ("auto_reset", 1, "BOOL"),
+            ("size", 30, "read-only"),
+            ("step_mode", "rate", "read-only"),
+        ]
+        for name, value, words in cases:
+            before = sim.get_parameter(name).value
+            result = sim.set_parameters([Parameter(name, value=value)])[0]
+            assert not result.successful, (name, value)
+            assert words in result.reason, (name, value, result.reason)
+            assert sim.get_parameter(name).value == before
+        result = sim.set_parameters([Parameter("max_step_hz", Parameter.Type.NOT_SET)])[0]
+        assert not result.successful and sim.has_parameter("max_step_hz")
+        for name, value in [("max_step_hz", 500), ("action_timeout", 0), ("republish_period", 2),
+                            ("auto_reset", False), ("render_tile", 8)]:
+            result = sim.set_parameters([Parameter(name, value=value)])[0]
+            assert result.successful, (name, result.reason)
+            got = sim._param(name)
+            assert got == value and type(got) is type(sim.get_parameter(name).value), name
+        assert isinstance(sim._param("max_step_hz"), float)
+        # `ros2 param describe` still says double after an integer was set
+        assert sim.describe_parameter("max_step_hz").type == Parameter.Type.DOUBLE.value
+    finally:
+        sim.destroy_node()
+
+
+def test_parameters_set_at_runtime_are_typed_and_take_effect():
+    """`ros2 param set /fleet/sim max_step_hz 5000` used to pass (an integer: no range check)
+    and stop the sim with ~100 errors/s; `action_timeout fast` was stored raw."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    ns = fresh_namespace("params")
+    sim = start_sim(ns, num_agents=1, instruction="collect the balls", max_steps=100_000)
+    client = FleetClient(1, namespace=ns, node_name="client")
+    policy = ScriptedPolicy(1, ns, lambda a, s: "left")
+    params = AsyncParameterClient(client, f"{ns}/sim")
+    nodes = [client, policy]
+    try:
+        assert spin_until(nodes, lambda: params.services_are_ready()
+                          and (client.status or {}).get("step", 0) >= 5, 30), sim.output()
+
+        def set_param(name, value):
+            future = params.set_parameters([Parameter(name, value=value)])
+            assert spin_until(nodes, future.done, 10), name
+            return future.result().results[0]
+
+        errors = client.status["error_count"]
+        for name, value, words in [("max_step_hz", 5000, "0..1000"),
+                                   ("action_timeout", "fast", "double")]:
+            result = set_param(name, value)
+            assert not result.successful and words in result.reason, result
+        result = set_param("max_step_hz", 20)  # an integer for a double: converted
+        assert result.successful, result.reason
+        future = params.get_parameters(["max_step_hz"])
+        assert spin_until(nodes, future.done, 10)
+        value = future.result().values[0]
+        assert value.type == Parameter.Type.DOUBLE.value and value.double_value == 20.0
+        spin_until(nodes, lambda: False, 0.3)
+        t0, s0 = time.monotonic(), client.status["step"]
+        spin_until(nodes, lambda: False, 2.0)
+        rate = (client.status["step"] - s0) / (time.monotonic() - t0)
+        assert 2 < rate < 30, rate  # stepping, at the new cap
+        assert client.status["error_count"] == errors, client.status["error"]
+    finally:
+        policy.destroy_node()
+        client.destroy_node()
+        assert_clean_exit(*sim.stop(signal.SIGINT))

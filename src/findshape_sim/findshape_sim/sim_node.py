@@ -18,18 +18,12 @@ from collections import deque
 from collections.abc import Callable
 
 import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String, UInt8MultiArray
 
 from . import ros_common as rc
-from .config import ConfigError, WorldConfig
+from .config import WorldConfig
 from .core import BatchedWorld
 from .tasks import Task
 
@@ -68,37 +62,12 @@ def _flat_render(world: BatchedWorld, tile: int) -> np.ndarray:
     return np.repeat(np.repeat(img, tile, axis=0), tile, axis=1)
 
 
-def _int(desc: str, lo: int, hi: int, read_only: bool = True) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER,
-        description=desc,
-        read_only=read_only,
-        integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)],
-    )
-
-
-def _float(desc: str, lo: float, hi: float, read_only: bool = True) -> ParameterDescriptor:
-    """A double; dynamically typed so that ``-p rate_hz:=20`` (an integer) is accepted too
-    (``SimNode._param`` converts it and checks the range)."""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE,
-        description=f"{desc} [{lo:g} .. {hi:g}]",
-        read_only=read_only,
-        dynamic_typing=True,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)],
-    )
-
-
-def _str(desc: str, choices: tuple[str, ...] | None = None) -> ParameterDescriptor:
-    extra = f" (one of: {', '.join(choices)})" if choices else ""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING, description=desc + extra, read_only=True
-    )
-
-
-def _bool(desc: str, read_only: bool = True) -> ParameterDescriptor:
-    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc,
-                               read_only=read_only)
+# Parameter descriptors (read-only unless said otherwise); rc.TypedParameters holds every
+# value to its descriptor: type (an integer for a double is converted), range, choices.
+_int = rc.int_param
+_float = rc.float_param
+_str = rc.str_param
+_bool = rc.bool_param
 
 
 class SimNode(Node):
@@ -107,13 +76,8 @@ class SimNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("sim", **kwargs)
         d = WorldConfig()
-        self._float_ranges: dict[str, tuple[float, float]] = {}
-
-        def p(name: str, default, descriptor: ParameterDescriptor) -> None:
-            if descriptor.floating_point_range:
-                r = descriptor.floating_point_range[0]
-                self._float_ranges[name] = (r.from_value, r.to_value)
-            self.declare_parameter(name, default, descriptor)
+        self.params = rc.TypedParameters(self)
+        p = self.params.declare
 
         p("size", d.size, _int("grid side, border walls included", 4, 255))
         p("num_agents", d.num_agents, _int("fleet size", 1, 254))
@@ -146,20 +110,12 @@ class SimNode(Node):
                                     0.0, 3600.0))
 
         g = self._param
-        for name in self._float_ranges:  # check every number now, used or not
-            g(name)
         self.config = WorldConfig(
             size=g("size"), num_agents=g("num_agents"), num_balls=g("num_balls"),
             num_boxes=g("num_boxes"), view_size=g("view_size"), max_steps=g("max_steps"),
         )
-        self.step_mode = g("step_mode")
-        if self.step_mode not in STEP_MODES:
-            raise ConfigError(f"step_mode={self.step_mode!r}: accepted {', '.join(STEP_MODES)}")
+        self.step_mode = g("step_mode")  # one of STEP_MODES: the descriptor's choices
         self.on_instruction = g("on_instruction")
-        if self.on_instruction not in ON_INSTRUCTION:
-            raise ConfigError(
-                f"on_instruction={self.on_instruction!r}: accepted {', '.join(ON_INSTRUCTION)}"
-            )
         seed = g("seed")
         self.world = BatchedWorld(num_worlds=1, config=self.config, auto_reset=False,
                                   seed=None if seed < 0 else seed)
@@ -225,15 +181,9 @@ class SimNode(Node):
 
     # ---------------------------------------------------------------- helpers
     def _param(self, name: str):
-        value = self.get_parameter(name).value
-        rng = self._float_ranges.get(name)
-        if rng is not None:
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{name}={value!r}: expected a number in {rng[0]:g}..{rng[1]:g}")
-            value = float(value)
-            if not rng[0] <= value <= rng[1]:
-                raise ConfigError(f"{name}={value:g} out of range {rng[0]:g}..{rng[1]:g}")
-        return value
+        """A parameter's value, read where it is used, so a writable one takes effect at once
+        (``self.params`` has checked its type and range when it was set)."""
+        return self.get_parameter(name).value
 
     def _guard(self, fn: Callable) -> Callable:
         return rc.guarded(fn, self._report)
