@@ -323,6 +323,54 @@ def test_follows_the_instruction_in_the_sim_status(pair):
     assert spin_until(nodes, lambda: 0 in suite.answers(s0), 5)
 
 
+
+def _writable(node) -> set[str]:
+    names = node.list_parameters([], 0).names
+    return {n for n, d in zip(names, node.describe_parameters(names), strict=True)
+            if not d.read_only and n != "use_sim_time"}  # use_sim_time is rclpy's own
+
+
+def test_parameters_are_typed_and_writable_ones_take_effect(pair):
+    """`ros2 param set /fleet/policy stale_reset 0` was refused (an integer for a double) and
+    `stale_reset 0.0` or a new log_period were accepted and ignored."""
+    suite, policy, nodes = pair
+    assert _writable(policy) == {"stale_reset", "log_period"}  # each is checked below
+    suite.send_gate(_gate())
+    s = rc.Stamp(2, 7)
+    suite.send_obs(1, s)
+    assert spin_until(nodes, lambda: 1 in suite.answers(s), 5)
+    result = policy.set_parameters([Parameter("stale_reset", value=0)])[0]  # an integer
+    assert result.successful, result.reason
+    assert policy.get_parameter("stale_reset").value == 0.0
+    assert isinstance(policy.get_parameter("stale_reset").value, float)
+    older = rc.Stamp(0, 3)  # stale, and stale_reset is now 0: the agent starts over at once
+    suite.send_obs(1, older)
+    assert spin_until(nodes, lambda: 1 in suite.answers(older), 5), policy.last_error
+    result = policy.set_parameters([Parameter("log_period", value=30)])[0]
+    assert result.successful and policy.rlog.period == 30.0
+    for name, value, words in [("stale_reset", "soon", "double"), ("stale_reset", -1, "0..3600"),
+                               ("stale_reset", True, "double"), ("log_period", 1e9, "3600"),
+                               ("threads", 2, "read-only"), ("executor", "fast", "read-only")]:
+        result = policy.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful, (name, value)
+        assert words in result.reason, result.reason
+    assert policy.get_parameter("stale_reset").value == 0.0 and policy.rlog.period == 30.0
+
+
+def test_parameter_types_at_start(checkpoints):
+    ck = checkpoints["blind"]
+    policy = _policy("/x", ck, stale_reset=5, batch_wait=0)  # integers for doubles: converted
+    try:
+        assert policy.stale_reset == 5.0 and policy.batch_wait == 0.0
+        assert isinstance(policy.get_parameter("batch_wait").value, float)
+    finally:
+        policy.destroy_node()
+    for name, value, words in [("stale_reset", "soon", "double"), ("batch_wait", 2.0, "0..1"),
+                               ("executor", "fast", "accepted events, single")]:
+        with pytest.raises(ValueError, match=words):
+            _policy("/x", ck, **{name: value})
+
+
 def test_paper_waits_for_every_agent_of_a_step(checkpoints):
     ns = fresh_namespace("paper")
     suite = FakeSuite(ns)

@@ -58,16 +58,13 @@ from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 from torch.nn.functional import conv2d, linear, relu
 
 from findshape_language.language_node import (
-    bool_param,
     condition_labels,
-    float_param,
-    int_param,
     load_bundle,
     set_torch_threads,
-    str_param,
 )
 from findshape_sim import ros_common as rc
 from findshape_sim.constants import NUM_ACTIONS, STILL
+from findshape_sim.ros_common import bool_param, float_param, int_param, str_param
 
 from .model import _ONEHOT_OFFSETS, ONEHOT_PLANES, FleetPolicy, wanted_plane
 from .runtime import FleetRuntime
@@ -229,7 +226,10 @@ class PolicyNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("policy", **kwargs)
-        p = self.declare_parameter
+        # Every value is held to its descriptor (type, range, choices); the writable ones
+        # (stale_reset, log_period) take effect when set: see _on_param.
+        self.params = rc.TypedParameters(self)
+        p = self.params.declare
         p("checkpoint", "default", str_param("policy checkpoint folder, or 'default' for the "
                                              "shipped one"))
         p("num_agents", 0, int_param("fleet size (0 = the checkpoint's)", 0, 254))
@@ -240,14 +240,15 @@ class PolicyNode(Node):
                                             "names when it is known"))
         p("stale_reset", 2.0, float_param("seconds of only-stale observations for an agent "
                                           "before it starts over (a restarted sim)",
-                                          0.0, 3600.0))
+                                          0.0, 3600.0, read_only=False))
         p("batch_wait", 0.001, float_param("per-agent variants: seconds an observation waits for "
                                            "the other agents' before a partial batch is acted "
                                            "on (0 = act on each at once)", 0.0, 1.0, True))
         p("executor", "events", str_param("events (rclpy's EventsExecutor, less overhead per "
-                                          "message) or single (SingleThreadedExecutor)"))
+                                          "message) or single (SingleThreadedExecutor)",
+                                          ("events", "single")))
         p("log_period", 2.0, float_param("seconds between repeated log lines about bad input",
-                                         0.0, 3600.0))
+                                         0.0, 3600.0, read_only=False))
         g = self._param
         set_torch_threads(g("threads"))
         self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
@@ -307,6 +308,17 @@ class PolicyNode(Node):
             f"{torch.get_num_threads()} torch thread(s); waiting for "
             f"{self.resolve_topic_name(rc.GATING_TOPIC) if self.needs_gate else 'observations'}"
         )
+        self.params.on_change = self._on_param
+
+    def _on_param(self, name: str, value) -> None:
+        """A writable parameter was set (``ros2 param set``): use the new value from now on."""
+        if name == "stale_reset":
+            self.stale_reset = float(value)
+        elif name == "log_period":
+            self.rlog.period = float(value)
+        else:  # only the two above are writable (test_policy_node checks it)
+            return
+        self.get_logger().info(f"{name} is now {value:g}")
 
     # ---------------------------------------------------------------- helpers
     def _param(self, name: str):
@@ -524,9 +536,7 @@ def spin(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = make_node()
-        kind = node.get_parameter("executor").value
-        if kind not in ("events", "single"):
-            raise ValueError(f"executor={kind!r}: accepted events, single")
+        kind = node.get_parameter("executor").value  # events or single (its choices)
         exe = rc.make_executor() if kind == "events" else SingleThreadedExecutor()
         exe.add_node(node)
         while rclpy.ok():
