@@ -204,11 +204,14 @@ def test_policy_restart_and_sim_restart():
     policy = ScriptedPolicy(2, ns, lambda a, s: "right", name="policy_b")
     assert spin_until([client, policy], lambda: client.status["step"] >= step + 5, 10)
     assert_clean_exit(*sim.stop(signal.SIGTERM))
+    seen = len(policy.seen)
     sim = start_sim(ns, num_agents=2, instruction="collect the balls")
     assert spin_until([client, policy], lambda: client.status["run_id"] != run_id
                       and client.status["step"] >= 3, 20), sim.output()
     assert client.status["episode"] == 0 and client.status["instruction"] == "collect the balls"
-    assert any(s.episode == 0 and s.step == 0 for _, s in policy.seen[-20:])
+    # the new sim's first observation reached the policy (status comes at most 10/s, so by
+    # now the sim may be many steps further)
+    assert any(s.episode == 0 and s.step == 0 for _, s in policy.seen[seen:])
     policy.destroy_node()
     client.destroy_node()
     assert_clean_exit(*sim.stop(signal.SIGINT))
@@ -363,4 +366,42 @@ def test_parameters_set_at_runtime_are_typed_and_take_effect():
     finally:
         policy.destroy_node()
         client.destroy_node()
+        assert_clean_exit(*sim.stop(signal.SIGINT))
+
+
+
+def test_status_is_rate_limited_and_no_episode_end_is_missed():
+    """The sim published a status on every step (~300/s with a fast policy) into a depth-1
+    queue, so `ros2 topic echo` lost messages: now at most 10/s, plus one at once on each
+    episode end and each new episode, and every finished episode still reaches a reader."""
+    import json
+
+    ns = fresh_namespace("status_rate")
+    sim = start_sim(ns, num_agents=1, instruction="collect the balls", max_steps=30)
+    received: list[dict] = []
+    watcher = Node("status_watcher", namespace=ns)
+    watcher.create_subscription(String, rc.STATUS_TOPIC,
+                                lambda m: received.append(json.loads(m.data)),
+                                rc.status_sub_qos())
+    policy = ScriptedPolicy(1, ns, lambda a, s: "left")  # turning: episodes time out
+    nodes = [watcher, policy]
+    try:
+        assert spin_until(nodes, lambda: received and received[-1]["episodes_done"] >= 1, 30), \
+            sim.output()
+        start, t0 = len(received), time.monotonic()
+        spin_until(nodes, lambda: False, 3.0)
+        elapsed = time.monotonic() - t0
+        window = received[start:]
+        first, last = received[start - 1], received[-1]
+        episodes = last["episodes_done"] - first["episodes_done"]
+        steps = (last["episodes_done"] - first["episodes_done"]) * 30 + last["step"] - first["step"]
+        assert steps > 40, steps  # the policy kept the sim busy, or the count means nothing
+        assert len(window) <= 10 * (elapsed + 0.3) + 2 * episodes + 2, (len(window), steps,
+                                                                        episodes, elapsed)
+        finished = {e["episode"] for s in received for e in s["recent_episodes"]}
+        assert set(range(last["episodes_done"])) <= finished, (last["episodes_done"], finished)
+        assert last["last_episode"]["episode"] == last["episodes_done"] - 1
+    finally:
+        policy.destroy_node()
+        watcher.destroy_node()
         assert_clean_exit(*sim.stop(signal.SIGINT))

@@ -28,6 +28,10 @@ from .core import BatchedWorld
 from .tasks import Task
 
 STEP_MODES = ("lockstep", "rate")
+# Status: at most one every STATUS_PERIOD seconds, plus one at once whenever the state, the
+# episode or the instruction changes (so every episode's end is published), instead of one per
+# step: at ~300 steps/s a depth-1 status queue lost messages for every reader.
+STATUS_PERIOD = 0.1
 ON_INSTRUCTION = ("reset", "keep")
 
 
@@ -105,7 +109,7 @@ class SimNode(Node):
         p("render_hz", 5.0, _float("frames per second on 'render' (0 = one per step)",
                                    0.0, 60.0))
         p("render_tile", 16, _int("pixels per grid cell in rendered frames", 4, 64, False))
-        p("status_hz", 1.0, _float("heartbeat status messages per second", 0.1, 100.0))
+        p("status_hz", 1.0, _float("heartbeat status messages per second", 0.1, 10.0))
         p("log_period", 2.0, _float("seconds between repeated log lines about bad input",
                                     0.0, 3600.0))
 
@@ -142,6 +146,7 @@ class SimNode(Node):
         self._republish_time = 0.0
         self._status_time = 0.0
         self._status_dirty = True
+        self._status_sent: tuple | None = None  # _status_key() of the last status published
 
         # ------------------------------------------------------------ topics
         self.obs_pubs = [
@@ -280,7 +285,7 @@ class SimNode(Node):
         else:
             self._publish_observations()
             self._status_dirty = True
-        self._publish_status()
+        self._publish_status_if_due()
 
     def _end_episode(self, success: bool) -> None:
         self.episodes_done += 1
@@ -374,11 +379,11 @@ class SimNode(Node):
                     period = self._param("republish_period")
                     if period > 0 and now - self._republish_time >= period:
                         self._publish_observations(only_missing=True)
-        if self._status_dirty and now - self._status_time >= 0.05:
-            self._publish_status()
+        self._publish_status_if_due()
 
     def _heartbeat(self) -> None:
-        self._publish_status()
+        if time.monotonic() - self._status_time >= STATUS_PERIOD:
+            self._publish_status()
 
     # ---------------------------------------------------------------- publishing
     def _publish_observations(self, only_missing: bool = False) -> None:
@@ -427,13 +432,28 @@ class SimNode(Node):
             error_count=self.error_count,
         )
 
+    def _status_key(self, state: str | None = None) -> tuple:
+        """What a status is published for at once when it changes."""
+        return (state or self.state, self.episode, self.episodes_done, self.instruction)
+
+    def _publish_status_if_due(self) -> None:
+        changed = self._status_key() != self._status_sent
+        due = self._status_dirty and time.monotonic() - self._status_time >= STATUS_PERIOD
+        if changed or due:
+            self._publish_status()
+
     def _publish_status(self) -> None:
-        self.status_pub.publish(rc.status_to_msg(self._status_dict()))
-        self._status_time = time.monotonic()
+        self._send_status(self._status_dict())
         self._status_dirty = False
 
     def _publish_status_now(self, state: str, success: bool) -> None:
-        self.status_pub.publish(rc.status_to_msg(self._status_dict(state, success)))
+        """A status in another state (the episode that just ended), published at once."""
+        self._send_status(self._status_dict(state, success), state)
+
+    def _send_status(self, status: dict, state: str | None = None) -> None:
+        self.status_pub.publish(rc.status_to_msg(status))
+        self._status_time = time.monotonic()
+        self._status_sent = self._status_key(state)
 
     def _publish_render(self) -> None:
         if self.render_pub is None or self.render_pub.get_subscription_count() == 0:
