@@ -470,3 +470,38 @@ def test_sigint_exits_cleanly_after_serving(checkpoints):
     finally:
         suite.destroy_node()
         assert_clean_exit(*proc.stop(signal.SIGINT))
+
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_while_busy_stops_it_silently(checkpoints, sig):
+    """Ctrl-C while the node was inside a callback logged an empty `[FATAL] Exception in
+    'subscriptions' callback:` and a stack (the KeyboardInterrupt was raised in the callback,
+    and rclpy's events executor logs what leaves one)."""
+    ns = fresh_namespace("busy")
+    proc = NodeProcess("findshape_policy.policy_node", ns,
+                       {"checkpoint": str(checkpoints["blind"]), "num_agents": A})
+    suite = FakeSuite(ns)
+    try:
+        assert spin_until([suite], lambda: all(p.get_subscription_count() for p in suite.obs_pubs)
+                          and "policy ready" in proc.output(), 60), proc.output()
+        raw = serialize_message(rc.obs_to_msg(_obs(), rc.Stamp(0, 0)))
+        suite.obs_pubs[0].publish(raw)
+        assert spin_until([suite], lambda: suite.actions, 20), proc.output()
+        end, step = time.monotonic() + 1.0, 1  # a flood: the node is in a callback all along
+        while time.monotonic() < end:
+            for i in range(A):
+                suite.send_obs(i, rc.Stamp(0, step))
+            step += 1
+        t0 = time.monotonic()
+        code, out = proc.stop(sig)
+        took = time.monotonic() - t0
+    finally:
+        suite.destroy_node()
+        if proc.alive():
+            proc.stop(signal.SIGKILL)
+    assert_clean_exit(code, out)
+    for noise in ("FATAL", "Exception in", "Error occurred", "context is invalid",
+                  "KeyboardInterrupt"):
+        assert noise not in out, out[-3000:]
+    assert took < 10, took

@@ -530,8 +530,11 @@ def spin(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=list(sys.argv if args is None else args))
+    rc.install_stop_signals()  # a signal ends the spin loop, never raises inside a callback
+    rclpy.init(args=list(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
@@ -539,8 +542,7 @@ def spin(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
         kind = node.get_parameter("executor").value  # events or single (its choices)
         exe = rc.make_executor() if kind == "events" else SingleThreadedExecutor()
         exe.add_node(node)
-        while rclpy.ok():
-            exe.spin_once(timeout_sec=0.1)
+        rc.spin_until_stopped(exe)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as e:  # CheckpointError, ConfigError, a bad parameter: one line

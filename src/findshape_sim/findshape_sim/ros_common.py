@@ -751,29 +751,77 @@ def make_executor():
         return SingleThreadedExecutor()
 
 
+class _Stop:
+    """Where this process is with SIGINT/SIGTERM (see ``install_stop_signals``)."""
+
+    spinning = False  # inside spin_until_stopped
+    signal: str | None = None  # the first signal, once one arrived
+
+
+def _on_stop_signal(signum, frame) -> None:
+    _Stop.signal = _Stop.signal or signal.Signals(signum).name
+    if not _Stop.spinning:  # loading or cleaning up: stop right there, exit 0
+        raise KeyboardInterrupt
+
+
+def install_stop_signals() -> None:
+    """SIGINT and SIGTERM for a node process; call in the main thread before ``rclpy.init``
+    and init rclpy with ``SignalHandlerOptions.NO``.
+
+    Outside ``spin_until_stopped`` a signal raises KeyboardInterrupt (exit 0). Inside, it only
+    ends the spin loop, within one ``spin_once``, so the node is destroyed and rclpy shut
+    down in order. rclpy's own handlers shut the context down first and then let Python
+    raise KeyboardInterrupt wherever the main thread was: inside a callback, where the events
+    executor logged it as an empty ``[FATAL] Exception in 'subscriptions' callback:`` with a
+    stack, and the callback went on against a dead context."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    _Stop.signal = None
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_stop_signal)
+
+
+def spin_until_stopped(executor, timeout_sec: float = 0.1) -> str | None:
+    """``executor.spin_once`` until SIGINT/SIGTERM (``install_stop_signals``) or rclpy is
+    shut down; returns the signal's name, or None."""
+    import rclpy
+
+    _Stop.spinning = True
+    try:
+        while _Stop.signal is None and rclpy.ok():
+            executor.spin_once(timeout_sec=timeout_sec)
+    finally:
+        _Stop.spinning = False
+    return _Stop.signal
+
+
 def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
              executor=None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
 
-    Returns 0 on a signal or a normal end (no traceback). ``make_node`` is called after
-    ``rclpy.init``; if the node has a ``close()`` method it is called before the node is
-    destroyed (e.g. to close a bag). Use as::
+    Returns 0 on a signal or a normal end (no traceback, no log line). ``make_node`` is
+    called after ``rclpy.init``; if the node has a ``close()`` method it is called before the
+    node is destroyed (e.g. to close a bag). Use as::
 
         def main(args=None):
             return run_node(SimNode, args)
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    # rclpy's own handlers turn SIGINT and SIGTERM into a context shutdown, which ends spin.
-    rclpy.init(args=list(sys.argv if args is None else args))
+    install_stop_signals()  # ours, not rclpy's: see there
+    rclpy.init(args=list(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
         node = make_node()
         exe = executor or SingleThreadedExecutor()
         exe.add_node(node)
-        exe.spin()
+        spin_until_stopped(exe)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as e:  # a config error at start-up: one line, not a traceback
@@ -799,12 +847,8 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
 
 def init_node_process(main: Callable[[], int | None]) -> None:
     """``if __name__ == "__main__": init_node_process(main)``: run ``main`` and exit with its
-    code; Ctrl-C or SIGTERM that arrive before or after rclpy owns the signals exit 0."""
-
-    def quiet(signum, frame):
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, quiet)
+    code; Ctrl-C or SIGTERM exit 0, whenever they arrive (``install_stop_signals``)."""
+    install_stop_signals()
     try:
         code = main()
     except KeyboardInterrupt:
@@ -856,6 +900,7 @@ __all__ = [
     "guarded",
     "image_to_rgb",
     "init_node_process",
+    "install_stop_signals",
     "instruction_id",
     "instruction_qos",
     "int_param",
@@ -874,6 +919,7 @@ __all__ = [
     "render_qos",
     "rgb_to_image",
     "run_node",
+    "spin_until_stopped",
     "status_qos",
     "status_sub_qos",
     "status_to_msg",
