@@ -246,7 +246,7 @@ class PolicyNode(Node):
                                            "on (0 = act on each at once)", 0.0, 1.0, True))
         p("executor", "events", str_param("events (rclpy's EventsExecutor, less overhead per "
                                           "message) or single (SingleThreadedExecutor)",
-                                          ("events", "single")))
+                                          choices=("events", "single")))
         p("log_period", 2.0, float_param("seconds between repeated log lines about bad input",
                                          0.0, 3600.0, read_only=False))
         g = self._param

@@ -576,21 +576,21 @@ def int_param(desc: str, lo: int, hi: int, read_only: bool = True):
     )
 
 
-def float_param(desc: str, lo: float, hi: float, read_only: bool = True):
-    """A double in ``lo..hi``; an integer (``-p rate_hz:=20``, ``ros2 param set ... 5``) is
-    converted. Dynamically typed only so that rclpy lets an integer through to
-    ``TypedParameters``, which converts it and refuses every other type."""
+def float_param(desc: str, lo: float, hi: float, read_only: bool = False):
+    """A double in ``lo..hi``. Declared through ``TypedParameters`` an integer
+    (``-p rate_hz:=20``, ``ros2 param set ... 5``) is converted; declared plainly rclpy
+    refuses it."""
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 
     return ParameterDescriptor(
         type=ParameterType.PARAMETER_DOUBLE, description=f"{desc} [{lo:g} .. {hi:g}]",
-        read_only=read_only, dynamic_typing=True,
+        read_only=read_only,
         floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi),
                                                  step=0.0)],
     )
 
 
-def str_param(desc: str, choices: Sequence[str] | None = None, read_only: bool = True):
+def str_param(desc: str, read_only: bool = True, choices: Sequence[str] | None = None):
     """A string; with ``choices``, one of them (kept in ``additional_constraints``)."""
     from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
@@ -638,13 +638,14 @@ class TypedParameters:
     accepted type and range, and the node's value stays as it was.
 
         self.params = rc.TypedParameters(self)
-        self.params.declare("max_step_hz", 0.0, rc.float_param("steps/s cap", 0, 1000, False))
+        self.params.declare("max_step_hz", 0.0, rc.float_param("steps/s cap", 0, 1000))
         self.params.on_change = self._on_param  # (name, value) after each accepted set
 
-    Why: rclpy checks a declared type only for statically typed parameters, and checks a
-    range only when the value's type is the declared one. A double is declared dynamically
-    typed (so that ``-p rate_hz:=20`` works), and so took ``5000`` (an integer: no range check)
-    and ``'fast'`` raw. Here the declared type is remembered and enforced on every set.
+    Why: rclpy refuses an integer for a statically typed double (``-p rate_hz:=20``), and for
+    a dynamically typed one checks neither the type nor, for an integer, the range: the sim's
+    doubles were dynamic and took ``5000`` (an integer) and ``'fast'`` raw. Here a double is
+    declared dynamically typed so that an integer reaches ``_check``, and the declared type is
+    remembered and enforced on every set.
     """
 
     def __init__(self, node, on_change: Callable[[str, Any], None] | None = None) -> None:
@@ -657,9 +658,12 @@ class TypedParameters:
 
     def declare(self, name: str, default: Any, descriptor) -> Any:
         """Declare ``name`` (command-line overrides apply) and return its checked value."""
+        from rcl_interfaces.msg import ParameterType
         from rclpy.exceptions import ParameterException
 
         ptype = descriptor.type
+        if ptype == ParameterType.PARAMETER_DOUBLE:
+            descriptor.dynamic_typing = True  # let an integer through to _check (converted)
         self._declared[name] = (ptype, descriptor)
         self._refusal = None
         try:

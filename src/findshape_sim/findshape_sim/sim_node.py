@@ -66,12 +66,18 @@ def _flat_render(world: BatchedWorld, tile: int) -> np.ndarray:
     return np.repeat(np.repeat(img, tile, axis=0), tile, axis=1)
 
 
-# Parameter descriptors (read-only unless said otherwise); rc.TypedParameters holds every
+# Parameter descriptors, read-only unless said otherwise; rc.TypedParameters holds every
 # value to its descriptor: type (an integer for a double is converted), range, choices.
 _int = rc.int_param
-_float = rc.float_param
-_str = rc.str_param
 _bool = rc.bool_param
+
+
+def _float(desc: str, lo: float, hi: float, read_only: bool = True):
+    return rc.float_param(desc, lo, hi, read_only)
+
+
+def _str(desc: str, choices: tuple[str, ...] | None = None):
+    return rc.str_param(desc, choices=choices)
 
 
 class SimNode(Node):
