@@ -76,8 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     res["threads"] = torch.get_num_threads()
     res["loadavg"] = os.getloadavg()
     res["command"] = "python scripts/bench_language.py"
-    print(f"reader loaded in {load_s:.1f} s; {a.n} distinct instructions, "
-          f"{res['threads']} torch thread(s), load average {res['loadavg'][0]:.2f}")
+    print(
+        f"reader loaded in {load_s:.1f} s; {a.n} distinct instructions, "
+        f"{res['threads']} torch thread(s), load average {res['loadavg'][0]:.2f}"
+    )
     for k in ("cold", "cached", "encoder_only"):
         print(f"  {k:13s} median {res[k]['median_ms']:8.3f} ms   p90 {res[k]['p90_ms']:8.3f} ms")
     print(f"  cold / encoder forward alone: {res['cold_over_encoder']:.2f}x")

@@ -43,8 +43,8 @@ def score(rows: list[dict]) -> dict:
 
 
 def read_file(reader, source: str) -> list[dict]:
-    from findshape_sim.reading import kinds_of_targets
     from findshape_sim.instructions import load_instructions
+    from findshape_sim.reading import kinds_of_targets
 
     items = load_instructions(source)
     rows = []
@@ -53,7 +53,9 @@ def read_file(reader, source: str) -> list[dict]:
     for text, targets in cases:
         r = reader.read(text)
         expected = "refuse" if targets is None else sorted(kinds_of_targets(targets))
-        correct = r.refused if targets is None else (not r.refused and set(r.kinds) == set(expected))
+        correct = (
+            r.refused if targets is None else (not r.refused and set(r.kinds) == set(expected))
+        )
         rows.append({
             "file": source, "instruction": text,
             "expected": expected if targets is None else [list(k) for k in expected],

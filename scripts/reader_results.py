@@ -21,8 +21,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SEEN = {"operator/dev": "looked at while building the reader",
-        "operator/negation": "its policy run was seen once while building (see docs/reader.md)"}
+SEEN = {
+    "operator/dev": "looked at while building the reader",
+    "operator/negation": "its policy run was seen once while building (see docs/reader.md)",
+}
 
 
 def _run(args: list[str]) -> None:

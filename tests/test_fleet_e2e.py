@@ -18,6 +18,7 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 import pytest
+import rclpy
 from rosfleet_util import (
     ROOT,
     ScriptedPolicy,
@@ -25,6 +26,7 @@ from rosfleet_util import (
     ros_context,
     spin_until,
 )
+from std_msgs.msg import String
 
 from findshape_sim import ros_common as rc
 from findshape_sim.bag import bag_info, read_bag
@@ -193,6 +195,125 @@ def test_fleet_sigterm_with_an_outside_policy(tmp_path):
     for agent in range(AGENTS):
         assert len(obs[agent][0]) >= 3
         assert set(act[agent][0]) <= set(obs[agent][0])
+
+
+
+
+class _LineCounter:
+    """A stdout that counts the episode lines fleet.py prints and keeps nothing."""
+
+    def __init__(self) -> None:
+        self.episodes = 0
+
+    def write(self, text: str) -> int:
+        self.episodes += text.count("\repisode ")
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+def test_fleet_memory_stays_bounded_over_many_episodes():
+    """--episodes 0 kept every finished episode (about 1 KiB each) for the whole run."""
+    import contextlib
+    import importlib.util
+    import tracemalloc
+
+    spec = importlib.util.spec_from_file_location("fleet_script", FLEET)
+    fleet = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fleet)
+    run = fleet.FleetRun(fleet.build_parser().parse_args(["--episodes", "0", "--quiet"]))
+
+    def status(run_id: str, episode: int) -> dict:  # as the sim sends it: the last 8 episodes
+        recent = [{"episode": e, "instruction": "collect the red boxes and the blue balls",
+                   "steps": 200, "collected": e % 3, "pickups": e % 5, "success": e % 2 == 0}
+                  for e in range(max(0, episode - 7), episode + 1)]
+        return {"run_id": run_id, "error": None, "recent_episodes": recent,
+                "last_episode": recent[-1], "state": "running", "episode": episode + 1}
+
+    out = _LineCounter()
+    with contextlib.redirect_stdout(out):
+        for e in range(500):
+            run._on_status(status("run-a", e))
+            run._on_status(status("run-a", e))  # the same status twice: counted once
+        tracemalloc.start()
+        try:
+            before = tracemalloc.get_traced_memory()[0]
+            for e in range(500, 5500):
+                run._on_status(status("run-a", e))
+            grown = tracemalloc.get_traced_memory()[0] - before
+        finally:
+            tracemalloc.stop()
+        for e in range(10):  # the sim restarted: its episodes count from 0 again
+            run._on_status(status("run-b", e))
+    assert out.episodes == 5510
+    assert grown < 100_000, f"{grown} bytes more after 5,000 episodes"
+
+
+MALFORMED_STATUSES = ["42", '{"recent_episodes": 5}', "{not json", "[]",
+                      '{"state": "running", "recent_episodes": [5]}']
+
+
+def test_client_drops_malformed_statuses_and_keeps_the_last_good_one():
+    ns = fresh_namespace("badstatus")
+    client = FleetClient(namespace=ns, node_name="client")
+    pub_node = rclpy.create_node("status_faker", namespace=ns)
+    pub = pub_node.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+    seen = []
+
+    def handler(status):  # a watcher that breaks on one status must not end the spin
+        seen.append(status)
+        if len(seen) == 1:
+            raise RuntimeError("watcher bug")
+
+    client.on_status = handler
+    try:
+        assert spin_until([client, pub_node], lambda: pub.get_subscription_count() >= 1, 10)
+        good = rc.make_status(state=rc.WAITING, message="waiting for instruction",
+                              instruction="", instruction_id="", task=[], task_text="",
+                              episode=0, step=0, max_steps=5, targets_left=0, collected=0,
+                              pickups=0, recent_episodes=[], episodes_done=0, run_id="ab12",
+                              num_agents=1, step_mode="lockstep", error_count=0)
+        pub.publish(rc.status_to_msg(good))
+        assert spin_until([client, pub_node], lambda: client.status_count == 1, 10)
+        for n, text in enumerate(MALFORMED_STATUSES, 1):  # one at a time: depth 1
+            pub.publish(String(data=text))
+            assert spin_until([client, pub_node], lambda n=n: client.bad_statuses == n, 10), text
+        assert client.status["run_id"] == "ab12" and client.status_count == 1
+        pub.publish(rc.status_to_msg(dict(good, step=1)))
+        assert spin_until([client, pub_node], lambda: client.status_count == 2, 10)
+        assert client.status["step"] == 1 and len(seen) == 2
+    finally:
+        pub_node.destroy_node()
+        client.destroy_node()
+
+
+def test_fleet_survives_malformed_statuses():
+    """One '42' on the status topic used to end fleet.py (and every node with it)."""
+    ns = fresh_namespace("e2e_badstatus")
+    proc = _fleet(ns, "--nodes", "sim", "--episodes", "0", "--max-steps", "5",
+                  "--action-timeout", "0.05", "--instruction", "collect the balls",
+                  "--timeout", "120", "--quiet", "--log-level", "info")
+    node = rclpy.create_node("status_faker", namespace=ns)
+    pub = node.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+    try:
+        _wait_line(proc, "instruction: 'collect the balls'", 120)
+        assert spin_until([node], lambda: pub.get_subscription_count() >= 1, 30)
+        for text in MALFORMED_STATUSES:
+            pub.publish(String(data=text))
+            spin_until([node], lambda: False, 0.1)
+        _wait_line(proc, "malformed status", 30)
+        lines = _wait_line(proc, "episode ", 30)  # still counting the sim's episodes
+        assert proc.poll() is None, "".join(lines)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        node.destroy_node()
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out and "SIGINT: stopping" in out, out
+    assert not _children_of(ns)
 
 
 def test_trained_policy_reaches_success_on_an_easy_instruction(tmp_path):

@@ -89,7 +89,7 @@ def test_reading_and_its_gate_carry_one_id(suite):
     reading = watcher.readings[-1]
     assert reading.words == "collecting: red boxes, blue balls"
     assert spin_until([watcher], lambda: watcher.gates and watcher.gates[-1][2] == reading.id, 5)
-    gate, labels, stamp = watcher.gates[-1]
+    gate, labels, _stamp = watcher.gates[-1]
     assert labels == ("shape", "color") and gate.shape == (2, 4)
     np.testing.assert_array_equal(gate, reading.table())
 
@@ -137,8 +137,12 @@ def test_refusals_are_published_and_change_nothing(suite):
     for text, expected in corpus.items():
         got = _refuse(watcher, text)
         assert got["refused"] and got["kinds"] == [] and expected in got["reason"], got
-    for blob in (_raw_string(b"\xff\xfe\xfd\xfc"), _raw_string(b"collect \xc3\x28 boxes"),
-                 b"\x00\x01\x00\x00\xff\xff\xff\x7f", b"\x07" * 3):
+    for blob in (
+        _raw_string(b"\xff\xfe\xfd\xfc"),
+        _raw_string(b"collect \xc3\x28 boxes"),
+        b"\x00\x01\x00\x00\xff\xff\xff\x7f",
+        b"\x07" * 3,
+    ):
         assert "UTF-8" in _refuse(watcher, blob)["reason"]
     assert proc.alive(), proc.output()
     assert watcher.last_id() == current  # nothing refused was published as a reading
@@ -172,8 +176,9 @@ def test_restarted_node_catches_up_from_the_sim_status():
     ns = fresh_namespace("catchup")
     status = Node("fake_sim", namespace=ns)
     pub = status.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
-    pub.publish(rc.status_to_msg(rc.make_status(state="running",
-                                                instruction="collect the blue boxes")))
+    pub.publish(
+        rc.status_to_msg(rc.make_status(state="running", instruction="collect the blue boxes"))
+    )
     proc = start_language(ns)
     watcher = Watcher(ns)
     try:

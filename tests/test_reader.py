@@ -14,7 +14,7 @@ import pytest
 
 from findshape_language import lexicon as lx
 from findshape_language.compose import compose
-from findshape_language.corpus import HELDOUT_COMBINATION, HELDOUT_COLOR_WORDS, generate
+from findshape_language.corpus import HELDOUT_COLOR_WORDS, HELDOUT_COMBINATION, generate
 from findshape_sim.instructions import InstructionFileError, load_instructions
 from findshape_sim.reading import KINDS, Reading, kinds_of_targets
 from findshape_sim.tasks import Task
@@ -88,7 +88,7 @@ def test_corpus_checks_itself_and_keeps_held_out_parts_out_of_training():
     assert [e.text for e in train] == [e.text for e in again]  # deterministic
     held_words = {w for ws in HELDOUT_COLOR_WORDS.values() for w in ws}
     assert not any(held_words & set(e.words) for e in train)
-    assert not any(e.kinds and HELDOUT_COMBINATION <= e.kinds for e in train)
+    assert not any(e.kinds and e.kinds >= HELDOUT_COMBINATION for e in train)
     assert {e.kinds is None for e in train} == {True, False}
     held = generate(600, seed=3, split="heldout")
     assert any(held_words & set(e.words) for e in held)

@@ -42,24 +42,40 @@ def _gate_in_use(policy: NodeProcess) -> str | None:
 
 def _moving(client: FleetClient, timeout: float) -> bool:
     start = client.status.get("step", 0), client.status.get("episode", 0)
-    return bool(spin_until([client], lambda: (client.status["step"], client.status["episode"])
-                           != start and client.status["state"] == "running", timeout))
+    return bool(
+        spin_until(
+            [client],
+            lambda: (
+                (client.status["step"], client.status["episode"]) != start
+                and client.status["state"] == "running"
+            ),
+            timeout,
+        )
+    )
 
 
 def test_operator_language_end_to_end_with_restarts():
     with pytest.raises(InstructionError):
         parse_instruction(NATURAL)  # the old grammar refused it
     ns = fresh_namespace("e2e_read")
-    nodes = {"sim": lambda: start_sim(ns, num_agents=3, max_steps=200, action_timeout=1.0),
-             "language": lambda: start_language(ns), "policy": lambda: _policy(ns)}
+    nodes = {
+        "sim": lambda: start_sim(ns, num_agents=3, max_steps=200, action_timeout=1.0),
+        "language": lambda: start_language(ns),
+        "policy": lambda: _policy(ns),
+    }
     procs = {name: make() for name, make in nodes.items()}
     client = FleetClient(3, namespace=ns, node_name="client")
     try:
         assert client.wait_for_subscribers(1, 90), procs["language"].output()
         client.send_instruction(NATURAL)  # reliable, volatile, depth 10: ros2 topic pub's QoS
-        ok = spin_until([client], lambda: any(
-            e["success"] and e["instruction"] == NATURAL
-            for e in (client.status or {}).get("recent_episodes") or []), 120)
+        ok = spin_until(
+            [client],
+            lambda: any(
+                e["success"] and e["instruction"] == NATURAL
+                for e in (client.status or {}).get("recent_episodes") or []
+            ),
+            120,
+        )
         assert ok, (client.status, procs["policy"].output()[-2000:])
         status = client.status
         assert status["reading"] == "collecting: red boxes, blue balls"
@@ -68,14 +84,25 @@ def test_operator_language_end_to_end_with_restarts():
 
         episode = client.status["episode"]
         client.send_instruction("make me a sandwich")
-        assert spin_until([client], lambda: "not a request" in ((client.status or {}).get(
-            "refusal") or {}).get("reason", ""), 20), client.status
+        assert spin_until(
+            [client],
+            lambda: (
+                "not a request" in ((client.status or {}).get("refusal") or {}).get("reason", "")
+            ),
+            20,
+        ), client.status
         assert client.status["instruction_id"] == iid
         assert client.status["episode"] >= episode  # the same task goes on
         assert _moving(client, RESUME_S)
 
-        for victims in (["language"], ["policy"], ["sim"], ["language", "policy"],
-                        ["policy", "sim"], ["sim", "language"]):
+        for victims in (
+            ["language"],
+            ["policy"],
+            ["sim"],
+            ["language", "policy"],
+            ["policy", "sim"],
+            ["sim", "language"],
+        ):
             for name in victims:
                 procs[name].proc.send_signal(signal.SIGKILL)
                 procs[name].proc.wait(10)
@@ -87,7 +114,9 @@ def test_operator_language_end_to_end_with_restarts():
                 victims, client.status)  # fmt: skip
             assert _moving(client, RESUME_S), (victims, procs["policy"].output()[-1500:])
             assert spin_until([client], lambda: _gate_in_use(procs["policy"]) == iid, 30), (
-                victims, procs["policy"].output()[-1500:])
+                victims,
+                procs["policy"].output()[-1500:],
+            )
             assert client.status["instruction_id"] == iid
     finally:
         client.destroy_node()

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 from findshape_sim.constants import COLORS, SHAPES
 from findshape_sim.reading import KINDS
+
 _COLOR_OF = {c.upper(): c for c in COLORS}
 _SHAPE_OF = {s.upper(): s for s in SHAPES}
 _SENTENCE_ENDS = (".", "!")
@@ -72,8 +73,11 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
                 last.colors.append(_COLOR_OF[tag])
             else:
                 pending.append(_COLOR_OF[tag])
-        elif tag in _SHAPE_OF and rel and phrases and (
-            phrases[-1].shape is None or phrases[-1].anaphor
+        elif (
+            tag in _SHAPE_OF
+            and rel
+            and phrases
+            and (phrases[-1].shape is None or phrases[-1].anaphor)
         ):
             phrases[-1].shape = _SHAPE_OF[tag]  # "everything that is a box"
             phrases[-1].anaphor = False
@@ -95,8 +99,12 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
             rel = True
         elif tag == "AND":
             last = phrases[-1] if phrases else None
-            if pending and not joined and last is not None and last.shape is None and (
-                not last.colors
+            if (
+                pending
+                and not joined
+                and last is not None
+                and last.shape is None
+                and (not last.colors)
             ):
                 last.colors.extend(pending)  # "everything red, and ..."
                 pending = []
@@ -138,22 +146,33 @@ def _quoted(words: Sequence[str], tags: Sequence[str], wanted: str) -> str:
 def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     """The task the tagged words ask for, or why they are refused."""
     if "UNK_COLOR" in tags:
-        return Composition(refusal=f"I don't know the colour {_quoted(words, tags, 'UNK_COLOR')}"
-                           f": this world's objects are {WORLD_COLORS}")
+        return Composition(
+            refusal=f"I don't know the colour {_quoted(words, tags, 'UNK_COLOR')}"
+            f": this world's objects are {WORLD_COLORS}"
+        )
     if "UNK_SHAPE" in tags:
-        return Composition(refusal=f"I don't know {_quoted(words, tags, 'UNK_SHAPE')}: this "
-                           "world has balls and boxes")
+        return Composition(
+            refusal=f"I don't know {_quoted(words, tags, 'UNK_SHAPE')}: this "
+            "world has balls and boxes"
+        )
     if "Q" in tags:
-        return Composition(refusal="this is a question, not a request to collect objects; "
-                           "say what to collect, e.g. 'collect the red boxes'")
-    objects = [t for t in tags if t in _COLOR_OF or t in _SHAPE_OF or t in ("THING", "ONES",
-                                                                           "OTHER")]
+        return Composition(
+            refusal="this is a question, not a request to collect objects; "
+            "say what to collect, e.g. 'collect the red boxes'"
+        )
+    objects = [
+        t for t in tags if t in _COLOR_OF or t in _SHAPE_OF or t in ("THING", "ONES", "OTHER")
+    ]
     if not objects:
-        return Composition(refusal="this is not a request to collect objects; say what to "
-                           "collect, e.g. 'collect the red boxes'")
+        return Composition(
+            refusal="this is not a request to collect objects; say what to "
+            "collect, e.g. 'collect the red boxes'"
+        )
     if "UNK" in tags:
-        return Composition(refusal=f"I don't understand {_quoted(words, tags, 'UNK')} here: "
-                           "I can only collect balls and boxes by colour")
+        return Composition(
+            refusal=f"I don't understand {_quoted(words, tags, 'UNK')} here: "
+            "I can only collect balls and boxes by colour"
+        )
     parts: list[tuple[bool, list[str]]] = [(True, [])]
     prev = "O"
     for word, tag in zip(words, tags, strict=True):
@@ -174,8 +193,11 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     for positive, part in parts:
         other[positive] |= "OTHER" in part
         # "everything else": the noun belongs to the OTHER
-        rest = [t for i, t in enumerate(part) if t != "OTHER" and not (
-            t == "THING" and i + 1 < len(part) and part[i + 1] == "OTHER")]
+        rest = [
+            t
+            for i, t in enumerate(part)
+            if t != "OTHER" and not (t == "THING" and i + 1 < len(part) and part[i + 1] == "OTHER")
+        ]
         if any(t != "AND" for t in rest):
             named[positive].update(_kinds(_bind(rest)))
     wanted, unwanted = set(named[True]), set(named[False])

@@ -55,9 +55,10 @@ SUFFIXES = (
     "only", "please and thank you", ", thanks", "!", "!!!", ".", "?", "right now",
     "when you can", "if you see them", "on the field",
 )  # fmt: skip
-TRAIN_VERBS = tuple(v for v in lx.VERB_PHRASES if v not in ("want", "need", "like", "pick")) + (
-    "get me", "bring me", "fetch me", "find me", "grab me", "collect for me", "bring us"
-)
+TRAIN_VERBS = (
+    *(v for v in lx.VERB_PHRASES if v not in ("want", "need", "like", "pick")),
+    "get me", "bring me", "fetch me", "find me", "grab me", "collect for me", "bring us",
+)  # fmt: skip
 DETERMINERS = (
     "", "", "the", "the", "all the", "all", "every", "each", "any", "some", "all of the",
     "those", "both", "every single", "each of the", "any of the",
@@ -72,8 +73,30 @@ RELATIVES = ("that are", "which are", "that is", "which is", "in", "colored", "c
 THINGS = ("objects", "things", "items", "stuff", "object", "thing", "shapes", "pieces")
 ALL_THINGS = ("everything", "anything", "all objects", "all the things", "every object",
               "all items", "all the stuff", "every item")  # fmt: skip
-MODIFIERS = ("", "", "", "", "", "", "", "light", "dark", "bright", "pale", "deep", "royal",
-             "forest", "sky", "grass", "sea", "blood", "neon", "baby", "midnight", "lemon")
+MODIFIERS = (
+    "",
+    "",
+    "",
+    "",
+    "",
+    "",
+    "",
+    "light",
+    "dark",
+    "bright",
+    "pale",
+    "deep",
+    "royal",
+    "forest",
+    "sky",
+    "grass",
+    "sea",
+    "blood",
+    "neon",
+    "baby",
+    "midnight",
+    "lemon",
+)
 NEG_BEFORE = ("except", "except for", "but", "other than", "apart from", "aside from",
               "excluding", "but not", "save for", "minus", "not including", "besides")  # fmt: skip
 NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "don't touch", "do not collect",
@@ -185,8 +208,12 @@ class _Gen:
         shapes = [shape] if shape else list(SHAPES)
         form = r.random()
         if prev_colored and prev_shape and form < 0.06:  # "... and the blue ones"
-            return ([("the", "O"), *self.colors_chunks(cs[:1]), ("ones", "ONES")],
-                    {(cs[0], prev_shape)}, prev_shape, True)
+            return (
+                [("the", "O"), *self.colors_chunks(cs[:1]), ("ones", "ONES")],
+                {(cs[0], prev_shape)},
+                prev_shape,
+                True,
+            )
         if last and prev_colored and prev_shape and form < 0.09:  # "red balls and blue"
             return self.colors_chunks(cs[:1]), {(cs[0], prev_shape)}, prev_shape, True
         if form < 0.55:  # the red (and blue) boxes
@@ -194,12 +221,12 @@ class _Gen:
         post = cs if last else cs[:1]
         if form < 0.68:  # the boxes that are red
             cs = post
-            chunks = det + [noun, (self.pick(RELATIVES), "REL"), *self.colors_chunks(cs)]
+            chunks = [*det, noun, (self.pick(RELATIVES), "REL"), *self.colors_chunks(cs)]
             return chunks, _product(cs, shapes), shape, True
         if form < 0.72 and shape:  # the boxes, they are red
             rel = self.pick(("they are", "they're", "those are", "the ones that are"))
             tag = "REL"
-            chunks = det + [noun, (",", "AND"), (rel, tag), *self.colors_chunks(cs[:1])]
+            chunks = [*det, noun, (",", "AND"), (rel, tag), *self.colors_chunks(cs[:1])]
             return chunks, _product(cs[:1], shapes), shape, True
         if form < 0.78:  # anything red / everything that is blue
             cs = post
@@ -219,12 +246,24 @@ class _Gen:
                 return lead + mid + [noun], _product(cs[:1], shapes), shape, True
             return lead + mid + [noun], _product(list(COLORS), shapes), shape, False
         if form < 0.82 and shape:  # the boxes, the green ones
-            chunks = det + [noun, (",", "AND"), ("the", "O"), *self.colors_chunks(cs[:1]),
-                            ("ones", "ONES")]  # fmt: skip
+            chunks = [*det, noun, (",", "AND"), ("the", "O"), *self.colors_chunks(cs[:1]),
+                      ("ones", "ONES")]  # fmt: skip
             return chunks, _product(cs[:1], shapes), shape, True
         if form < 0.93 and shape:  # every box (of any colour)
-            tail = [(self.pick(("of any colour", "of any color", "of every colour",
-                                "whatever their colour", "regardless of colour")), "O")]
+            tail = [
+                (
+                    self.pick(
+                        (
+                            "of any colour",
+                            "of any color",
+                            "of every colour",
+                            "whatever their colour",
+                            "regardless of colour",
+                        )
+                    ),
+                    "O",
+                )
+            ]
             chunks = det + [noun] + (tail if r.random() < 0.3 else [])
             return chunks, _product(list(COLORS), shapes), shape, False
         if form < 0.97:  # everything
@@ -238,8 +277,13 @@ class _Gen:
         for i in range(n):
             if i:
                 last = i == n - 1
-                j = self.pick((", and", "and", "and")) if last and n > 2 and self.r.random() < 0.5 \
-                    else self.pick(JOINERS if not (n > 2 and not last) else (",", ",", "and", ";", "plus"))
+                j = (
+                    self.pick((", and", "and", "and"))
+                    if last and n > 2 and self.r.random() < 0.5
+                    else self.pick(
+                        JOINERS if not (n > 2 and not last) else (",", ",", "and", ";", "plus")
+                    )
+                )
                 chunks.append((j, "AND"))
             c, k, prev_shape, prev_colored = self.phrase(prev_shape, prev_colored, i == n - 1)
             chunks += c
@@ -259,11 +303,15 @@ class _Gen:
         n = self.pick((1, 1, 1, 2, 2, 2, 3, 3, 4, 5, 6))
         body, kinds = self.phrase_list(n)
         if self.r.random() < 0.12:  # a bare noun phrase: "RED BALLS!!!"
-            return [*body, (self.pick(SUFFIXES + ("only", "only, please", "!!!")), "O")], kinds, "request"
+            return (
+                [*body, (self.pick((*SUFFIXES, "only", "only, please", "!!!")), "O")],
+                kinds,
+                "request",
+            )
         return self.frame(body), kinds, "request"
 
     def everything_else(self) -> tuple[list[Chunk], set, str]:
-        """"leave X, take everything else" / "collect X and ignore the rest"."""
+        """ "leave X, take everything else" / "collect X and ignore the rest"."""
         r = self.r
         items, named = self.phrase_list(self.pick((1, 1, 2)))
         rest = self.pick((("everything", "else"), ("anything", "else"), ("the", "rest"),
@@ -275,9 +323,9 @@ class _Gen:
         frame = (self.pick(self.framings), "O")
         if r.random() < 0.5:  # not these: all the others
             chunks = [frame, (self.pick(NEG_IGNORE), "NEG"), *items, sep, *self.verb(), *other]
-            return chunks + [(self.pick(SUFFIXES), "O")], set(KINDS) - named, "exclusion"
+            return [*chunks, (self.pick(SUFFIXES), "O")], set(KINDS) - named, "exclusion"
         chunks = [frame, *self.verb(), *items, sep, (self.pick(NEG_IGNORE), "NEG"), *other]
-        return chunks + [(self.pick(SUFFIXES), "O")], named, "exclusion"
+        return [*chunks, (self.pick(SUFFIXES), "O")], named, "exclusion"
 
     def exclusion(self) -> tuple[list[Chunk], set, str]:
         r = self.r
@@ -290,43 +338,81 @@ class _Gen:
             wanted = set(KINDS)
             if r.random() < 0.4:
                 base, wanted, *_ = self.phrase(None, False)
-            body = base + [(self.pick(NEG_BEFORE), "NEG")] + neg
+            body = [*base, (self.pick(NEG_BEFORE), "NEG"), *neg]
             chunks = self.frame(body, verb=r.random() < 0.7)
         elif form < 0.6:  # ignore X and collect Y
             pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
             sep = self.pick((" and", ",", ";", ". ", " and then", " but", " - just"))
-            chunks = [(self.pick(self.framings), "O"), (self.pick(NEG_IGNORE), "NEG"), *neg,
-                      (sep, "AND"), *self.verb(), *pos, (self.pick(SUFFIXES), "O")]
+            chunks = [
+                (self.pick(self.framings), "O"),
+                (self.pick(NEG_IGNORE), "NEG"),
+                *neg,
+                (sep, "AND"),
+                *self.verb(),
+                *pos,
+                (self.pick(SUFFIXES), "O"),
+            ]
             if r.random() < 0.3:  # collect Y, ignore X
-                chunks = [(self.pick(self.framings), "O"), *self.verb(), *pos, (sep, "AND"),
-                          (self.pick(NEG_IGNORE), "NEG"), *neg]
+                chunks = [
+                    (self.pick(self.framings), "O"),
+                    *self.verb(),
+                    *pos,
+                    (sep, "AND"),
+                    (self.pick(NEG_IGNORE), "NEG"),
+                    *neg,
+                ]
         elif form < 0.75:  # collect Y but not X
             pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
             mid = self.pick(("but not", ", not", "and not", "but no", ", but not", "not"))
-            chunks = self.frame(pos + [(mid, "NEG")] + neg)
+            chunks = self.frame([*pos, (mid, "NEG"), *neg])
         elif form < 0.87:  # not X (alone): everything else
-            lead = self.pick(("not", "anything but", "everything but", "all but", "no",
-                              "everything except", "anything except", "all except"))
+            lead = self.pick(
+                (
+                    "not",
+                    "anything but",
+                    "everything but",
+                    "all but",
+                    "no",
+                    "everything except",
+                    "anything except",
+                    "all except",
+                )
+            )
             tag = "NEG" if lead in ("not", "no") else None
             if tag:
                 chunks = [(self.pick(self.framings), "O"), (lead, "NEG"), *neg]
             else:
                 first, rest = lead.split(" ", 1)
-                chunks = [(self.pick(self.framings), "O"), *(self.verb() if r.random() < 0.5 else []),
-                          (first, "THING"), (rest, "NEG"), *neg]
+                chunks = [
+                    (self.pick(self.framings), "O"),
+                    *(self.verb() if r.random() < 0.5 else []),
+                    (first, "THING"),
+                    (rest, "NEG"),
+                    *neg,
+                ]
             wanted = set(KINDS)
         else:  # not X but Y / Y, not X / everything that is not X
             pos, wanted = self.phrase_list(1)
             if r.random() < 0.5:
-                chunks = self.frame([("not", "NEG"), *neg, (self.pick((", but", "but", "- instead")), "POS"), *pos])
+                chunks = self.frame(
+                    [("not", "NEG"), *neg, (self.pick((", but", "but", "- instead")), "POS"), *pos]
+                )
             else:
                 thing = self.pick(("everything", "anything", "all objects", "the things"))
-                lead, negation = self.pick((("that", "is not"), ("that", "isn't"),
-                                            ("which", "is not"), ("that", "aren't"),
-                                            ("which", "aren't"), ("that", "are not")))
+                lead, negation = self.pick(
+                    (
+                        ("that", "is not"),
+                        ("that", "isn't"),
+                        ("which", "is not"),
+                        ("that", "aren't"),
+                        ("which", "aren't"),
+                        ("that", "are not"),
+                    )
+                )
                 cs = r.sample(COLORS, 1 + int(r.random() < 0.3))
-                chunks = self.frame([(thing, "THING"), (lead, "O"), (negation, "NEG"),
-                                     *self.colors_chunks(cs)])
+                chunks = self.frame(
+                    [(thing, "THING"), (lead, "O"), (negation, "NEG"), *self.colors_chunks(cs)]
+                )
                 unwanted = _product(cs, list(SHAPES))
                 wanted = set(KINDS)
         kinds = wanted - unwanted
@@ -338,8 +424,11 @@ class _Gen:
         if form < 0.14:
             return [(self.pick(CHITCHAT), "O")], "chitchat"
         if form < 0.26:
-            return [(self.pick(self.framings), "O"), (self.pick(MOTION), "O"),
-                    (self.pick(SUFFIXES), "O")], "motion"
+            return [
+                (self.pick(self.framings), "O"),
+                (self.pick(MOTION), "O"),
+                (self.pick(SUFFIXES), "O"),
+            ], "motion"
         if form < 0.38:
             q, tail = self.pick(QUESTIONS)
             body, _ = self.phrase_list(self.pick((1, 1, 2)))
@@ -350,8 +439,10 @@ class _Gen:
             chunks, _, _ = self.request()
             spots = [i for i, (_, t) in enumerate(chunks) if t in lx.COLOR_TAGS + lx.SHAPE_TAGS]
             if not spots:
-                return [(self.pick(("collect the", "grab the")), "POS"),
-                        (self.pick(lx.UNKNOWN_SHAPES), "UNK_SHAPE")], "unknown_shape"
+                return [
+                    (self.pick(("collect the", "grab the")), "POS"),
+                    (self.pick(lx.UNKNOWN_SHAPES), "UNK_SHAPE"),
+                ], "unknown_shape"
             i = self.pick(spots)
             if chunks[i][1] in lx.COLOR_TAGS:
                 chunks[i] = (self.pick(lx.UNKNOWN_COLORS), "UNK_COLOR")
@@ -360,13 +451,19 @@ class _Gen:
             return chunks, "unknown_shape"
         if form < 0.74:  # another action on objects
             body, _ = self.phrase_list(self.pick((1, 1, 2)))
-            return [(self.pick(self.framings), "O"), (self.pick(OTHER_ACTIONS), "UNK"), *body,
-                    (self.pick(SUFFIXES), "O")], "other_action"
+            return [
+                (self.pick(self.framings), "O"),
+                (self.pick(OTHER_ACTIONS), "UNK"),
+                *body,
+                (self.pick(SUFFIXES), "O"),
+            ], "other_action"
         if form < 0.88:  # partly understood: a good request and something else
             chunks, _, _ = self.request()
             tail = self.pick(UNK_TAILS).split(" ")
-            words = [(w, "UNK" if w not in ("the", "a", "me", "your", "off", "on") else "O")
-                     for w in tail]
+            words = [
+                (w, "UNK" if w not in ("the", "a", "me", "your", "off", "on") else "O")
+                for w in tail
+            ]
             return [*chunks, (self.pick(("and", ", then", "and then")), "AND"), *words], "partial"
         # nothing left to collect
         lead = self.pick(("don't pick up", "do not collect", "ignore", "don't collect", "skip"))
@@ -439,7 +536,9 @@ def _render(chunks: list[Chunk], r: random.Random) -> tuple[str, list[str], list
     return text, ws, tags
 
 
-def generate(n: int, seed: int = 0, split: str = "train", refuse_share: float = 0.25) -> list[Example]:
+def generate(
+    n: int, seed: int = 0, split: str = "train", refuse_share: float = 0.25
+) -> list[Example]:
     """``n`` examples of ``split`` ("train" or "heldout"); deterministic per seed."""
     if split not in ("train", "heldout"):
         raise ValueError(f"split must be 'train' or 'heldout', got {split!r}")
@@ -463,17 +562,21 @@ def generate(n: int, seed: int = 0, split: str = "train", refuse_share: float = 
         text, ws, tags = _render(chunks, r)
         if not ws or text in seen:
             continue
-        if kinds is not None:
-            if split == "train" and HELDOUT_COMBINATION <= set(kinds):
-                continue
+        if kinds is not None and split == "train" and set(kinds) >= HELDOUT_COMBINATION:
+            continue
         got = compose(ws, tags)
         want_refused = kinds is None
         if got.refused != want_refused or (not want_refused and got.kinds != kinds):
-            raise AssertionError(f"corpus and composer disagree on {text!r}: {ws} {tags} -> "
-                                 f"{got}, generated {sorted(kinds or [])}")
+            raise AssertionError(
+                f"corpus and composer disagree on {text!r}: {ws} {tags} -> "
+                f"{got}, generated {sorted(kinds or [])}"
+            )
         seen.add(text)
-        out.append(Example(text, tuple(ws), tuple(tags),
-                           None if kinds is None else frozenset(kinds), category))
+        out.append(
+            Example(
+                text, tuple(ws), tuple(tags), None if kinds is None else frozenset(kinds), category
+            )
+        )
     return out
 
 
@@ -486,7 +589,9 @@ def main(argv: list[str] | None = None) -> int:
     for ex in generate(a.n, a.seed, a.split):
         want = "REFUSE" if ex.kinds is None else sorted(ex.kinds)
         print(f"{ex.category:13s} {ex.text!r} -> {want}")
-        print("              " + " ".join(f"{w}/{t}" for w, t in zip(ex.words, ex.tags, strict=True)))
+        print(
+            "              " + " ".join(f"{w}/{t}" for w, t in zip(ex.words, ex.tags, strict=True))
+        )
     return 0
 
 

@@ -43,15 +43,31 @@ class LanguageNode(Node):
         super().__init__("language", **kwargs)
         p = self.declare_parameter
         p("reader", "", rc.str_param("reader folder ('' = the shipped reader)"))
-        p("encoder", "", rc.str_param("text encoder override ('' = the reader's own; a Hugging "
-                                      "Face name or a local path)"))
-        p("cache_size", 1024, rc.int_param("distinct instructions whose readings are kept",
-                                           1, 1_000_000))
-        p("max_chars", rc.MAX_INSTRUCTION_CHARS,
-          rc.int_param("longer instructions are refused before reading", 1, 100_000))
+        p(
+            "encoder",
+            "",
+            rc.str_param(
+                "text encoder override ('' = the reader's own; a Hugging Face name or a local path)"
+            ),
+        )
+        p(
+            "cache_size",
+            1024,
+            rc.int_param("distinct instructions whose readings are kept", 1, 1_000_000),
+        )
+        p(
+            "max_chars",
+            rc.MAX_INSTRUCTION_CHARS,
+            rc.int_param("longer instructions are refused before reading", 1, 100_000),
+        )
         p("threads", 1, rc.int_param("torch threads (1 suits a shared machine)", 1, 256))
-        p("log_period", 2.0, rc.float_param("seconds between repeated log lines about bad "
-                                            "input", 0.0, 3600.0, read_only=True))
+        p(
+            "log_period",
+            2.0,
+            rc.float_param(
+                "seconds between repeated log lines about bad input", 0.0, 3600.0, read_only=True
+            ),
+        )
         g = self._param
         self.max_chars = int(g("max_chars"))
         self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
@@ -140,8 +156,10 @@ class LanguageNode(Node):
             try:
                 self.serve(text)
             except Exception as e:  # keep serving whatever comes next
-                self.rlog.error("internal", f"internal error reading "
-                                f"{rc.clip_text(text, 40)}: {type(e).__name__}: {e}")
+                self.rlog.error(
+                    "internal",
+                    f"internal error reading {rc.clip_text(text, 40)}: {type(e).__name__}: {e}",
+                )
             finally:
                 with self._lock:
                     self._busy = False
@@ -152,8 +170,11 @@ class LanguageNode(Node):
         from findshape_sim.reading import Reading
 
         if len(text) > self.max_chars:
-            reading = Reading(text[: self.max_chars], refusal=f"the instruction has "
-                              f"{len(text)} characters; at most {self.max_chars} are read")
+            reading = Reading(
+                text[: self.max_chars],
+                refusal=f"the instruction has "
+                f"{len(text)} characters; at most {self.max_chars} are read",
+            )
         else:
             reading = self.reader.read(text)
         if reading.refused:
@@ -162,8 +183,11 @@ class LanguageNode(Node):
             self.rlog.warn("refused", f"refused {rc.clip_text(text, 60)}: {reading.refusal}")
             return reading
         if self.current is not None and reading.id == self.current.id:
-            self.rlog.info("repeat", f"{rc.clip_text(text, 40)} is the current instruction; "
-                           "nothing to do (the sim's reset service starts it over)")
+            self.rlog.info(
+                "repeat",
+                f"{rc.clip_text(text, 40)} is the current instruction; "
+                "nothing to do (the sim's reset service starts it over)",
+            )
             return reading
         self.current = reading
         self.reading_pub.publish(String(data=reading.to_json()))

@@ -29,10 +29,11 @@ import numpy as np
 import torch
 from torch import nn
 
+from findshape_sim.reading import Reading
+
 from . import lexicon as lx
 from .compose import Composition, compose
 from .encoder import TextEncoder
-from findshape_sim.reading import Reading
 from .text import InstructionTextError, normalize_instruction
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "data" / "reader"
@@ -70,10 +71,11 @@ def word_states(encoder: TextEncoder, sentences: Sequence[Sequence[str]]) -> lis
     batch = encoder.tokenizer([list(s) for s in sentences], is_split_into_words=True,
                               padding=True, truncation=False, return_tensors="pt")  # fmt: skip
     n_tokens = batch["attention_mask"].sum(1)
-    for i, n in enumerate(n_tokens.tolist()):
+    for n in n_tokens.tolist():
         if n > encoder.max_tokens:
-            raise InstructionTextError(f"instruction is too long: {n} tokens; the limit is "
-                                       f"{encoder.max_tokens} tokens")
+            raise InstructionTextError(
+                f"instruction is too long: {n} tokens; the limit is {encoder.max_tokens} tokens"
+            )
     inputs = {k: batch[k].to(encoder.device) for k in ("input_ids", "attention_mask")}
     if "token_type_ids" in batch and encoder._accepts_token_types:
         inputs["token_type_ids"] = batch["token_type_ids"].to(encoder.device)
@@ -162,8 +164,10 @@ class Reader:
     def __init__(self, encoder: TextEncoder, tagger: WordTagger, ambiguity: float = 0.2,
                  cache_size: int = 1024) -> None:  # fmt: skip
         if tagger.embed_dim != encoder.model_dim:
-            raise ValueError(f"reader weights expect an encoder of width {tagger.embed_dim}; "
-                             f"{encoder.name_or_path} has {encoder.model_dim}")
+            raise ValueError(
+                f"reader weights expect an encoder of width {tagger.embed_dim}; "
+                f"{encoder.name_or_path} has {encoder.model_dim}"
+            )
         self.encoder = encoder
         self.tagger = tagger.eval()
         self.ambiguity = float(ambiguity)
@@ -182,13 +186,17 @@ class Reader:
         folder = Path(path) if path else SHIPPED_DIR
         cfg_file, weights = folder / "config.json", folder / "tagger.safetensors"
         if not cfg_file.is_file() or not weights.is_file():
-            raise FileNotFoundError(f"no reader in {folder}: it needs config.json and "
-                                    "tagger.safetensors (make reader writes the shipped one)")
+            raise FileNotFoundError(
+                f"no reader in {folder}: it needs config.json and "
+                "tagger.safetensors (make reader writes the shipped one)"
+            )
         cfg = json.loads(cfg_file.read_text())
         t = cfg["tagger"]
         if t["tags"] != list(lx.TAGS) or t["hint_classes"] != list(lx.HINT_CLASSES):
-            raise ValueError(f"reader {folder} was trained with other tags or lexicon classes; "
-                             "retrain it with make reader")
+            raise ValueError(
+                f"reader {folder} was trained with other tags or lexicon classes; "
+                "retrain it with make reader"
+            )
         tagger = WordTagger(t["embed_dim"], t["hidden"], t["heads"], t["layers"])
         tagger.load_state_dict(load_file(str(weights)))
         if encoder is None:

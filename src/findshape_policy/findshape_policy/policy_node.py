@@ -268,7 +268,10 @@ class PolicyNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("policy", **kwargs)
-        p = self.declare_parameter
+        # Every value is held to its descriptor (type, range, choices); the writable ones
+        # (stale_reset, log_period) take effect when set: see _on_param.
+        self.params = rc.TypedParameters(self)
+        p = self.params.declare
         p("checkpoint", "default", str_param("policy checkpoint folder, or 'default' for the "
                                              "shipped one"))
         p("num_agents", 0, int_param("fleet size (0 = the checkpoint's)", 0, 254))
@@ -279,14 +282,15 @@ class PolicyNode(Node):
                                             "names when it is known"))
         p("stale_reset", 2.0, float_param("seconds of only-stale observations for an agent "
                                           "before it starts over (a restarted sim)",
-                                          0.0, 3600.0))
+                                          0.0, 3600.0, read_only=False))
         p("batch_wait", 0.001, float_param("per-agent variants: seconds an observation waits for "
                                            "the other agents' before a partial batch is acted "
                                            "on (0 = act on each at once)", 0.0, 1.0, True))
         p("executor", "events", str_param("events (rclpy's EventsExecutor, less overhead per "
-                                          "message) or single (SingleThreadedExecutor)"))
+                                          "message) or single (SingleThreadedExecutor)",
+                                          choices=("events", "single")))
         p("log_period", 2.0, float_param("seconds between repeated log lines about bad input",
-                                         0.0, 3600.0))
+                                         0.0, 3600.0, read_only=False))
         g = self._param
         set_torch_threads(g("threads"))
         self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
@@ -350,6 +354,17 @@ class PolicyNode(Node):
             f"{torch.get_num_threads()} torch thread(s); waiting for "
             f"{self.resolve_topic_name(rc.GATING_TOPIC) if self.needs_gate else 'observations'}"
         )
+        self.params.on_change = self._on_param
+
+    def _on_param(self, name: str, value) -> None:
+        """A writable parameter was set (``ros2 param set``): use the new value from now on."""
+        if name == "stale_reset":
+            self.stale_reset = float(value)
+        elif name == "log_period":
+            self.rlog.period = float(value)
+        else:  # only the two above are writable (test_policy_node checks it)
+            return
+        self.get_logger().info(f"{name} is now {value:g}")
 
     # ---------------------------------------------------------------- helpers
     def _param(self, name: str):
@@ -592,19 +607,19 @@ def spin(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=list(sys.argv if args is None else args))
+    rc.install_stop_signals()  # a signal ends the spin loop, never raises inside a callback
+    rclpy.init(args=list(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
         node = make_node()
-        kind = node.get_parameter("executor").value
-        if kind not in ("events", "single"):
-            raise ValueError(f"executor={kind!r}: accepted events, single")
+        kind = node.get_parameter("executor").value  # events or single (its choices)
         exe = rc.make_executor() if kind == "events" else SingleThreadedExecutor()
         exe.add_node(node)
-        while rclpy.ok():
-            exe.spin_once(timeout_sec=0.1)
+        rc.spin_until_stopped(exe)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as e:  # CheckpointError, ConfigError, a bad parameter: one line

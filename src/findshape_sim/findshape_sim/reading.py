@@ -56,8 +56,10 @@ class Reading:
         kinds = tuple(k for k in KINDS if k in set(self.kinds))
         if len(kinds) != len(set(self.kinds)):
             unknown = sorted(set(self.kinds) - set(KINDS))
-            raise ValueError(f"unknown kinds {unknown}; accepted: (colour, shape) with colour "
-                             f"in {COLORS} and shape in {SHAPES}")
+            raise ValueError(
+                f"unknown kinds {unknown}; accepted: (colour, shape) with colour "
+                f"in {COLORS} and shape in {SHAPES}"
+            )
         object.__setattr__(self, "kinds", kinds)
         if bool(kinds) == bool(self.refusal):
             raise ValueError("a reading has either kinds or a refusal, not both or neither")
@@ -149,6 +151,7 @@ def kinds_of_targets(targets: list[dict]) -> frozenset[tuple[str, str]]:
                 out.add((c, s))
     unknown = out - set(KINDS)
     if unknown:
-        raise ValueError(f"unknown target kinds {sorted(unknown)}; colours {COLORS}, shapes "
-                         f"{SHAPES} or 'na'")
+        raise ValueError(
+            f"unknown target kinds {sorted(unknown)}; colours {COLORS}, shapes {SHAPES} or 'na'"
+        )
     return frozenset(out)

@@ -382,39 +382,7 @@ def parse_action(text: str) -> tuple[int, Stamp | None]:
         raise ActionMessageError(str(e)) from None
 
 
-# ----------------------------------------------------------------------------- parameters
-def int_param(desc: str, lo: int, hi: int, read_only: bool = True):
-    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
-
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER, description=desc, read_only=read_only,
-        integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)],
-    )  # fmt: skip
-
-
-def float_param(desc: str, lo: float, hi: float, read_only: bool = False):
-    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
-
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE, description=desc, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)],
-    )  # fmt: skip
-
-
-def str_param(desc: str, read_only: bool = True):
-    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-
-    return ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=desc,
-                               read_only=read_only)  # fmt: skip
-
-
-def bool_param(desc: str, read_only: bool = True):
-    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-
-    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc,
-                               read_only=read_only)  # fmt: skip
-
-
+# ----------------------------------------------------------------------------- torch
 def set_torch_threads(threads: int) -> None:
     """One intra-op thread by default: on a shared machine torch's pool of spinning threads
     makes a sub-millisecond forward pass cost tens of milliseconds."""
@@ -485,6 +453,75 @@ def msg_to_status(msg) -> dict:
     return json.loads(msg.data)
 
 
+class StatusError(ValueError):
+    """A status message that is not what ``make_status`` makes; the message says how."""
+
+
+_NUMBER = (int, float)
+# The type of each status field (None: the field may be null). Fields not listed here are
+# only required to be present.
+_STATUS_TYPES: dict[str, tuple[type, ...]] = {
+    "state": (str,), "message": (str,), "instruction": (str,), "instruction_id": (str,),
+    "task": (list,), "task_text": (str,), "episode": (int,), "step": (int,),
+    "max_steps": (int,), "targets_left": (int,), "collected": (int,), "pickups": (int,),
+    "success": (bool, type(None)), "last_episode": (dict, type(None)),
+    "recent_episodes": (list,), "episodes_done": (int,), "run_id": (str,),
+    "num_agents": (int,), "step_mode": (str,), "error": (str, type(None)),
+    "error_count": (int,), "time": _NUMBER,
+}
+_EPISODE_TYPES: dict[str, tuple[type, ...]] = {
+    "episode": (int,), "instruction": (str,), "steps": (int,), "collected": (int,),
+    "success": (bool,),
+}
+
+
+def _type_error(where: str, value: Any, types: tuple[type, ...]) -> str | None:
+    ok = isinstance(value, types) and not (
+        isinstance(value, bool) and bool not in types)  # JSON true is no number
+    if ok:
+        return None
+    names = " or ".join("null" if t is type(None) else t.__name__ for t in types)
+    return f"{where} is {type(value).__name__} {clip_text(value, 40)}, expected {names}"
+
+
+def _check_episode(where: str, ep: Any) -> None:
+    if not isinstance(ep, dict):
+        raise StatusError(f"{where} is {type(ep).__name__} {clip_text(ep, 40)}, expected an "
+                          "object {episode, instruction, steps, collected, success}")
+    for key, types in _EPISODE_TYPES.items():
+        if key not in ep:
+            raise StatusError(f"{where} has no {key!r}")
+        problem = _type_error(f"{where}.{key}", ep[key], types)
+        if problem:
+            raise StatusError(problem)
+
+
+def parse_status(data: str | bytes) -> dict:
+    """The status dict in a status message's text, checked: a JSON object with every field of
+    ``STATUS_FIELDS``, each of its documented type (episodes included). Raises
+    ``StatusError`` naming the first problem, so a reader can drop the message and carry on.
+    """
+    try:
+        status = json.loads(data)
+    except (ValueError, TypeError) as e:  # JSONDecodeError, undecodable bytes
+        raise StatusError(f"not JSON: {e}") from None
+    if not isinstance(status, dict):
+        raise StatusError(f"a JSON {type(status).__name__} {clip_text(status, 40)}, expected an "
+                          "object")
+    missing = [k for k in STATUS_FIELDS if k not in status]
+    if missing:
+        raise StatusError(f"fields missing: {', '.join(missing)}")
+    for key, types in _STATUS_TYPES.items():
+        problem = _type_error(key, status[key], types)
+        if problem:
+            raise StatusError(problem)
+    if status["last_episode"] is not None:
+        _check_episode("last_episode", status["last_episode"])
+    for i, ep in enumerate(status["recent_episodes"]):
+        _check_episode(f"recent_episodes[{i}]", ep)
+    return status
+
+
 # ----------------------------------------------------------------------------- logging
 def guarded(fn: Callable, report: Callable[[str, str], None]) -> Callable:
     """A callback that hands its exceptions to ``report(key, message)`` (a rate-limited log
@@ -552,6 +589,186 @@ def clip_text(text: str, limit: int = 80) -> str:
     return repr(text[:limit]) + f"... ({len(text)} characters)"
 
 
+# ----------------------------------------------------------------------------- parameters
+class ParameterError(ValueError):
+    """A parameter refused at start-up; the message names it and what it accepts."""
+
+
+_CHOICES_PREFIX = "one of: "
+
+
+def int_param(desc: str, lo: int, hi: int, read_only: bool = True):
+    """An integer in ``lo..hi``."""
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
+
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_INTEGER, description=desc, read_only=read_only,
+        integer_range=[IntegerRange(from_value=int(lo), to_value=int(hi), step=1)],
+    )
+
+
+def float_param(desc: str, lo: float, hi: float, read_only: bool = False):
+    """A double in ``lo..hi``. Declared through ``TypedParameters`` an integer
+    (``-p rate_hz:=20``, ``ros2 param set ... 5``) is converted; declared plainly rclpy
+    refuses it."""
+    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE, description=f"{desc} [{lo:g} .. {hi:g}]",
+        read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                 step=0.0)],
+    )
+
+
+def str_param(desc: str, read_only: bool = True, choices: Sequence[str] | None = None):
+    """A string; with ``choices``, one of them (kept in ``additional_constraints``)."""
+    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+    extra = f" ({_CHOICES_PREFIX}{', '.join(choices)})" if choices else ""
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_STRING, description=desc + extra, read_only=read_only,
+        additional_constraints=_CHOICES_PREFIX + ", ".join(choices) if choices else "",
+    )
+
+
+def bool_param(desc: str, read_only: bool = True):
+    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc,
+                               read_only=read_only)
+
+
+def _expected(ptype: int, descriptor) -> str:
+    """What a parameter accepts, in words: 'a double in 0..1000 (an integer is converted)'."""
+    from rcl_interfaces.msg import ParameterType as T
+
+    if ptype == T.PARAMETER_DOUBLE:
+        r = descriptor.floating_point_range
+        span = f" in {r[0].from_value:g}..{r[0].to_value:g}" if r else ""
+        return f"a double{span} (an integer is converted)"
+    if ptype == T.PARAMETER_INTEGER:
+        r = descriptor.integer_range
+        return "an integer" + (f" in {r[0].from_value}..{r[0].to_value}" if r else "")
+    if ptype == T.PARAMETER_STRING:
+        c = descriptor.additional_constraints
+        return "a string" + (f", {c}" if c.startswith(_CHOICES_PREFIX) else "")
+    if ptype == T.PARAMETER_BOOL:
+        return "a bool (true or false)"
+    return f"parameter type {ptype}"
+
+
+_TYPE_NAMES = {0: "no value", 1: "a bool", 2: "an integer", 3: "a double", 4: "a string"}
+
+
+class TypedParameters:
+    """Declares a node's parameters and holds every value to its descriptor: its type (an
+    integer for a double is converted to a double, anything else refused), its range, its
+    choices. At start-up a refused value raises ``ParameterError`` (one line, exit 2); later
+    (``ros2 param set``) the set fails with a ``SetParametersResult`` whose reason names the
+    accepted type and range, and the node's value stays as it was.
+
+        self.params = rc.TypedParameters(self)
+        self.params.declare("max_step_hz", 0.0, rc.float_param("steps/s cap", 0, 1000))
+        self.params.on_change = self._on_param  # (name, value) after each accepted set
+
+    Why: rclpy refuses an integer for a statically typed double (``-p rate_hz:=20``), and for
+    a dynamically typed one checks neither the type nor, for an integer, the range: the sim's
+    doubles were dynamic and took ``5000`` (an integer) and ``'fast'`` raw. Here a double is
+    declared dynamically typed so that an integer reaches ``_check``, and the declared type is
+    remembered and enforced on every set.
+    """
+
+    def __init__(self, node, on_change: Callable[[str, Any], None] | None = None) -> None:
+        self.node = node
+        self.on_change = on_change
+        self._declared: dict[str, tuple[int, Any]] = {}  # name -> (type, descriptor)
+        self._refusal: str | None = None
+        node.add_on_set_parameters_callback(self._check)
+        node.add_post_set_parameters_callback(self._changed)
+
+    def declare(self, name: str, default: Any, descriptor) -> Any:
+        """Declare ``name`` (command-line overrides apply) and return its checked value."""
+        from rcl_interfaces.msg import ParameterType
+        from rclpy.exceptions import ParameterException
+
+        ptype = descriptor.type
+        if ptype == ParameterType.PARAMETER_DOUBLE:
+            descriptor.dynamic_typing = True  # let an integer through to _check (converted)
+        self._declared[name] = (ptype, descriptor)
+        self._refusal = None
+        try:
+            self.node.declare_parameter(name, default, descriptor)
+        except ParameterException as e:  # refused by rclpy's own checks, or by _check
+            descriptor.type = ptype
+            raise ParameterError(self._refusal or f"{name} refused ({e}); it takes "
+                                 f"{_expected(ptype, descriptor)}") from None
+        return self.node.get_parameter(name).value
+
+    def __getitem__(self, name: str) -> Any:
+        return self.node.get_parameter(name).value
+
+    def writable(self) -> list[str]:
+        """The declared parameters that may be set while the node runs."""
+        return [n for n, (_, d) in self._declared.items() if not d.read_only]
+
+    def _problem(self, param, ptype: int, descriptor) -> str | None:
+        from rcl_interfaces.msg import ParameterType as T
+
+        value, got = param.value, param.type_.value
+        want = _expected(ptype, descriptor)
+        if got == T.PARAMETER_NOT_SET:
+            return f"{param.name} cannot be unset; it takes {want}"
+        numeric = ptype == T.PARAMETER_DOUBLE and got == T.PARAMETER_INTEGER
+        if got != ptype and not numeric:
+            shown = clip_text(value, 40) if got == T.PARAMETER_STRING else value
+            return f"{param.name}={shown} refused: {_TYPE_NAMES.get(got, got)}; it takes {want}"
+        if ptype == T.PARAMETER_DOUBLE and descriptor.floating_point_range:
+            r = descriptor.floating_point_range[0]
+            lo, hi = min(r.from_value, r.to_value), max(r.from_value, r.to_value)
+            if not lo <= float(value) <= hi:  # NaN fails too
+                return f"{param.name}={value} out of range: it takes {want}"
+        if ptype == T.PARAMETER_INTEGER and descriptor.integer_range:
+            r = descriptor.integer_range[0]
+            if not min(r.from_value, r.to_value) <= value <= max(r.from_value, r.to_value):
+                return f"{param.name}={value} out of range: it takes {want}"
+        c = descriptor.additional_constraints
+        if ptype == T.PARAMETER_STRING and c.startswith(_CHOICES_PREFIX):
+            choices = [x.strip() for x in c[len(_CHOICES_PREFIX):].split(",")]
+            if value not in choices:
+                return f"{param.name}={value!r}: accepted {', '.join(choices)}"
+        return None
+
+    def _check(self, params: list):
+        from rcl_interfaces.msg import ParameterType as T
+        from rcl_interfaces.msg import SetParametersResult
+        from rclpy.parameter import Parameter
+
+        for i, param in enumerate(params):
+            declared = self._declared.get(param.name)
+            if declared is None:
+                continue
+            ptype, descriptor = declared
+            # rclpy writes the value's type into a dynamically typed descriptor before calling
+            # us; put the declared one back (what `ros2 param describe` shows).
+            descriptor.type = ptype
+            problem = self._problem(param, ptype, descriptor)
+            if problem:
+                self._refusal = problem
+                return SetParametersResult(successful=False, reason=problem)
+            if ptype == T.PARAMETER_DOUBLE and param.type_.value == T.PARAMETER_INTEGER:
+                # rclpy stores the very objects of this list
+                params[i] = Parameter(param.name, Parameter.Type.DOUBLE, float(param.value))
+        return SetParametersResult(successful=True)
+
+    def _changed(self, params: list) -> None:
+        if self.on_change is None:
+            return
+        for param in params:
+            if param.name in self._declared:
+                self.on_change(param.name, param.value)
+
+
 # ----------------------------------------------------------------------------- processes
 def make_executor():
     """rclpy's events executor where it exists (several times less overhead per message than
@@ -569,23 +786,71 @@ def make_executor():
         return SingleThreadedExecutor()
 
 
+class _Stop:
+    """Where this process is with SIGINT/SIGTERM (see ``install_stop_signals``)."""
+
+    spinning = False  # inside spin_until_stopped
+    signal: str | None = None  # the first signal, once one arrived
+
+
+def _on_stop_signal(signum, frame) -> None:
+    _Stop.signal = _Stop.signal or signal.Signals(signum).name
+    if not _Stop.spinning:  # loading or cleaning up: stop right there, exit 0
+        raise KeyboardInterrupt
+
+
+def install_stop_signals() -> None:
+    """SIGINT and SIGTERM for a node process; call in the main thread before ``rclpy.init``
+    and init rclpy with ``SignalHandlerOptions.NO``.
+
+    Outside ``spin_until_stopped`` a signal raises KeyboardInterrupt (exit 0). Inside, it only
+    ends the spin loop, within one ``spin_once``, so the node is destroyed and rclpy shut
+    down in order. rclpy's own handlers shut the context down first and then let Python
+    raise KeyboardInterrupt wherever the main thread was: inside a callback, where the events
+    executor logged it as an empty ``[FATAL] Exception in 'subscriptions' callback:`` with a
+    stack, and the callback went on against a dead context."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    _Stop.signal = None
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_stop_signal)
+
+
+def spin_until_stopped(executor, timeout_sec: float = 0.1) -> str | None:
+    """``executor.spin_once`` until SIGINT/SIGTERM (``install_stop_signals``) or rclpy is
+    shut down; returns the signal's name, or None."""
+    import rclpy
+
+    _Stop.spinning = True
+    try:
+        while _Stop.signal is None and rclpy.ok():
+            executor.spin_once(timeout_sec=timeout_sec)
+    finally:
+        _Stop.spinning = False
+    return _Stop.signal
+
+
 def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
              executor=None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
 
-    Returns 0 on a signal or a normal end (no traceback). ``executor``: an executor, or an
-    executor class to build after ``rclpy.init``. ``make_node`` is called after
-    ``rclpy.init``; if the node has a ``close()`` method it is called before the node is
-    destroyed (e.g. to close a bag). Use as::
+    Returns 0 on a signal or a normal end (no traceback, no log line). ``executor``: an
+    executor, or an executor class to build after ``rclpy.init``. ``make_node`` is called
+    after ``rclpy.init``; if the node has a ``close()`` method it is called before the node
+    is destroyed (e.g. to close a bag). Use as::
 
         def main(args=None):
             return run_node(SimNode, args)
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    # rclpy's own handlers turn SIGINT and SIGTERM into a context shutdown, which ends spin.
-    rclpy.init(args=list(sys.argv if args is None else args))
+    install_stop_signals()  # ours, not rclpy's: see there
+    rclpy.init(args=list(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
@@ -594,7 +859,7 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
             executor = executor()
         exe = executor or SingleThreadedExecutor()
         exe.add_node(node)
-        exe.spin()
+        spin_until_stopped(exe)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as e:  # a config error at start-up: one line, not a traceback
@@ -620,12 +885,8 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
 
 def init_node_process(main: Callable[[], int | None]) -> None:
     """``if __name__ == "__main__": init_node_process(main)``: run ``main`` and exit with its
-    code; Ctrl-C or SIGTERM that arrive before or after rclpy owns the signals exit 0."""
-
-    def quiet(signum, frame):
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, quiet)
+    code; Ctrl-C or SIGTERM exit 0, whenever they arrive (``install_stop_signals``)."""
+    install_stop_signals()
     try:
         code = main()
     except KeyboardInterrupt:
@@ -660,8 +921,11 @@ __all__ = [
     "WAITING",
     "ActionMessageError",
     "LayoutError",
+    "ParameterError",
     "RateLimitedLog",
     "Stamp",
+    "StatusError",
+    "TypedParameters",
     "action_code",
     "action_name",
     "action_qos",
@@ -676,6 +940,7 @@ __all__ = [
     "guarded",
     "image_to_rgb",
     "init_node_process",
+    "install_stop_signals",
     "instruction_id",
     "instruction_qos",
     "int_param",
@@ -689,6 +954,7 @@ __all__ = [
     "observation_qos",
     "observation_topic",
     "parse_action",
+    "parse_status",
     "qualify",
     "reading_qos",
     "refused_qos",
@@ -696,6 +962,7 @@ __all__ = [
     "rgb_to_image",
     "run_node",
     "set_torch_threads",
+    "spin_until_stopped",
     "status_qos",
     "status_sub_qos",
     "status_to_msg",

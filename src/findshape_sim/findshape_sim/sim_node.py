@@ -25,12 +25,6 @@ from collections import deque
 from collections.abc import Callable
 
 import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String, UInt8MultiArray
@@ -45,6 +39,11 @@ from .tasks import Task, instruction_id
 STEP_MODES = ("lockstep", "rate")
 UNATTRIBUTED_WAIT = 1.0  # s an action may wait for the graph to name its publisher's node
 UNATTRIBUTED_MAX = 1000  # actions waiting so at most; more are refused at once
+
+# Status: at most one every STATUS_PERIOD seconds, plus one at once whenever the state, the
+# episode or the instruction changes (so every episode's end is published), instead of one per
+# step: at ~300 steps/s a depth-1 status queue lost messages for every reader.
+STATUS_PERIOD = 0.1
 ON_INSTRUCTION = ("reset", "keep")
 
 
@@ -72,37 +71,18 @@ def _flat_render(world: BatchedWorld, tile: int) -> np.ndarray:
     return np.repeat(np.repeat(img, tile, axis=0), tile, axis=1)
 
 
-def _int(desc: str, lo: int, hi: int, read_only: bool = True) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER,
-        description=desc,
-        read_only=read_only,
-        integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)],
-    )
+# Parameter descriptors, read-only unless said otherwise; rc.TypedParameters holds every
+# value to its descriptor: type (an integer for a double is converted), range, choices.
+_int = rc.int_param
+_bool = rc.bool_param
 
 
-def _float(desc: str, lo: float, hi: float, read_only: bool = True) -> ParameterDescriptor:
-    """A double; dynamically typed so that ``-p rate_hz:=20`` (an integer) is accepted too
-    (``SimNode._param`` converts it and checks the range)."""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE,
-        description=f"{desc} [{lo:g} .. {hi:g}]",
-        read_only=read_only,
-        dynamic_typing=True,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)],
-    )
+def _float(desc: str, lo: float, hi: float, read_only: bool = True):
+    return rc.float_param(desc, lo, hi, read_only)
 
 
-def _str(desc: str, choices: tuple[str, ...] | None = None) -> ParameterDescriptor:
-    extra = f" (one of: {', '.join(choices)})" if choices else ""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING, description=desc + extra, read_only=True
-    )
-
-
-def _bool(desc: str, read_only: bool = True) -> ParameterDescriptor:
-    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc,
-                               read_only=read_only)
+def _str(desc: str, choices: tuple[str, ...] | None = None):
+    return rc.str_param(desc, choices=choices)
 
 
 class SimNode(Node):
@@ -111,13 +91,8 @@ class SimNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("sim", **kwargs)
         d = WorldConfig()
-        self._float_ranges: dict[str, tuple[float, float]] = {}
-
-        def p(name: str, default, descriptor: ParameterDescriptor) -> None:
-            if descriptor.floating_point_range:
-                r = descriptor.floating_point_range[0]
-                self._float_ranges[name] = (r.from_value, r.to_value)
-            self.declare_parameter(name, default, descriptor)
+        self.params = rc.TypedParameters(self)
+        p = self.params.declare
 
         p("size", d.size, _int("grid side, border walls included", 4, 255))
         p("num_agents", d.num_agents, _int("fleet size", 1, 254))
@@ -146,7 +121,7 @@ class SimNode(Node):
         p("render_hz", 5.0, _float("frames per second on 'render' (0 = one per step)",
                                    0.0, 60.0))
         p("render_tile", 16, _int("pixels per grid cell in rendered frames", 4, 64, False))
-        p("status_hz", 1.0, _float("heartbeat status messages per second", 0.1, 100.0))
+        p("status_hz", 1.0, _float("heartbeat status messages per second", 0.1, 10.0))
         p("log_period", 2.0, _float("seconds between repeated log lines about bad input",
                                     0.0, 3600.0))
         p("accept_actions_from", "", _str("take actions only from these nodes (comma-"
@@ -154,20 +129,12 @@ class SimNode(Node):
                                           "namespace, e.g. 'policy'); '' or 'any': anyone"))
 
         g = self._param
-        for name in self._float_ranges:  # check every number now, used or not
-            g(name)
         self.config = WorldConfig(
             size=g("size"), num_agents=g("num_agents"), num_balls=g("num_balls"),
             num_boxes=g("num_boxes"), view_size=g("view_size"), max_steps=g("max_steps"),
         )
-        self.step_mode = g("step_mode")
-        if self.step_mode not in STEP_MODES:
-            raise ConfigError(f"step_mode={self.step_mode!r}: accepted {', '.join(STEP_MODES)}")
+        self.step_mode = g("step_mode")  # one of STEP_MODES: the descriptor's choices
         self.on_instruction = g("on_instruction")
-        if self.on_instruction not in ON_INSTRUCTION:
-            raise ConfigError(
-                f"on_instruction={self.on_instruction!r}: accepted {', '.join(ON_INSTRUCTION)}"
-            )
         seed = g("seed")
         self.world = BatchedWorld(num_worlds=1, config=self.config, auto_reset=False,
                                   seed=None if seed < 0 else seed)
@@ -209,6 +176,7 @@ class SimNode(Node):
         self._status_time = 0.0
         self._status_dirty = True
         self._unattributed: deque[tuple[float, int, bytes, bytes]] = deque()
+        self._status_sent: tuple | None = None  # _status_key() of the last status published
 
         # ------------------------------------------------------------ topics
         self.obs_pubs = [
@@ -259,15 +227,9 @@ class SimNode(Node):
 
     # ---------------------------------------------------------------- helpers
     def _param(self, name: str):
-        value = self.get_parameter(name).value
-        rng = self._float_ranges.get(name)
-        if rng is not None:
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{name}={value!r}: expected a number in {rng[0]:g}..{rng[1]:g}")
-            value = float(value)
-            if not rng[0] <= value <= rng[1]:
-                raise ConfigError(f"{name}={value:g} out of range {rng[0]:g}..{rng[1]:g}")
-        return value
+        """A parameter's value, read where it is used, so a writable one takes effect at once
+        (``self.params`` has checked its type and range when it was set)."""
+        return self.get_parameter(name).value
 
     def _guard(self, fn: Callable) -> Callable:
         return rc.guarded(fn, self._report)
@@ -397,7 +359,7 @@ class SimNode(Node):
         else:
             self._publish_observations()
             self._status_dirty = True
-        self._publish_status()
+        self._publish_status_if_due()
 
     def _end_episode(self, success: bool, stopped: bool = False) -> None:
         self.episodes_done += 1
@@ -564,11 +526,11 @@ class SimNode(Node):
                     period = self._param("republish_period")
                     if period > 0 and now - self._republish_time >= period:
                         self._publish_observations(only_missing=True)
-        if self._status_dirty and now - self._status_time >= 0.05:
-            self._publish_status()
+        self._publish_status_if_due()
 
     def _heartbeat(self) -> None:
-        self._publish_status()
+        if time.monotonic() - self._status_time >= STATUS_PERIOD:
+            self._publish_status()
 
     # ---------------------------------------------------------------- publishing
     def _publish_observations(self, only_missing: bool = False) -> None:
@@ -621,13 +583,28 @@ class SimNode(Node):
             error_count=self.error_count,
         )
 
+    def _status_key(self, state: str | None = None) -> tuple:
+        """What a status is published for at once when it changes."""
+        return (state or self.state, self.episode, self.episodes_done, self.instruction)
+
+    def _publish_status_if_due(self) -> None:
+        changed = self._status_key() != self._status_sent
+        due = self._status_dirty and time.monotonic() - self._status_time >= STATUS_PERIOD
+        if changed or due:
+            self._publish_status()
+
     def _publish_status(self) -> None:
-        self.status_pub.publish(rc.status_to_msg(self._status_dict()))
-        self._status_time = time.monotonic()
+        self._send_status(self._status_dict())
         self._status_dirty = False
 
     def _publish_status_now(self, state: str, success: bool) -> None:
-        self.status_pub.publish(rc.status_to_msg(self._status_dict(state, success)))
+        """A status in another state (the episode that just ended), published at once."""
+        self._send_status(self._status_dict(state, success), state)
+
+    def _send_status(self, status: dict, state: str | None = None) -> None:
+        self.status_pub.publish(rc.status_to_msg(status))
+        self._status_time = time.monotonic()
+        self._status_sent = self._status_key(state)
 
     def _publish_render(self) -> None:
         if self.render_pub is None or self.render_pub.get_subscription_count() == 0:
