@@ -11,7 +11,7 @@ Policy for awkward input, decided once here so every entry point behaves the sam
 * What is left must be non-empty and at most ``MAX_CHARS`` characters.
 * Non-English text and emoji are accepted: the WordPiece tokenizer maps what its vocabulary
   lacks to ``[UNK]``, so they encode fine (the gate is then uninformed about those words).
-  Whether an instruction *means* anything is the grammar's job (``parse_instruction``).
+  Whether an instruction *means* anything is the reader's job (``reader.py``).
 """
 
 from __future__ import annotations

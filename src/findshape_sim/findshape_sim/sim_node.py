@@ -585,7 +585,8 @@ class SimNode(Node):
 
     def _status_key(self, state: str | None = None) -> tuple:
         """What a status is published for at once when it changes."""
-        return (state or self.state, self.episode, self.episodes_done, self.instruction)
+        refused = self.refusal["id"] if self.refusal else None
+        return (state or self.state, self.episode, self.episodes_done, self.instruction, refused)
 
     def _publish_status_if_due(self) -> None:
         changed = self._status_key() != self._status_sent

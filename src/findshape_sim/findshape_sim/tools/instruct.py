@@ -1,12 +1,13 @@
-"""Send one instruction to a running suite and show how the simulator took it.
+"""Send one instruction to a running suite and show how it was read and played.
 
     python -m findshape_sim.tools.instruct "collect the red boxes and the blue balls"
     python -m findshape_sim.tools.instruct --namespace /fleet --no-confirm "balls"
 
 Same as ``ros2 topic pub --once /fleet/instruction std_msgs/msg/String "{data: '...'}"``
-(reliable, volatile, depth 10), but waits for a subscriber first and then for the status.
-Exit code 0 when the simulator took the instruction, 1 when it refused it (the reason is
-printed), 2 when no simulator answered.
+(reliable, volatile, depth 10), but waits for a subscriber first and then for the answer.
+Exit code 0 when the fleet took the instruction (the status names it, or it was already the
+current one), 1 when the reader refused it (the reason is printed: it is also in the sim's
+``status.refusal``), 2 when nothing answered.
 """
 
 from __future__ import annotations
@@ -52,10 +53,15 @@ def main(argv: list[str] | None = None) -> int:
 
         def answered():
             s = client.status
-            if s is None or client.status_count == before:
+            if s is None:
                 return None
+            refusal = s.get("refusal") or {}
+            if refusal.get("id") == wanted:
+                return "refused"
             if s.get("instruction_id") == wanted:
                 return "ok"
+            if client.status_count == before:
+                return None
             if (s.get("error_count", 0) > errors_before
                     and rc.clip_text(args.instruction, 30)[:30] in (s.get("error") or "")):
                 return "error"
@@ -65,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
         if outcome == "ok":
             print(f"sim: {client.status['message']} (episode {client.status['episode']})")
             return 0
+        if outcome == "refused":
+            print(f"refused: {client.status['refusal']['reason']}", file=sys.stderr)
+            return 1
         if outcome == "error":
             print(f"sim refused it: {client.status['error']}", file=sys.stderr)
             return 1
