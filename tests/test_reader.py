@@ -223,3 +223,22 @@ def test_policy_table_from_status_kinds():
 
     r = Reading("x", kinds=(("green", "box"), ("yellow", "ball")))
     assert np.array_equal(table_from_kinds([list(k) for k in r.kinds]), r.table())
+
+
+def test_evaluate_plays_any_wording_and_skips_refusal_entries(tmp_path):
+    f = tmp_path / "set.json"
+    f.write_text(json.dumps([
+        {"instruction": "Everything except the green balls, thanks team",
+         "targets": [{"shape": "na", "color": "red"}, {"shape": "na", "color": "blue"},
+                     {"shape": "na", "color": "yellow"}, {"shape": "box", "color": "green"}]},
+        {"instruction": "go left", "expect": "refuse"},
+    ]))  # fmt: skip
+    j = tmp_path / "eval.json"
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--policy",
+                          "default", "--instructions", str(f), "--episodes", "3", "--json",
+                          str(j)], capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    data = json.loads(j.read_text())
+    assert data["skipped_refusal_entries"] == 1 and data["reader_refused"] == []
+    assert data["overall"]["episodes"] == 3
+    assert "skipped 1 'expect: refuse' entries" in out.stdout
