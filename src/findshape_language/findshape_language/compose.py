@@ -60,7 +60,7 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
     """Colour/shape/AND/REL/ONES tags of one part -> phrases."""
     phrases: list[_Phrase] = []
     pending: list[str] = []
-    rel = False
+    rel = fresh = False  # fresh: a REL that no colour has followed yet
     joined = False  # an AND came between the last phrase and the pending colours
     prev = ""
     for i, tag in enumerate(tags):
@@ -71,6 +71,7 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
             last = phrases[-1] if phrases else None
             if rel and last is not None:
                 last.colors.append(_COLOR_OF[tag])
+                fresh = False
             else:
                 pending.append(_COLOR_OF[tag])
         elif (
@@ -81,6 +82,7 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
         ):
             phrases[-1].shape = _SHAPE_OF[tag]  # "everything that is a box"
             phrases[-1].anaphor = False
+            fresh = False
             phrases[-1].colors.extend(pending)
             pending = []
         elif tag in _SHAPE_OF or tag == "THING":
@@ -96,7 +98,7 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
                 phrases.append(_Phrase(pending, shape, True))
             pending, rel, joined = [], False, False
         elif tag == "REL":
-            rel = True
+            rel = fresh = True
         elif tag == "AND":
             last = phrases[-1] if phrases else None
             if (
@@ -109,7 +111,7 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
                 last.colors.extend(pending)  # "everything red, and ..."
                 pending = []
             joined = joined or not pending
-            rel = False
+            rel = rel and fresh  # "balls which are either red or blue"
     if pending:
         last = phrases[-1] if phrases else None
         if last is not None and not last.colors and not joined:
@@ -186,6 +188,8 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
             parts.append((True, []))
         elif tag not in ("O", "NEG", "POS"):
             parts[-1][1].append(tag)
+        if tag == "POS" and prev == "NEG":
+            continue  # "don't pick up": every word of a negated verb stays negated
         if tag != "O":
             prev = tag
     named: dict[bool, set[tuple[str, str]]] = {True: set(), False: set()}

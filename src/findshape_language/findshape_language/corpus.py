@@ -99,8 +99,20 @@ MODIFIERS = (
 )
 NEG_BEFORE = ("except", "except for", "but", "other than", "apart from", "aside from",
               "excluding", "but not", "save for", "minus", "not including", "besides")  # fmt: skip
-NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "don't touch", "do not collect",
-              "don't pick up", "never mind", "forget", "don't grab", "do not take")  # fmt: skip
+NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "never mind", "forget", "forget about",
+              "stay away from", "do not collect", "don't pick up", "don't grab", "do not take",
+              "don't collect", "don't get", "never pick up")  # fmt: skip
+
+
+def neg_chunks(phrase: str) -> list[Chunk]:
+    """A negation, its verb tagged as the verb it is: "don't pick up" -> don't/NEG pick up/POS
+    (the composer keeps a verb right after a negation negated)."""
+    for lead in ("do not", "don't", "never"):
+        if phrase.startswith(lead + " "):
+            return [(lead, "NEG"), (phrase[len(lead) + 1 :], "POS")]
+    return [(phrase, "NEG")]
+
+
 CHITCHAT = (
     "hello", "hi there", "how are you", "good job", "thanks", "thank you", "well done",
     "good morning", "nice work team", "you are doing great", "hey", "what's up", "bye",
@@ -322,9 +334,9 @@ class _Gen:
         sep = (self.pick((" and", ",", ";", ". ", " but", " and then")), "AND")
         frame = (self.pick(self.framings), "O")
         if r.random() < 0.5:  # not these: all the others
-            chunks = [frame, (self.pick(NEG_IGNORE), "NEG"), *items, sep, *self.verb(), *other]
+            chunks = [frame, *neg_chunks(self.pick(NEG_IGNORE)), *items, sep, *self.verb(), *other]
             return [*chunks, (self.pick(SUFFIXES), "O")], set(KINDS) - named, "exclusion"
-        chunks = [frame, *self.verb(), *items, sep, (self.pick(NEG_IGNORE), "NEG"), *other]
+        chunks = [frame, *self.verb(), *items, sep, *neg_chunks(self.pick(NEG_IGNORE)), *other]
         return [*chunks, (self.pick(SUFFIXES), "O")], named, "exclusion"
 
     def exclusion(self) -> tuple[list[Chunk], set, str]:
@@ -345,7 +357,7 @@ class _Gen:
             sep = self.pick((" and", ",", ";", ". ", " and then", " but", " - just"))
             chunks = [
                 (self.pick(self.framings), "O"),
-                (self.pick(NEG_IGNORE), "NEG"),
+                *neg_chunks(self.pick(NEG_IGNORE)),
                 *neg,
                 (sep, "AND"),
                 *self.verb(),
@@ -358,7 +370,7 @@ class _Gen:
                     *self.verb(),
                     *pos,
                     (sep, "AND"),
-                    (self.pick(NEG_IGNORE), "NEG"),
+                    *neg_chunks(self.pick(NEG_IGNORE)),
                     *neg,
                 ]
         elif form < 0.75:  # collect Y but not X
@@ -470,8 +482,8 @@ class _Gen:
         obj = self.pick(("anything", "everything", "any of them", "all objects"))
         tag = "O" if obj == "any of them" else "THING"
         if obj == "any of them":
-            return [(lead, "NEG"), ("any of", "O"), ("them", "O")], "nothing_left"
-        return [(self.pick(self.framings), "O"), (lead, "NEG"), (obj, tag)], "nothing_left"
+            return [*neg_chunks(lead), ("any of", "O"), ("them", "O")], "nothing_left"
+        return [(self.pick(self.framings), "O"), *neg_chunks(lead), (obj, tag)], "nothing_left"
 
 
 def _product(cs, shapes) -> set[tuple[str, str]]:

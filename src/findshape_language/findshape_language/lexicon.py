@@ -81,6 +81,7 @@ VERB_PHRASES = (
     "retrieve", "take", "obtain", "seek", "hunt for", "hunt down", "round up", "scoop up",
     "nab", "snag", "acquire", "track down", "navigate to", "drive to", "approach",
     "pick out", "clear", "clean up", "sweep up", "capture", "harvest", "secure",
+    "bring back", "go for", "head over to", "head towards", "go and find", "grab hold of",
     "want", "need", "like", "going after", "go after",
 )  # fmt: skip
 NEG_PHRASES = (
@@ -97,7 +98,7 @@ UNKNOWN_ACTIONS = (
 )  # fmt: skip
 AND_PHRASES = (
     "and", "or", ",", ";", "&", "+", "/", "plus", "as well as", "along with", "together with",
-    "also", "then", "and then", "as well", "in addition to", "nor", "either",
+    "also", "then", "and then", "as well", "in addition to", "nor",
 )  # fmt: skip
 REL_PHRASES = (
     "that are", "which are", "that is", "which is", "they are", "they're", "theyre",
@@ -122,7 +123,7 @@ FILLER_WORDS = (
     "small", "big", "large", "so", "let's", "lets", "like", "want", "need", "start",
     "begin", "mission", "task", "job", "next", "first", "then", "finally", "really", "very",
     "remaining", "nearby", "closest", "nearest", "visible", "loose", "scattered", "available",
-    "spare", "lone", "individual", "leftover", "same", "both", "grass", "sea", "ocean",
+    "spare", "lone", "individual", "leftover", "same", "both", "either", "grass", "sea", "ocean",
     "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
