@@ -9,3 +9,22 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+import pytest
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _no_node_outlives_its_module():
+    """A test that fails before stopping its node processes must not leave them running
+    (they would load the machine for every later test): kill what a module left."""
+    yield
+    try:
+        from rosfleet_util import NodeProcess
+    except ImportError:
+        return
+    for proc in list(NodeProcess.started):
+        if proc.alive():
+            proc.proc.kill()
+            proc.proc.wait(10)
+    NodeProcess.started.clear()

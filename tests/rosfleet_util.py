@@ -15,6 +15,7 @@ import time
 import uuid
 from collections.abc import Callable
 from pathlib import Path
+from typing import ClassVar
 
 import rclpy
 from rclpy.node import Node
@@ -32,6 +33,8 @@ def fresh_namespace(prefix: str = "t") -> str:
 class NodeProcess:
     """``python -m MODULE --ros-args -r __ns:=NS -p k:=v ...`` with its output in a file."""
 
+    started: ClassVar[list[NodeProcess]] = []  # conftest kills what a test module left running
+
     def __init__(self, module: str, namespace: str, params: dict | None = None,
                  extra: list[str] | None = None, args: list[str] | None = None) -> None:
         self.log = tempfile.NamedTemporaryFile("w+", suffix=".log", delete=False)  # noqa: SIM115
@@ -44,6 +47,7 @@ class NodeProcess:
         self.cmd = cmd
         self.proc = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT,
                                      cwd=ROOT, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        NodeProcess.started.append(self)
 
     def alive(self) -> bool:
         return self.proc.poll() is None

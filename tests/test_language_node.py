@@ -26,6 +26,7 @@ from rosfleet_util import (
 )
 from std_msgs.msg import Float32MultiArray, String
 
+from findshape_language.text import normalize_instruction
 from findshape_sim import ros_common as rc
 from findshape_sim.reading import Reading
 
@@ -72,6 +73,7 @@ def suite():
 
 def _send(watcher: Watcher, text: str, timeout: float = 10.0) -> bool:
     watcher.pub.publish(String(data=text))
+    text = normalize_instruction(text)  # a reading names the text as the reader read it
     return bool(spin_until([watcher], lambda: watcher.readings
                            and watcher.readings[-1].instruction == text, timeout))  # fmt: skip
 
@@ -87,7 +89,7 @@ def test_reading_and_its_gate_carry_one_id(suite):
     _, proc, watcher = suite
     assert _send(watcher, GOOD), proc.output()
     reading = watcher.readings[-1]
-    assert reading.words == "collecting: red boxes, blue balls"
+    assert reading.words == "collecting: blue balls, red boxes"
     assert spin_until([watcher], lambda: watcher.gates and watcher.gates[-1][2] == reading.id, 5)
     gate, labels, _stamp = watcher.gates[-1]
     assert labels == ("shape", "color") and gate.shape == (2, 4)

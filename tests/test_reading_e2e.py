@@ -78,7 +78,7 @@ def test_operator_language_end_to_end_with_restarts():
         )
         assert ok, (client.status, procs["policy"].output()[-2000:])
         status = client.status
-        assert status["reading"] == "collecting: red boxes, blue balls"
+        assert status["reading"] == "collecting: blue balls, red boxes"
         iid = status["instruction_id"]
         assert _gate_in_use(procs["policy"]) == iid
 

@@ -134,8 +134,8 @@ def test_refusals_and_bad_instructions_change_nothing(suite):
     # still alive, still serving
     text = "Team, I need every red box picked up, and grab the blue balls too"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
-    assert client.status["reading"] == "collecting: red boxes, blue balls"
-    assert client.status["kinds"] == [["red", "box"], ["blue", "ball"]]
+    assert client.status["reading"] == "collecting: blue balls, red boxes"
+    assert client.status["kinds"] == [["blue", "ball"], ["red", "box"]]
     assert client.status["error"] is None
     assert sim.alive()
     raw.destroy_publisher(garbage_pub)
