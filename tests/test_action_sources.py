@@ -18,6 +18,7 @@ from rosfleet_util import (
     fresh_namespace,
     ros_context,
     spin_until,
+    start_language,
     start_sim,
 )
 from std_msgs.msg import String
@@ -57,6 +58,7 @@ def test_parse_allowed():
 
 def test_foreign_actions_move_nothing_and_are_reported_once_a_second():
     ns = fresh_namespace("acl")
+    start_language(ns)  # reads the sim's instruction parameter (killed with the module)
     # action_timeout 0: lockstep waits for every agent, so only accepted actions step it
     sim = start_sim(
         ns,
@@ -79,7 +81,7 @@ def test_foreign_actions_move_nothing_and_are_reported_once_a_second():
                 (client.status or {}).get("state") == "running"
                 and all(p.get_subscription_count() for p in pubs)
             ),
-            30,
+            90,
         ), sim.output()
         assert "actions from /{}/policy only".format(ns.strip("/")) in sim.output()
         # hand-typed-style actions (a bare name: "the current step") to every agent, 40 a

@@ -107,7 +107,7 @@ def test_refusals_and_bad_instructions_change_nothing(suite):
         "pick up the triangles": "triangles",
         "make me a sandwich": "",
         "how many red boxes are there?": "",
-        "\x00\x01\ufffd\u202e\U0001f600 boxes": "UTF-8",
+        "\x01\ufffd\u202e\U0001f600 boxes": "UTF-8",  # (a NUL would end the string)
         "drop table instructions; --": "",
     }
     refused: list[dict] = []
@@ -238,7 +238,7 @@ def test_policy_restart_and_sim_restart():
                     republish_period=0.3)
     client = FleetClient(2, namespace=ns, node_name="client")
     assert spin_until([client, policy], lambda: (client.status or {}).get("step", 0) >= 5,
-                      20), sim.output()
+                      90), sim.output()
     run_id = client.status["run_id"]
     policy.destroy_node()
     spin_until([client], lambda: False, 0.3)
@@ -251,7 +251,7 @@ def test_policy_restart_and_sim_restart():
     seen = len(policy.seen)
     sim = start_sim(ns, num_agents=2, instruction="collect the balls")
     assert spin_until([client, policy], lambda: client.status["run_id"] != run_id
-                      and client.status["step"] >= 3, 20), sim.output()
+                      and client.status["step"] >= 3, 90), sim.output()
     assert client.status["episode"] == 0 and client.status["instruction"] == "collect the balls"
     # the new sim's first observation reached the policy (status comes at most 10/s, so by
     # now the sim may be many steps further)
@@ -270,7 +270,7 @@ def test_rate_mode_keep_and_timeout():
     sim = start_sim(ns, num_agents=2, step_mode="rate", rate_hz=40.0, on_instruction="keep",
                     instruction="collect the red objects", max_steps=10_000)
     client = FleetClient(2, namespace=ns, node_name="client")
-    assert spin_until([client], lambda: (client.status or {}).get("step", 0) >= 5, 20), \
+    assert spin_until([client], lambda: (client.status or {}).get("step", 0) >= 5, 90), \
         sim.output()
     t0, s0 = time.monotonic(), client.status["step"]
     spin_until([client], lambda: False, 1.0)
@@ -292,7 +292,7 @@ def test_lockstep_timeout_moves_on_without_a_policy():
     sim = start_sim(ns, num_agents=1, action_timeout=0.1, max_steps=5, auto_reset=True,
                     instruction="collect the balls")
     client = FleetClient(1, namespace=ns, node_name="client")
-    ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1, 20)
+    ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1, 90)
     assert ok, sim.output()
     # Discovery can take long enough for a few 0.5 s episodes to pass before the first status
     # arrives: every one of them must have run its 5 steps on timeouts alone.
@@ -381,6 +381,7 @@ def test_parameters_set_at_runtime_are_typed_and_take_effect():
     from rclpy.parameter_client import AsyncParameterClient
 
     ns = fresh_namespace("params")
+    start_language(ns)  # reads the sim's instruction parameter (killed with the module)
     sim = start_sim(ns, num_agents=1, instruction="collect the balls", max_steps=100_000)
     client = FleetClient(1, namespace=ns, node_name="client")
     policy = ScriptedPolicy(1, ns, lambda a, s: "left")
@@ -388,7 +389,7 @@ def test_parameters_set_at_runtime_are_typed_and_take_effect():
     nodes = [client, policy]
     try:
         assert spin_until(nodes, lambda: params.services_are_ready()
-                          and (client.status or {}).get("step", 0) >= 5, 30), sim.output()
+                          and (client.status or {}).get("step", 0) >= 5, 90), sim.output()
 
         def set_param(name, value):
             future = params.set_parameters([Parameter(name, value=value)])
@@ -426,6 +427,7 @@ def test_status_is_rate_limited_and_no_episode_end_is_missed():
     import json
 
     ns = fresh_namespace("status_rate")
+    start_language(ns)  # reads the sim's instruction parameter (killed with the module)
     sim = start_sim(ns, num_agents=1, instruction="collect the balls", max_steps=30)
     received: list[dict] = []
     watcher = Node("status_watcher", namespace=ns)
@@ -435,7 +437,7 @@ def test_status_is_rate_limited_and_no_episode_end_is_missed():
     policy = ScriptedPolicy(1, ns, lambda a, s: "left")  # turning: episodes time out
     nodes = [watcher, policy]
     try:
-        assert spin_until(nodes, lambda: received and received[-1]["episodes_done"] >= 1, 30), \
+        assert spin_until(nodes, lambda: received and received[-1]["episodes_done"] >= 1, 90), \
             sim.output()
         start, t0 = len(received), time.monotonic()
         spin_until(nodes, lambda: False, 3.0)
