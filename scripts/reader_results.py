@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     overall = json.loads(lang.read_text())["overall"]
     rows = []
     for name in sets:
-        row = {"set": name, "reader": per_file[name], "note": SEEN.get(name, "blind")}
+        row = {"set": name, "reader": per_file[name], "note": SEEN.get(name, "")}
         if load_instructions(name).entries:
             out = tmp / (name.replace("/", "_") + ".json")
             _run(["scripts/evaluate.py", "--policy", "default", "--instructions", name,

@@ -16,6 +16,7 @@ setup(
             "data/instructions/*.json",
             "data/instructions/operator/*.json",
             "data/instructions/operator_b/*.json",
+            "data/instructions/operator_c/*.json",
         ]
     },
     data_files=[

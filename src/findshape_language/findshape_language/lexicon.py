@@ -98,13 +98,14 @@ UNKNOWN_ACTIONS = (
 )  # fmt: skip
 AND_PHRASES = (
     "and", "or", ",", ";", "&", "+", "/", "plus", "as well as", "along with", "together with",
-    "also", "then", "and then", "as well", "in addition to", "nor",
+    "also", "then", "and then", "as well", "in addition to", "nor", "n", "'n'",
 )  # fmt: skip
 REL_PHRASES = (
     "that are", "which are", "that is", "which is", "they are", "they're", "theyre",
     "those are", "it is", "it's", "in", "colored", "coloured", "painted", "of color",
     "of colour", "with the color", "with the colour", "that look", "that happen to be",
     "with", "with a", "whose colour is", "whose color is", "that's", "thats",
+    "that happens to be", "that happen to be", "which happen to be", "which happens to be",
 )  # fmt: skip
 QUESTION_PHRASES = (
     "how many", "how", "what", "where", "which", "is there", "are there", "do you see",
@@ -123,7 +124,8 @@ FILLER_WORDS = (
     "small", "big", "large", "so", "let's", "lets", "like", "want", "need", "start",
     "begin", "mission", "task", "job", "next", "first", "then", "finally", "really", "very",
     "remaining", "nearby", "closest", "nearest", "visible", "loose", "scattered", "available",
-    "spare", "lone", "individual", "leftover", "same", "both", "either", "grass", "sea", "ocean",
+    "spare", "lone", "individual", "leftover", "same", "both", "either", "u", "ya", "alone",
+    "back", "base", "in any order", "in whatever order", "any order", "this time", "behind", "grass", "sea", "ocean",
     "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip

@@ -1,7 +1,7 @@
 """Print what the reader understands an instruction to ask for, or why it refuses it.
 
     python -m findshape_language.read "Team, grab every red box and the blue balls too"
-    collecting: red boxes, blue balls
+    collecting: blue balls, red boxes
     python -m findshape_language.read --json "make me a sandwich"
 
 Exit 0 with a reading or a refusal; 2 with one line when the reader cannot be loaded.

@@ -2,7 +2,7 @@
 
     reader = Reader.load()                  # shipped weights, bundled MiniLM encoder
     reader.read("Team, grab every red box and the blue balls too").words
-    -> 'collecting: red boxes, blue balls'
+    -> 'collecting: blue balls, red boxes'
 
 The one path from text to task, used by the language node, evaluation, training and the
 benchmark:

@@ -70,7 +70,7 @@ class Reading:
 
     @property
     def words(self) -> str:
-        """What the fleet is doing, in words: "collecting: red boxes, blue balls"."""
+        """What the fleet is doing, in words: "collecting: blue balls, red boxes"."""
         if self.refused:
             return f"refused: {self.refusal}"
         return "collecting: " + describe_kinds(set(self.kinds))

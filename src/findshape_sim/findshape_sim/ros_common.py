@@ -406,7 +406,7 @@ STATUS_FIELDS = {
     "message": "a human-readable line, e.g. 'waiting for instruction'",
     "instruction": "the instruction being served ('' before the first one)",
     "instruction_id": "the id of its reading ('' before the first one)",
-    "reading": "what is being done, in words: 'collecting: red boxes, blue balls'",
+    "reading": "what is being done, in words: 'collecting: blue balls, red boxes'",
     "kinds": "[[colour, shape], ...] every kind of object the task asks for",
     "task": "[{'color': ..., 'shape': ...}] the task's targets ('na' = any)",
     "task_text": "the targets in plain English",
