@@ -125,7 +125,8 @@ FILLER_WORDS = (
     "begin", "mission", "task", "job", "next", "first", "then", "finally", "really", "very",
     "remaining", "nearby", "closest", "nearest", "visible", "loose", "scattered", "available",
     "spare", "lone", "individual", "leftover", "same", "both", "either", "u", "ya", "alone",
-    "back", "base", "in any order", "in whatever order", "any order", "this time", "behind", "grass", "sea", "ocean",
+    "back", "base", "in any order", "in whatever order", "any order", "this time", "behind",
+    "grass", "sea", "ocean",
     "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
