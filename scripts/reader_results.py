@@ -22,8 +22,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEN = {
-    "operator/dev": "looked at while building the reader",
-    "operator/negation": "its policy run was seen once while building (see docs/reader.md)",
+    **{
+        f"operator/{n}": "development: looked at while building the reader"
+        for n in ("dev", "natural", "synonyms", "lists", "typos", "negation", "relative", "refuse")
+    },
+    "operator_b/negation": "blind until scored once (80.4% exact, 12.5% misread); then seen",
+    "operator_b/mixed": "blind until scored once (82.1% exact, 3.8% misread); then seen",
+    "operator_c/negation": "blind: scored once, by this command",
+    "operator_c/mixed": "blind: scored once, by this command",
+    "paper": "our reconstruction of the paper's 20 sentences",
 }
 
 
@@ -31,12 +38,50 @@ def _run(args: list[str]) -> None:
     subprocess.run([sys.executable, *args], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
 
 
+def render(doc: dict, out: Path) -> None:
+    """results.md from the results document."""
+    rows, overall = doc["sets"], doc["reader_overall"]
+
+    def pct(x) -> str:
+        return "–" if x is None else f"{100 * x:.1f}%"
+
+    lines = [
+        f"`python scripts/reader_results.py` ({doc['episodes']} episodes per set on the full world, "
+        f"seed 0; load average {doc['loadavg'][0]:.1f}).",
+        "",
+        "| set | entries | exact match | refused when expected | false refusals | misread "
+        "| policy success | policy precision | note |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        m, p = r["reader"], r.get("policy")
+        lines.append(
+            f"| {r['set']} | {m['entries']} | {pct(m['exact_match'])} | "
+            f"{pct(m['refused_when_expected'])} | {pct(m['false_refusals'])} | "
+            f"{pct(m['misread'])} | {pct(p['success_rate']) if p else '–'} | "
+            f"{pct(p['precision']) if p else '–'} | {r['note']} |"
+        )
+    o = overall
+    lines.append(f"| **all** | {o['entries']} | {pct(o['exact_match'])} | "
+                 f"{pct(o['refused_when_expected'])} | {pct(o['false_refusals'])} | "
+                 f"{pct(o['misread'])} | | | |")  # fmt: skip
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "reader")
     ap.add_argument("--sets", nargs="*", default=None, help="default: paper + operator sets")
+    ap.add_argument("--render-only", action="store_true",
+                    help="rewrite results.md from --out's results.json, running nothing")  # fmt: skip
     a = ap.parse_args(argv)
+    if a.render_only:
+        doc = json.loads((a.out / "results.json").read_text())
+        for r in doc["sets"]:
+            r["note"] = SEEN.get(r["set"], "")
+        render(doc, a.out)
+        return 0
     os.environ.setdefault("OMP_WAIT_POLICY", "passive")
     sys.path.insert(0, str(ROOT / "src" / "findshape_sim"))
     from findshape_sim.instructions import OPERATOR_SETS, load_instructions
@@ -66,30 +111,7 @@ def main(argv: list[str] | None = None) -> int:
            "wall_s": round(time.perf_counter() - t0, 1)}  # fmt: skip
     (a.out / "results.json").write_text(json.dumps(doc, indent=2) + "\n")
 
-    def pct(x) -> str:
-        return "–" if x is None else f"{100 * x:.1f}%"
-
-    lines = [
-        f"`python scripts/reader_results.py` ({a.episodes} episodes per set on the full world, "
-        f"seed 0; load average {doc['loadavg'][0]:.1f}).",
-        "",
-        "| set | entries | exact match | refused when expected | false refusals | misread "
-        "| policy success | policy precision | note |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        m, p = r["reader"], r.get("policy")
-        lines.append(
-            f"| {r['set']} | {m['entries']} | {pct(m['exact_match'])} | "
-            f"{pct(m['refused_when_expected'])} | {pct(m['false_refusals'])} | "
-            f"{pct(m['misread'])} | {pct(p['success_rate']) if p else '–'} | "
-            f"{pct(p['precision']) if p else '–'} | {r['note']} |"
-        )
-    o = overall
-    lines.append(f"| **all** | {o['entries']} | {pct(o['exact_match'])} | "
-                 f"{pct(o['refused_when_expected'])} | {pct(o['false_refusals'])} | "
-                 f"{pct(o['misread'])} | | | |")  # fmt: skip
-    (a.out / "results.md").write_text("\n".join(lines) + "\n")
+    render(doc, a.out)
     for f in tmp.iterdir():
         f.unlink()
     tmp.rmdir()
