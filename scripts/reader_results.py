@@ -24,7 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SEEN = {
     **{
         f"operator/{n}": "development: looked at while building the reader"
-        for n in ("dev", "natural", "synonyms", "lists", "typos", "negation", "relative", "refuse")
+        for n in ("dev", "natural", "synonyms", "lists", "typos", "negation", "relative",
+                  "refuse")
     },
     "operator_b/negation": "blind until scored once (80.4% exact, 12.5% misread); then seen",
     "operator_b/mixed": "blind until scored once (82.1% exact, 3.8% misread); then seen",
@@ -46,8 +47,8 @@ def render(doc: dict, out: Path) -> None:
         return "–" if x is None else f"{100 * x:.1f}%"
 
     lines = [
-        f"`python scripts/reader_results.py` ({doc['episodes']} episodes per set on the full world, "
-        f"seed 0; load average {doc['loadavg'][0]:.1f}).",
+        f"`python scripts/reader_results.py` ({doc['episodes']} episodes per set on the full "
+        f"world, seed 0; load average {doc['loadavg'][0]:.1f}).",
         "",
         "| set | entries | exact match | refused when expected | false refusals | misread "
         "| policy success | policy precision | note |",
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "reader")
     ap.add_argument("--sets", nargs="*", default=None, help="default: paper + operator sets")
     ap.add_argument("--render-only", action="store_true",
-                    help="rewrite results.md from --out's results.json, running nothing")  # fmt: skip
+                    help="rewrite results.md from results.json, running nothing")  # fmt: skip
     a = ap.parse_args(argv)
     if a.render_only:
         doc = json.loads((a.out / "results.json").read_text())
@@ -115,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     for f in tmp.iterdir():
         f.unlink()
     tmp.rmdir()
-    print("\n".join(lines))
+    print((a.out / "results.md").read_text())
     return 0
 
 
