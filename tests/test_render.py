@@ -156,11 +156,15 @@ def test_record_episode_and_write_gif(tmp_path):
         size=6, num_agents=2, num_balls=2, num_boxes=2, max_steps=12, instructions=[RED_BOXES]
     )
     frames = record_episode(env, seed=0, tile=8)
-    assert 2 <= len(frames) <= 13 and frames[0].shape == (48, 48, 3)
+    # annotated (render_frame): the 48 px grid under a header with the instruction
+    height = frames[0].shape[0]
+    assert 2 <= len(frames) <= 13 and frames[0].shape[1:] == (48, 3) and height > 48
     assert not np.array_equal(frames[0], frames[-1]) or len(frames) == 2
+    plain = record_episode(env, seed=0, tile=8, annotate=False)
+    assert plain[0].shape == (48, 48, 3) and len(plain) == len(frames)
     path = write_gif(frames, tmp_path / "sub" / "episode.gif", fps=10)
     with Image.open(path) as gif:  # Pillow merges repeated frames, adding up their time
-        assert 2 <= gif.n_frames <= len(frames) and gif.size == (48, 48)
+        assert 2 <= gif.n_frames <= len(frames) and gif.size == (48, height)
         durations = []
         for i in range(gif.n_frames):
             gif.seek(i)
@@ -168,3 +172,10 @@ def test_record_episode_and_write_gif(tmp_path):
     assert sum(durations) == 100 * len(frames)
     with pytest.raises(ValueError, match="at least one frame"):
         write_gif([], tmp_path / "empty.gif")
+
+
+def test_recorded_frames_are_large_enough_to_read():
+    """The GIFs were 240 px wide: record_episode's frames are at least 480 px by default."""
+    env = FindShapeEnv(max_steps=3, instructions=[RED_BOXES])
+    frames = record_episode(env, seed=0)
+    assert frames[0].shape[1] == 480 and frames[0].shape[0] > 480

@@ -2,11 +2,17 @@
 
     print(render_ansi(world))                 # one world of a BatchedWorld, colored
     frame = render_rgb(world, tile=16)        # (H*16, W*16, 3) uint8
+    frame = render_frame(world)               # what a person watches (below)
     write_gif(record_episode(env, seed=0), "episode.gif")
 
 Each agent's view window is shaded with the core's geometry (the agent at the bottom centre
 of its window, facing up); by default only the cells it can see, so cells hidden behind a
 wall stay dark.
+
+``render_frame`` is the annotated picture the sim publishes on ``render`` and the GIFs
+show: at least 480 px wide by default (``frame_tile``), a header with the instruction, the
+reading and the step, the wanted objects outlined in white and each agent's view window
+outlined in that agent's color.
 """
 
 from __future__ import annotations
@@ -17,10 +23,23 @@ from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image, ImageDraw, ImageFont
 
 from .config import ConfigError
-from .constants import BALL, BLUE, BOX, CH_VISIBLE, COLOR_NAMES, EMPTY, GREEN, RED, WALL, YELLOW
+from .constants import (
+    BALL,
+    BLUE,
+    BOX,
+    CH_VISIBLE,
+    COLOR_CODES,
+    COLOR_NAMES,
+    EMPTY,
+    GREEN,
+    RED,
+    SHAPE_CODES,
+    WALL,
+    YELLOW,
+)
 from .core import BatchedWorld
 
 # --- palettes --------------------------------------------------------------------------
@@ -42,6 +61,11 @@ WALL_RGB = (110, 110, 110)
 FLOOR_RGB = (0, 0, 0)
 GRID_LINE_RGB = (45, 45, 45)
 HIGHLIGHT = 0.28  # how far a seen cell is blended towards white
+WANTED_RGB = (255, 255, 255)  # the outline of an object the task wants
+HEADER_RGB = (28, 28, 34)
+HEADER_TEXT_RGB = (240, 240, 240)
+HEADER_DIM_RGB = (165, 165, 175)
+MIN_FRAME_PX = 480  # render_frame's default width: large enough to read
 
 HIGHLIGHT_MODES = ("visible", "window", "none")
 ARROWS = "^>v<"  # UP, RIGHT, DOWN, LEFT
@@ -227,6 +251,169 @@ def render_rgb(
     return image
 
 
+def frame_tile(size: int, min_px: int = MIN_FRAME_PX) -> int:
+    """The smallest tile (pixels per cell, 4..64) that makes a ``size``-cell grid at least
+    ``min_px`` wide: 24 for the 20x20 world."""
+    return int(min(64, max(4, -(-int(min_px) // max(1, int(size))))))
+
+
+def wanted_mask(world: BatchedWorld, n: int = 0, kinds=None) -> np.ndarray:
+    """(H, W) bool: the objects the task wants. ``kinds`` ([[colour, shape], ...], a status's
+    or a reading's) names them; None: the world's own task."""
+    grid, color = world.grid[n], world.color[n]
+    table = np.zeros((len(COLOR_NAMES), 6), dtype=np.bool_)  # [color code, cell type]
+    if kinds is None:
+        task = world.world_tasks[n]
+        if task is None:
+            return np.zeros(grid.shape, dtype=np.bool_)
+        for c in range(1, len(COLOR_NAMES)):
+            for shape in (BALL, BOX):
+                table[c, shape] = task.matches(c, shape)
+    else:
+        for colour, shape in kinds:
+            table[COLOR_CODES[colour], SHAPE_CODES[shape]] = True
+    return table[color, grid]  # walls and floor have no color: row 0 stays False
+
+
+def window_boxes(world: BatchedWorld, n: int = 0) -> np.ndarray:
+    """(A, 4) int: each agent's view window as (row_min, col_min, row_max, col_max), cells
+    inclusive, before clipping to the grid."""
+    d_row, d_col = _window_offsets(world.config.view_size)
+    out = np.empty((world.config.num_agents, 4), dtype=np.int64)
+    for a in range(world.config.num_agents):
+        d = world.heading[n, a]
+        r, c = int(world.pos[n, a, 0]), int(world.pos[n, a, 1])
+        out[a] = (r + d_row[d].min(), c + d_col[d].min(), r + d_row[d].max(),
+                  c + d_col[d].max())
+    return out
+
+
+@cache
+def _outline(tile: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel (rows, cols) within a tile of a square ring just inside it, for wanted objects."""
+    width = max(2, tile // 10)
+    ring = np.zeros((tile, tile), dtype=np.bool_)
+    ring[1 : 1 + width, 1:] = ring[-width:, 1:] = True
+    ring[1:, 1 : 1 + width] = ring[1:, -width:] = True
+    return np.nonzero(ring)
+
+
+@lru_cache(maxsize=8)
+def _font(px: int):
+    try:
+        return ImageFont.load_default(size=px)  # Pillow's scalable font (needs FreeType)
+    except (TypeError, ImportError, OSError):  # an old Pillow, or none: the bitmap one
+        return ImageFont.load_default()
+
+
+def _fit(text: str, font, width: float) -> str:
+    """``text``, cut short with "..." where it is wider than ``width`` pixels."""
+    if font.getlength(text) <= width:
+        return text
+    lo, hi = 0, len(text)  # the longest prefix that fits with the ellipsis: binary search
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if font.getlength(text[:mid] + "...") <= width:
+            lo = mid
+        else:
+            hi = mid - 1
+    return text[:lo] + "..."
+
+
+def _font_px(width: int) -> int:
+    return max(8, min(17, width // 32))
+
+
+@lru_cache(maxsize=512)
+def _text_strip(text: str, rgb: tuple[int, int, int], px: int, max_width: int) -> np.ndarray:
+    """One piece of header text drawn on the header's background, at most ``max_width``
+    wide (cut short with "..."). Cached: a frame's header is made of pieces that repeat
+    (the instruction, "step 17/200", the legend), and drawing text costs ~60 us a glyph."""
+    font = _font(px)
+    text = _fit(text, font, max_width)
+    height = px + max(2, px // 3)
+    strip = Image.new("RGB", (max(1, min(max_width, int(font.getlength(text)) + 1)), height),
+                      HEADER_RGB)
+    ImageDraw.Draw(strip).text((0, 0), text, fill=rgb, font=font)
+    return np.asarray(strip)
+
+
+def _header_panel(lines: list[list[tuple[str, tuple[int, int, int]]]], width: int) -> np.ndarray:
+    """Lines of text pieces, left to right, on a (h, width, 3) panel."""
+    px = _font_px(width)
+    pad, gap = max(2, px // 3), px
+    height = px + max(2, px // 3)
+    panel = np.empty((pad * 2 + height * len(lines), width, 3), dtype=np.uint8)
+    panel[:] = HEADER_RGB
+    for i, pieces in enumerate(lines):
+        x, y = pad, pad + i * height
+        for text, rgb in pieces:
+            room = width - pad - x
+            if room < px:
+                break
+            # cached by the line's full width (not what is left of it), cropped to fit
+            strip = _text_strip(text, rgb, px, width - 2 * pad)[:, :room]
+            panel[y : y + height, x : x + strip.shape[1]] = strip
+            x += strip.shape[1] + gap
+    return panel
+
+
+def render_frame(
+    world: BatchedWorld,
+    n: int = 0,
+    tile: int | None = None,
+    kinds=None,
+    instruction: str | None = None,
+    reading: str | None = None,
+    episode: int | None = None,
+    highlight: str = "visible",
+    header: bool = True,
+) -> np.ndarray:
+    """What a person watches: ``render_rgb`` with the wanted objects outlined in white
+    (``kinds``, else the world's task), each agent's view window outlined in its color, and
+    above it a header: the instruction, the reading (what the fleet understood, e.g.
+    "collecting: red boxes, blue balls") and the episode, step and targets left.
+
+    ``tile`` None: ``frame_tile`` (at least 480 px wide). (H, W, 3) uint8; the grid is the
+    bottom ``size * tile`` rows. About 1 ms for the 20x20 world."""
+    size = world.config.size
+    tile = frame_tile(size) if tile is None else tile
+    image = render_rgb(world, n, tile, highlight)
+    rows, cols = np.nonzero(wanted_mask(world, n, kinds))
+    if len(rows):
+        ring_y, ring_x = _outline(tile)
+        image[rows[:, None] * tile + ring_y, cols[:, None] * tile + ring_x] = WANTED_RGB
+    width = max(2, tile // 8)
+    edge = size * tile
+    for a, (r0, c0, r1, c1) in enumerate(window_boxes(world, n)):
+        rgb = AGENT_RGB[a % len(AGENT_RGB)]
+        y0, x0 = max(0, r0 * tile), max(0, c0 * tile)
+        y1, x1 = min(edge, (r1 + 1) * tile), min(edge, (c1 + 1) * tile)
+        image[y0 : y0 + width, x0:x1] = rgb
+        image[y1 - width : y1, x0:x1] = rgb
+        image[y0:y1, x0 : x0 + width] = rgb
+        image[y0:y1, x1 - width : x1] = rgb
+    if not header:
+        return image
+    task = world.world_tasks[n]
+    if instruction is None:
+        instruction = task.instruction if task is not None else ""
+    if reading is None:
+        reading = ("collecting: " + task.describe()) if task is not None else ""
+    counters = [] if episode is None else [(f"episode {episode}", HEADER_TEXT_RGB)]
+    counters += [
+        (f"step {int(world.steps[n])}/{world.config.max_steps}", HEADER_TEXT_RGB),
+        (f"left {int(world.remaining[n])}", HEADER_TEXT_RGB),
+        ("white: wanted, squares: views", HEADER_DIM_RGB),
+    ]
+    lines = [
+        [(f"instruction: {instruction or '(none yet)'}", HEADER_TEXT_RGB)],
+        [(f"reading: {reading or '(none)'}", HEADER_TEXT_RGB)],
+        counters,
+    ]
+    return np.concatenate([_header_panel(lines, image.shape[1]), image], axis=0)
+
+
 def write_gif(frames: Iterable[np.ndarray], path: str | Path, fps: float = 8.0) -> Path:
     """Write RGB frames (H, W, 3) uint8 as a looping GIF; returns the path."""
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
@@ -252,20 +439,29 @@ def record_episode(
     policy: Callable[[dict], np.ndarray] | None = None,
     seed: int | None = None,
     options: dict | None = None,
-    tile: int = 16,
+    tile: int | None = None,
     highlight: str = "visible",
+    annotate: bool = True,
 ) -> list[np.ndarray]:
     """Run one episode of a FindShapeEnv (or a wrapper of one) and return its frames, the
-    reset state first. ``policy(obs) -> action``; random actions when None."""
+    reset state first. ``policy(obs) -> action``; random actions when None. Frames are
+    ``render_frame``'s (header, wanted objects, views; ``tile`` None: at least 480 px wide),
+    or with ``annotate=False`` plain ``render_rgb`` ones (``tile`` None: 16)."""
     base = env.unwrapped
     obs, _ = env.reset(seed=seed, options=options)
     if policy is None:
         env.action_space.seed(seed)
-    frames = [render_rgb(base.world, 0, tile, highlight)]
+
+    def draw() -> np.ndarray:
+        if annotate:
+            return render_frame(base.world, 0, tile, highlight=highlight)
+        return render_rgb(base.world, 0, 16 if tile is None else tile, highlight)
+
+    frames = [draw()]
     done = False
     while not done:
         action = env.action_space.sample() if policy is None else policy(obs)
         obs, _, terminated, truncated, _ = env.step(action)
-        frames.append(render_rgb(base.world, 0, tile, highlight))
+        frames.append(draw())
         done = terminated or truncated
     return frames
