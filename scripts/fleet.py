@@ -191,7 +191,7 @@ def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
     else:
         sim += ["-p", f"rate_hz:={_float(args.step_hz or 10.0)}"]
     if args.gif:
-        sim += ["-p", "render_hz:=0.0", "-p", "render_tile:=12"]  # a frame per step
+        sim += ["-p", "render_hz:=0.0"]  # a frame per step, 480 px wide (render_tile auto)
     policy = ["-p", f"checkpoint:={args.checkpoint}", "-p", f"num_agents:={args.num_agents}"]
     language = ["-p", f"reader:={args.reader}"] if args.reader else []
     extra = {"sim": sim, "language": language, "policy": policy}
@@ -269,6 +269,8 @@ class FleetRun:
         self.sent_at = 0.0
         self.run_id: str | None = None
         self.last_refusal: str | None = None
+        self.sent_run: str | None = None  # the sim's run_id when the instruction was sent
+        self.heard = False  # a reading or refusal came back since it was sent
 
     # ------------------------------------------------------------------ signals
     def _on_signal(self, signum, frame) -> None:
@@ -359,6 +361,12 @@ class FleetRun:
                                         namespace=args.namespace)
             self.recorder.get_logger().set_level(LoggingSeverity.WARN)  # we say it ourselves
             self.executor.add_node(self.recorder)
+        from std_msgs.msg import String
+
+        # did the language node read what we sent? (else it is sent again, see _loop)
+        for topic, qos in ((rc.READING_TOPIC, rc.reading_qos()),
+                           (rc.REFUSED_TOPIC, rc.refused_qos())):
+            self.client.create_subscription(String, topic, self._on_reading, qos)
         if args.gif:
             from sensor_msgs.msg import Image
 
@@ -463,10 +471,27 @@ class FleetRun:
         print(f"suite up in {time.monotonic() - t0:.1f} s", flush=True)
 
     # ------------------------------------------------------------------ running
-    def _send(self, text: str) -> None:
+    def _send(self, text: str, again: str = "") -> None:
         self.client.send_instruction(text)
         self.sent_at = time.monotonic()
-        print(f"instruction: {text!r}", flush=True)
+        self.sent_run = self.run_id
+        self.heard = False
+        print(f"instruction{' sent again (' + again + ')' if again else ''}: {text!r}",
+              flush=True)
+
+    def _on_reading(self, msg) -> None:
+        """A reading or a refusal: the language node read an instruction. Ours, if it has
+        our instruction's id, or if it came after we sent it (the latched reading of an
+        earlier instruction arrives when the subscription matches, at the start)."""
+        import json
+
+        try:
+            ident = json.loads(msg.data).get("id")
+        except (ValueError, AttributeError):
+            return  # not a reading; the sim and the policy say so themselves
+        ours = self.args.instruction and ident == self.rc.instruction_id(self.args.instruction)
+        if ours or (self.sent_at and time.monotonic() > self.sent_at):
+            self.heard = True
 
     def _on_frame(self, msg) -> None:
         self.frame_count += 1
@@ -521,7 +546,16 @@ class FleetRun:
             now = time.monotonic()
             if (args.instruction and status.get("state") == "waiting"
                     and now - self.sent_at > 3.0):
-                self._send(args.instruction)  # the sim (re)started after we spoke
+                # Only when it was lost (no reading came back: a language node not quite
+                # matched yet) or the sim restarted without the latched reading. A sim that
+                # is still busy starting the episode has it already: sending it again only
+                # printed the instruction two to five times.
+                if self.sent_run is None:
+                    self.sent_run = status.get("run_id")  # sent before the first status
+                if not self.heard:
+                    self._send(args.instruction, "no reading came back")
+                elif status.get("run_id") != self.sent_run:
+                    self._send(args.instruction, "the sim restarted")
             if not args.quiet and status.get("state") == "running" and (
                     now - last_progress > (0.5 if tty else 10.0)):
                 last_progress = now

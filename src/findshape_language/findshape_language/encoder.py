@@ -8,6 +8,7 @@ Dropout stays off even when ``finetune_top_layers`` makes the top layers trainab
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import re
@@ -73,6 +74,25 @@ def _first_line(exc: BaseException, limit: int = 200) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
+@contextlib.contextmanager
+def _no_progress_bars():
+    """transformers' "Loading weights" bar off while the encoder loads: a node's log (and
+    `make demo`) showed it on every start, as two lines (tqdm's carriage returns)."""
+    try:
+        from transformers.utils import logging as hf_logging
+
+        was_on = hf_logging.is_progress_bar_enabled()
+    except (ImportError, AttributeError):
+        yield
+        return
+    hf_logging.disable_progress_bar()
+    try:
+        yield
+    finally:
+        if was_on:
+            hf_logging.enable_progress_bar()
+
+
 def _load_pretrained(name_or_path: str | None) -> tuple[Any, nn.Module, str]:
     """Load (tokenizer, model, source); raise one EncoderNotFoundError listing every attempt."""
     if name_or_path is None:
@@ -108,8 +128,9 @@ def _load_pretrained(name_or_path: str | None) -> tuple[Any, nn.Module, str]:
     last: BaseException | None = None
     for ident, local_only, what in attempts:
         try:
-            tokenizer = AutoTokenizer.from_pretrained(ident, local_files_only=local_only)
-            model = AutoModel.from_pretrained(ident, local_files_only=local_only)
+            with _no_progress_bars():
+                tokenizer = AutoTokenizer.from_pretrained(ident, local_files_only=local_only)
+                model = AutoModel.from_pretrained(ident, local_files_only=local_only)
             return tokenizer, model, ident
         except Exception as exc:  # missing files, unknown model type, corrupt/LFS-pointer weights
             tried.append(f"{what}: {_first_line(exc)}")
