@@ -101,12 +101,17 @@ def test_qos_table():
         (rc.action_qos(), (R, V, 100)),
         (rc.status_qos(), (R, T, 1)),
         (rc.render_qos(), (B, V, 5)),
+        (rc.map_qos(), (R, T, 1)),
+        (rc.markers_qos(), (R, T, 1)),
+        (rc.clock_qos(), (R, V, 10)),
+        (rc.diagnostics_qos(), (R, V, 10)),
     ]
     for qos, (rel, dur, depth) in table:
         assert (qos.reliability, qos.durability, qos.depth) == (rel, dur, depth)
     assert rc.qualify("/fleet", rc.observation_topic(2)) == "/fleet/agent_2/observation"
     assert rc.qualify("", rc.STATUS_TOPIC) == "/status"
-    assert len(rc.suite_topics(3)) == 10
+    assert len(rc.suite_topics(3)) == 12  # with map and markers
+    assert (rc.CLOCK_TOPIC, rc.DIAGNOSTICS_TOPIC) == ("/clock", "/diagnostics")  # absolute
 
 
 def test_status_fields_and_json():

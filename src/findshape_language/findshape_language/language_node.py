@@ -20,6 +20,10 @@ newest text and a worker thread reads whatever is newest when it is free, so a f
 one reading at a time and the node ends up serving the last instruction. Bad input (not
 UTF-8, empty, too long, other languages, nonsense) is a refusal with a reason, and the node
 serves the next instruction.
+
+Every second it publishes its health on ``/diagnostics`` (``findshape_sim.diagnostics``):
+instructions received, readings served and refused, the age of the current reading; WARN
+for 10 s after a refusal, ERROR if its reader thread died.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float32MultiArray, String
 
 from findshape_sim import ros_common as rc
+from findshape_sim.diagnostics import ERROR, OK, WARN, Diagnostics
 
 TABLE_LABELS = ("shape", "color")
 
@@ -87,6 +92,8 @@ class LanguageNode(Node):
         self.served = 0
         self.refused = 0
         self.current = None  # the last accepted Reading
+        self.served_at: float | None = None  # monotonic time of the last reading served
+        self.refused_at: float | None = None  # ... and of the last refusal
 
         self.reading_pub = self.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
         self.refused_pub = self.create_publisher(String, rc.REFUSED_TOPIC, rc.refused_qos())
@@ -107,6 +114,7 @@ class LanguageNode(Node):
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._work, name="language-reader", daemon=True)
         self._worker.start()
+        self.diagnostics = Diagnostics(self, self._health)
         self.get_logger().info(
             f"language ready: reader {self.reader.config_dict()['encoder']['name_or_path']}, "
             f"readings on {self.resolve_topic_name(rc.READING_TOPIC)}"
@@ -179,6 +187,7 @@ class LanguageNode(Node):
             reading = self.reader.read(text)
         if reading.refused:
             self.refused += 1
+            self.refused_at = time.monotonic()
             self.refused_pub.publish(String(data=reading.to_json()))
             self.rlog.warn("refused", f"refused {rc.clip_text(text, 60)}: {reading.refusal}")
             return reading
@@ -194,8 +203,32 @@ class LanguageNode(Node):
         self.gating_pub.publish(rc.gating_to_msg(reading.table(), TABLE_LABELS,
                                                  stamp=reading.id))  # fmt: skip
         self.served += 1
+        self.served_at = time.monotonic()
         self.get_logger().info(f"{rc.clip_text(text, 60)} -> {reading.words}")
         return reading
+
+    def _health(self) -> tuple[int, str, dict]:
+        """/diagnostics: (level, message, key figures)."""
+        now = time.monotonic()
+        current = self.current
+        values = {
+            "instructions received": self.received,
+            "readings served": self.served,
+            "refused": self.refused,
+            "last reading age (s)": None if self.served_at is None else now - self.served_at,
+            "reading": current.words if current is not None else "",
+            "reading id": current.id if current is not None else "",
+            "reading now": self._busy,
+        }
+        if not self._worker.is_alive():
+            return ERROR, "the reader thread is not running: instructions are not read", values
+        if self.refused_at is not None and now - self.refused_at < 10.0 and (
+                self.served_at is None or self.refused_at > self.served_at):
+            return WARN, (f"the last instruction was refused ({self.refused} refused in all); "
+                          "the current reading stays"), values
+        if current is None:
+            return OK, "waiting for an instruction", values
+        return OK, current.words, values
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
         """True once no instruction is waiting to be read (for tests)."""

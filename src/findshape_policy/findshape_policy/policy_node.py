@@ -33,6 +33,10 @@ checkpoint's (``condition_labels`` and ``condition_shape``) and its values are f
 Bad input on any topic (undecodable bytes, wrong layout, wrong sizes, out-of-range cell
 codes, stale stamps) is dropped with a rate-limited log line; the node keeps serving.
 
+Every second it publishes its health on ``/diagnostics`` (``findshape_sim.diagnostics``):
+actions/s, the gate in use and its age, bad inputs; WARN while observations wait for a gate
+or bad input arrived in the last second.
+
 The acting path is ``LeanPolicy``: the same tensors and operations as ``FleetPolicy``'s
 forward pass without its value head and Categorical, under ``torch.inference_mode``, with
 oneDNN off for the tiny convolutions and one torch thread by default (``threads``): on a
@@ -59,6 +63,7 @@ from torch.nn.functional import conv2d, linear, relu
 
 from findshape_sim import ros_common as rc
 from findshape_sim.constants import COLORS, NUM_ACTIONS, SHAPES, STILL
+from findshape_sim.diagnostics import OK, WARN, Diagnostics, Rate
 from findshape_sim.ros_common import (
     bool_param,
     float_param,
@@ -318,8 +323,10 @@ class PolicyNode(Node):
         self.status_instruction: str | None = None
         self.run_id: str | None = None
         self.active_gate: str | None = None
+        self.gate_since: float | None = None  # monotonic time the active gate came into use
         if not self.needs_gate:
             self.active_gate = "none"
+            self.gate_since = time.monotonic()
             self.lean.set_condition(None)
         # counters (tests and tools read them)
         self.actions_sent = 0
@@ -348,6 +355,8 @@ class PolicyNode(Node):
         self.flush_timer = self.create_timer(max(self.batch_wait, 1e-4),
                                              self._guard(self._flush))
         self.flush_timer.cancel()
+        self._actions_rate, self._bad_rate = Rate(), Rate()
+        self.diagnostics = Diagnostics(self, self._health)
         self.get_logger().info(
             f"policy ready: checkpoint {self.bundle.checkpoint.path} ({cfg.variant}), "
             f"{a} agents, {'greedy' if self.runtime.greedy else 'sampling'}, "
@@ -468,7 +477,35 @@ class PolicyNode(Node):
         self.get_logger().info(f"gate {gid} in use{'' if self.active_gate is None else ' (new)'}"
                                "; memory reset")
         self.active_gate = gid
+        self.gate_since = time.monotonic()
         self._flush()
+
+    def _health(self) -> tuple[int, str, dict]:
+        """/diagnostics: (level, message, key figures)."""
+        now = time.monotonic()
+        rate = self._actions_rate(self.actions_sent, now)
+        bad = self._bad_rate(self.bad_inputs, now)
+        waiting = sum(p is not None for p in self.pending)
+        values = {
+            "actions/s": rate,
+            "actions sent": self.actions_sent,
+            "forward passes": self.forward_passes,
+            "gate": self.active_gate or "",
+            "gate age (s)": None if self.gate_since is None else now - self.gate_since,
+            "sim instruction id": self.status_instruction or "",
+            "bad inputs": self.bad_inputs,
+            "bad inputs/s": bad,
+            "last error": self.last_error or "",
+            "observations waiting": waiting,
+        }
+        if self.active_gate is None and waiting:
+            return WARN, (f"observations arrive but no gate: nothing to act on (waiting on "
+                          f"{self.resolve_topic_name(rc.GATING_TOPIC)})"), values
+        if bad > 0:
+            return WARN, f"bad input: {self.last_error}", values
+        if self.active_gate is None:
+            return OK, "waiting for a gate", values
+        return OK, f"acting on gate {self.active_gate}: {rate:.0f} actions/s", values
 
     def _start_over(self, agents) -> None:
         for i in agents:

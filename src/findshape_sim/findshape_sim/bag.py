@@ -41,8 +41,10 @@ def message_class(msgtype: str):
 
 
 def suite_topic_types(num_agents: int, depth: int = 100) -> dict[str, tuple[str, QoSProfile]]:
-    """Relative topic -> (type, the QoS to record it with) for a suite of ``num_agents``:
-    each topic's reliability and durability, with a deep queue so nothing is dropped."""
+    """Topic -> (type, the QoS to record it with) for a suite of ``num_agents``: each topic's
+    reliability and durability, with a deep queue so nothing is dropped. The suite's topics
+    are relative (resolved in the recorder's namespace); ``/clock`` and ``/diagnostics`` are
+    absolute, so a bag opens in a viewer as a scene with its time and health."""
 
     def deep(profile: QoSProfile) -> QoSProfile:
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
@@ -55,6 +57,12 @@ def suite_topic_types(num_agents: int, depth: int = 100) -> dict[str, tuple[str,
         rc.GATING_TOPIC: ("std_msgs/msg/Float32MultiArray", deep(rc.gating_qos())),
         rc.STATUS_TOPIC: ("std_msgs/msg/String", deep(rc.status_qos())),
         rc.RENDER_TOPIC: ("sensor_msgs/msg/Image", deep(rc.render_qos())),
+        rc.MAP_TOPIC: ("nav_msgs/msg/OccupancyGrid", deep(rc.map_qos())),
+        rc.MARKERS_TOPIC: ("visualization_msgs/msg/MarkerArray", deep(rc.markers_qos())),
+        # absolute names: every sim's clock and every node's diagnostics in the domain
+        rc.CLOCK_TOPIC: ("rosgraph_msgs/msg/Clock", deep(rc.clock_qos())),
+        rc.DIAGNOSTICS_TOPIC: ("diagnostic_msgs/msg/DiagnosticArray",
+                               deep(rc.diagnostics_qos())),
     }
     for i in range(num_agents):
         out[rc.observation_topic(i)] = ("std_msgs/msg/UInt8MultiArray",

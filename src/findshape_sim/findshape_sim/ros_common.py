@@ -12,6 +12,15 @@ in (the entry script uses ``/fleet``)::
     agent_<i>/action       std_msgs/String             policy -> sim           action_qos
     status                 std_msgs/String (JSON)      sim -> user             status_qos
     render                 sensor_msgs/Image (rgb8)    sim -> viewers          render_qos
+    map                    nav_msgs/OccupancyGrid      sim -> viewers          map_qos
+    markers                visualization_msgs/MarkerArray  sim -> viewers      markers_qos
+    /clock                 rosgraph_msgs/Clock         sim -> use_sim_time     clock_qos
+    /diagnostics           diagnostic_msgs/DiagnosticArray  every node -> monitors
+                                                                           diagnostics_qos
+
+``/clock`` and ``/diagnostics`` are absolute names (what ``use_sim_time`` and the
+diagnostic tools read), the same for every namespace. ``map``, ``markers`` and ``render``
+are in frame ``map`` (``findshape_sim.viz``).
 
 Observation: a ``UInt8MultiArray`` whose layout has four dims, outermost first::
 
@@ -61,6 +70,11 @@ REFUSED_TOPIC = "refused"
 GATING_TOPIC = "gating"
 STATUS_TOPIC = "status"
 RENDER_TOPIC = "render"
+MAP_TOPIC = "map"
+MARKERS_TOPIC = "markers"
+CLOCK_TOPIC = "/clock"  # absolute: use_sim_time listens there, whatever the namespace
+DIAGNOSTICS_TOPIC = "/diagnostics"  # absolute: what the diagnostic tools read
+FRAME_ID = "map"  # the one frame of map, markers and render (findshape_sim.viz)
 DEFAULT_NAMESPACE = "/fleet"
 
 # The longest instruction the nodes look at (the grammar's own limit); longer ones are refused
@@ -78,7 +92,8 @@ def action_topic(agent: int) -> str:
 
 def suite_topics(num_agents: int) -> list[str]:
     """Every relative topic of a suite with ``num_agents`` agents."""
-    topics = [INSTRUCTION_TOPIC, GATING_TOPIC, STATUS_TOPIC, RENDER_TOPIC]
+    topics = [INSTRUCTION_TOPIC, GATING_TOPIC, STATUS_TOPIC, RENDER_TOPIC, MAP_TOPIC,
+              MARKERS_TOPIC]
     for i in range(num_agents):
         topics += [observation_topic(i), action_topic(i)]
     return topics
@@ -155,6 +170,29 @@ def render_qos():
     from rclpy.qos import qos_profile_sensor_data
 
     return qos_profile_sensor_data
+
+
+def map_qos():
+    """Reliable, transient_local, depth 1 (what map servers offer): a viewer that starts
+    later gets the current episode's walls at once."""
+    return _qos(True, True, 1)
+
+
+def markers_qos():
+    """Reliable, transient_local, depth 1: each MarkerArray is the whole scene (it starts
+    with a DELETEALL), so a late viewer gets the current one at once."""
+    return _qos(True, True, 1)
+
+
+def clock_qos():
+    """Reliable, volatile, depth 10: matches rclpy's and rclcpp's /clock subscriptions (best
+    effort, depth 1) and reliable ones such as a recorder's."""
+    return _qos(True, False, 10)
+
+
+def diagnostics_qos():
+    """Reliable, volatile, depth 10: what diagnostic_updater offers."""
+    return _qos(True, False, 10)
 
 
 # ----------------------------------------------------------------------------- multiarrays
@@ -307,7 +345,7 @@ def msg_to_gating(msg) -> tuple[np.ndarray, tuple[str, ...], str | None]:
 
 
 # ----------------------------------------------------------------------------- images
-def rgb_to_image(rgb: np.ndarray, frame_id: str = "world", stamp=None):
+def rgb_to_image(rgb: np.ndarray, frame_id: str = FRAME_ID, stamp=None):
     """(H, W, 3) uint8 -> ``sensor_msgs/Image`` rgb8. ``stamp`` a builtin_interfaces Time."""
     from sensor_msgs.msg import Image
 
@@ -906,11 +944,16 @@ __all__ = [
     "ACCEPTED_ACTIONS",
     "ACTION_NAMES",
     "CHANNEL_NAMES",
+    "CLOCK_TOPIC",
     "DEFAULT_NAMESPACE",
+    "DIAGNOSTICS_TOPIC",
     "DONE",
+    "FRAME_ID",
     "GATING_LABELS",
     "GATING_TOPIC",
     "INSTRUCTION_TOPIC",
+    "MAP_TOPIC",
+    "MARKERS_TOPIC",
     "MAX_INSTRUCTION_CHARS",
     "OBS_LABELS",
     "READING_TOPIC",
@@ -933,6 +976,8 @@ __all__ = [
     "action_topic",
     "bool_param",
     "clip_text",
+    "clock_qos",
+    "diagnostics_qos",
     "float_param",
     "format_action",
     "from_multiarray",
@@ -947,6 +992,8 @@ __all__ = [
     "int_param",
     "make_executor",
     "make_status",
+    "map_qos",
+    "markers_qos",
     "msg_to_gating",
     "msg_to_obs",
     "msg_to_status",

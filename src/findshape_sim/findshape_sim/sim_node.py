@@ -4,8 +4,12 @@
 
 Subscribes ``reading`` (the language node's reading of the current instruction: the sim
 never reads instruction text itself), ``refused`` and ``agent_<i>/action``; publishes
-``agent_<i>/observation``, ``status`` and ``render``; serves ``reset`` (std_srvs/Trigger:
-start the current task over) and ``stop`` (std_srvs/Trigger: end the episode and wait).
+``agent_<i>/observation``, ``status``, ``render``, ``map`` (the walls, at each episode start)
+and ``markers`` (the scene, at most ``markers_hz``), all in frame ``map``
+(``findshape_sim.viz``), ``/clock`` (``sim_step_s`` per step, so other nodes can run with
+``use_sim_time:=true``; ``publish_clock:=false`` for every sim but one in a domain) and
+``/diagnostics`` (1 Hz); serves ``reset`` (std_srvs/Trigger: start the current task over)
+and ``stop`` (std_srvs/Trigger: end the episode and wait).
 Formats and QoS are in ``findshape_sim.ros_common`` and
 docs/ros.md. Until a reading arrives the world idles and ``status`` says "waiting for
 instruction". A reading with the id of the current one changes nothing. Bad input never
@@ -30,11 +34,13 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import String, UInt8MultiArray
 
 from . import ros_common as rc
+from . import viz
 from .action_sources import ActionSources, GidExecutor, gid_of, parse_allowed, want_publisher_gid
 from .config import ConfigError, WorldConfig
 from .core import BatchedWorld
+from .diagnostics import ERROR, OK, WARN, Diagnostics, Rate
 from .reading import Reading
-from .tasks import Task, instruction_id
+from .tasks import Target, Task, instruction_id
 
 STEP_MODES = ("lockstep", "rate")
 UNATTRIBUTED_WAIT = 1.0  # s an action may wait for the graph to name its publisher's node
@@ -47,12 +53,14 @@ STATUS_PERIOD = 0.1
 ON_INSTRUCTION = ("reset", "keep")
 
 
-def _render(world: BatchedWorld, tile: int) -> np.ndarray:
+def _render(world: BatchedWorld, tile: int, **labels) -> np.ndarray:
+    """``render.render_frame`` (header, wanted objects, views), else a flat picture."""
     try:
-        from .render import render_rgb
-    except ImportError:  # the renderer module is optional for the node
-        return _flat_render(world, tile)
-    return render_rgb(world, 0, tile=tile)
+        from .render import frame_tile, render_frame
+    except ImportError:  # the renderer module (Pillow) is optional for the node
+        return _flat_render(world, max(4, tile))
+    tile = frame_tile(world.config.size) if tile <= 0 else max(4, tile)
+    return render_frame(world, 0, tile, **labels)
 
 
 _PALETTE = np.array(
@@ -120,7 +128,17 @@ class SimNode(Node):
         p("render", True, _bool("publish rendered frames on 'render'"))
         p("render_hz", 5.0, _float("frames per second on 'render' (0 = one per step)",
                                    0.0, 60.0))
-        p("render_tile", 16, _int("pixels per grid cell in rendered frames", 4, 64, False))
+        p("render_tile", 0, _int("pixels per grid cell in rendered frames (0 = the smallest "
+                                 "that makes them at least 480 px wide: 24 for 20x20; "
+                                 "1..3 count as 4)", 0, 64, False))
+        p("markers_hz", 10.0, _float("at most this many MarkerArrays per second on 'markers' "
+                                     "(one at each episode start, and after the last step "
+                                     "when steps come faster)", 0.1, 100.0))
+        p("viz", True, _bool("publish 'map' and 'markers'"))
+        p("publish_clock", True, _bool("publish sim time on /clock (absolute: only one sim "
+                                       "per ROS domain may, so false for the others)"))
+        p("sim_step_s", 0.1, _float("sim time per step, seconds (/clock and the stamps of "
+                                    "map, markers, render and diagnostics)", 1e-6, 3600.0))
         p("status_hz", 1.0, _float("heartbeat status messages per second", 0.1, 10.0))
         p("log_period", 2.0, _float("seconds between repeated log lines about bad input",
                                     0.0, 3600.0))
@@ -177,6 +195,16 @@ class SimNode(Node):
         self._status_dirty = True
         self._unattributed: deque[tuple[float, int, bytes, bytes]] = deque()
         self._status_sent: tuple | None = None  # _status_key() of the last status published
+        # sim time: sim_step_s per step, counted over every episode since the start
+        self.sim_steps = 0
+        self._step_ns = max(1, round(float(g("sim_step_s")) * 1e9))
+        self._previous_stamp: rc.Stamp | None = None  # last observation before a reset
+        # health (diagnostics): when every agent last answered in time, timeout steps
+        self._answered_time = time.monotonic()
+        self.timeout_steps = 0
+        self.late_actions = 0
+        self._markers_time = 0.0
+        self._markers_dirty = False
 
         # ------------------------------------------------------------ topics
         self.obs_pubs = [
@@ -191,6 +219,26 @@ class SimNode(Node):
             self.render_pub = self.create_publisher(Image, rc.RENDER_TOPIC, rc.render_qos())
         self.instruction_pub = self.create_publisher(String, rc.INSTRUCTION_TOPIC,
                                                      rc.instruction_qos())
+        self.map_pub = self.markers_pub = self.clock_pub = None
+        if g("viz"):
+            from nav_msgs.msg import OccupancyGrid
+            from visualization_msgs.msg import MarkerArray
+
+            self.map_pub = self.create_publisher(OccupancyGrid, rc.MAP_TOPIC, rc.map_qos())
+            self.markers_pub = self.create_publisher(MarkerArray, rc.MARKERS_TOPIC,
+                                                     rc.markers_qos())
+        if g("publish_clock"):
+            from rosgraph_msgs.msg import Clock
+
+            self.clock_pub = self.create_publisher(Clock, rc.CLOCK_TOPIC, rc.clock_qos())
+        if self.get_parameter("use_sim_time").value:
+            # the sim is the clock: on its own /clock its timers would wait for steps that
+            # wait for its timers
+            from rclpy.parameter import Parameter
+
+            self.set_parameters([Parameter("use_sim_time", value=False)])
+            self.get_logger().warning("use_sim_time ignored: the sim is the clock (it "
+                                      "publishes sim time on /clock)")
         # raw: a malformed message must not raise inside the executor
         self.create_subscription(String, rc.READING_TOPIC, self._on_reading_raw,
                                  rc.reading_qos(), raw=True)
@@ -216,6 +264,14 @@ class SimNode(Node):
         render_hz = g("render_hz")
         if self.render_pub is not None and render_hz > 0:
             self.create_timer(1.0 / render_hz, self._guard(self._publish_render))
+        if self.markers_pub is not None:
+            self.create_timer(1.0 / g("markers_hz"), self._guard(self._markers_timer))
+        self._steps_rate = Rate()
+        self.diagnostics = Diagnostics(self, self._health, stamp=self.sim_now)
+        # compile (or load from numba's cache) the kernels before the first instruction, not
+        # on it: in a fresh checkout the first reset and step took 7 + 6 s, and fleet.py,
+        # seeing "waiting" that long, sent its instruction again and again
+        self._warm_timer = self.create_timer(0.05, self._guard(self._warm_up))
 
         self.get_logger().info(
             f"sim ready: {self.config.size}x{self.config.size}, {self.num_agents} agents, "
@@ -224,8 +280,30 @@ class SimNode(Node):
             f"waiting for a reading on {self.resolve_topic_name(rc.READING_TOPIC)}"
         )
         self._publish_status()
+        self._publish_clock()
 
     # ---------------------------------------------------------------- helpers
+    def sim_now(self):
+        """The sim time now (builtin_interfaces/Time): ``sim_step_s`` per step taken."""
+        return viz.sim_time(self.sim_steps, self._step_ns)
+
+    def _warm_up(self) -> None:
+        """Once, right after start: a reset and a step of a scratch world (this world's
+        random generator is left alone) and one rendered frame."""
+        self.destroy_timer(self._warm_timer)
+        start = time.monotonic()
+        try:
+            scratch = BatchedWorld(num_worlds=1, config=self.config, auto_reset=False, seed=0)
+            scratch.set_task(0, Task((Target(),), "warm-up"))
+            scratch.step(np.zeros((1, self.num_agents), dtype=np.int64))
+            if self.render_pub is not None:
+                _render(scratch, int(self._param("render_tile")))
+            if self.markers_pub is not None:
+                viz.scene_markers(scratch)
+        except ConfigError:  # a world with no objects: nothing to warm up with
+            return
+        self.get_logger().debug(f"kernels ready in {time.monotonic() - start:.2f} s")
+
     def _param(self, name: str):
         """A parameter's value, read where it is used, so a writable one takes effect at once
         (``self.params`` has checked its type and range when it was set)."""
@@ -334,6 +412,10 @@ class SimNode(Node):
 
     # ---------------------------------------------------------------- episodes
     def _start_episode(self) -> None:
+        if self.state == rc.RUNNING:  # answers to this observation may still be in flight
+            self._previous_stamp = self.stamp
+        else:
+            self._answered_time = time.monotonic()  # a stall counts from here
         self.world.reset_worlds(np.array([0]))
         self.episode += 1
         self.collected = 0
@@ -341,14 +423,24 @@ class SimNode(Node):
         self.state = rc.RUNNING
         self._publish_observations()
         self._status_dirty = True
+        self._publish_map()
+        self._markers_dirty = True
+        self._publish_markers_if_due(at_once=True)
         if self.render_pub is not None and self._param("render_hz") == 0:
             self._publish_render()
 
     def _step(self) -> None:
         actions = np.array([[0 if a is None else a for a in self._actions]], dtype=np.int64)
+        answered = all(a is not None for a in self._actions)
         self._actions = [None] * self.num_agents
         _, _, terminated, truncated, info = self.world.step(actions)
         self._step_time = time.monotonic()
+        self.sim_steps += 1
+        if answered:
+            self._answered_time = self._step_time
+        self._publish_clock()
+        self._markers_dirty = True
+        self._publish_markers_if_due()
         picked = info["picked"][0]
         self.collected += int((picked == 1).sum())
         self.pickups += int((picked != 0).sum())
@@ -482,6 +574,13 @@ class SimNode(Node):
         if stamp is not None:
             stale = (stamp.episode != current.episode if self.step_mode == "rate"
                      else stamp != current)
+            if stale and stamp == self._previous_stamp:
+                # the answer to the last observation before a reset (the reset service, a new
+                # instruction): it crossed the new episode's first observation; expected
+                self.late_actions += 1
+                self.rlog.info(f"late{agent}", f"agent {agent}: answer {rc.clip_text(text, 30)}"
+                               f" to the observation before the reset ignored")
+                return
             if stale:
                 when = "stale" if stamp < current else "future"
                 self._report(f"stale{agent}", f"agent {agent}: {when} action "
@@ -521,6 +620,7 @@ class SimNode(Node):
                     missing = [i for i, a in enumerate(self._actions) if a is None]
                     self.rlog.info("timeout", f"no action from agents {missing} for "
                                    f"{self.stamp} within {timeout:g} s; they stay still")
+                    self.timeout_steps += 1
                     self._step()
                 else:
                     period = self._param("republish_period")
@@ -612,10 +712,84 @@ class SimNode(Node):
             return
         if self.state == rc.WAITING:
             return
-        rgb = _render(self.world, int(self._param("render_tile")))
-        self.render_pub.publish(
-            rc.rgb_to_image(rgb, "world", self.get_clock().now().to_msg())
-        )
+        rgb = _render(self.world, int(self._param("render_tile")), kinds=self._kinds(),
+                      instruction=self.instruction,
+                      reading=self.reading.words if self.reading else "",
+                      episode=max(self.episode, 0))
+        self.render_pub.publish(rc.rgb_to_image(rgb, rc.FRAME_ID, self.sim_now()))
+
+    def _kinds(self) -> list[list[str]]:
+        return [list(k) for k in self.reading.kinds] if self.reading else []
+
+    def _publish_clock(self) -> None:
+        if self.clock_pub is not None:
+            from rosgraph_msgs.msg import Clock
+
+            self.clock_pub.publish(Clock(clock=self.sim_now()))
+
+    def _publish_map(self) -> None:
+        if self.map_pub is not None:
+            self.map_pub.publish(viz.occupancy_grid(self.world, 0, self.sim_now()))
+
+    def _publish_markers(self) -> None:
+        """The whole scene now."""
+        self._markers_dirty = False
+        if self.state == rc.WAITING:
+            return
+        self._markers_time = time.monotonic()
+        caption = (f"{self.reading.words if self.reading else ''}   episode "
+                   f"{max(self.episode, 0)}, step {int(self.world.steps[0])}")
+        self.markers_pub.publish(viz.scene_markers(self.world, 0, self._kinds(),
+                                                   self.sim_now(), caption))
+
+    def _publish_markers_if_due(self, at_once: bool = False) -> None:
+        """The scene, if someone listens and markers_hz allows (``at_once``: an episode
+        start). With no one listening it is built later (``_markers_dirty``): the markers
+        timer publishes it within 1 / markers_hz of a viewer or recorder matching."""
+        if self.markers_pub is None or not self.markers_pub.get_subscription_count():
+            return
+        if at_once or time.monotonic() - self._markers_time >= 1.0 / self._param("markers_hz"):
+            self._publish_markers()
+
+    def _markers_timer(self) -> None:
+        """The last state after a burst of steps faster than markers_hz, or for a viewer
+        that just matched."""
+        if self._markers_dirty:
+            self._publish_markers_if_due()
+
+    # ---------------------------------------------------------------- diagnostics
+    def _health(self) -> tuple[int, str, dict]:
+        now = time.monotonic()
+        rate = self._steps_rate(self.sim_steps, now)
+        running = self.state == rc.RUNNING
+        timeout = float(self._param("action_timeout"))
+        stall = now - self._answered_time if running else 0.0
+        limit = timeout if timeout > 0 else 5.0
+        values = {
+            "state": self.state,
+            "episode": max(self.episode, 0),
+            "step": int(self.world.steps[0]),
+            "steps/s": rate,
+            "sim time (s)": self.sim_steps * self._step_ns / 1e9,
+            "stall (s)": stall,
+            "since last step (s)": now - self._step_time if running and self._step_time else 0.0,
+            "timeout steps": self.timeout_steps,
+            "action_timeout (s)": timeout,
+            "errors": self.error_count,
+            "last error": self.error or "",
+            "actions refused": self.actions_refused,
+            "reading": self.reading.words if self.reading else "",
+        }
+        if not running:
+            return OK, ("waiting for instruction" if self.state == rc.WAITING
+                        else "episode over; waiting for instruction"), values
+        if stall > 10 * limit and stall > 30.0:
+            return ERROR, (f"stalled {stall:.0f} s: no step with every agent's action "
+                           "(is the policy running?)"), values
+        if stall > limit:
+            return WARN, (f"stalled: {stall:.1f} s without a step every agent answered "
+                          f"(action_timeout {timeout:g} s), {rate:.1f} steps/s"), values
+        return OK, f"running {rate:.0f} steps/s: {values['reading']}", values
 
     def status(self) -> dict:
         """The status the node would publish now (for tests and tools)."""
