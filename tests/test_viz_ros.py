@@ -284,3 +284,48 @@ def test_a_bag_of_a_fleet_run_is_a_scene(checkpoint, tmp_path):
 
     with Image.open(gif) as image:
         assert image.size[0] >= 480
+
+
+def test_an_answer_crossing_a_reset_is_no_error():
+    """After a reset (here: the reset service) the answers to the last observation before it
+    still arrive; they were reported as 'stale action ignored' errors at each restart."""
+    from std_srvs.srv import Trigger
+
+    ns = fresh_namespace("late")
+    sim = start_sim(ns, num_agents=1, max_steps=500, action_timeout=30.0)
+    client = FleetClient(1, namespace=ns, node_name="late_client")
+    talk = Node("late_talk", namespace=ns)
+    nodes = [client, talk]
+    try:
+        assert spin_until(nodes, lambda: client.status is not None, 30), sim.output()
+        pub = talk.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
+        pub.publish(
+            String(
+                data=Reading(
+                    "collect the balls", kinds=(("red", "ball"), ("blue", "ball"))
+                ).to_json()
+            )
+        )
+        assert spin_until(nodes, lambda: client.status["state"] == "running", 30)
+        before = rc.Stamp(client.status["episode"], client.status["step"])
+        reset = talk.create_client(Trigger, "reset")
+        assert reset.wait_for_service(30)
+        future = reset.call_async(Trigger.Request())
+        assert spin_until(nodes, future.done, 30) and future.result().success
+        assert spin_until(nodes, lambda: client.status["episode"] == before.episode + 1, 30)
+        act = talk.create_publisher(String, rc.action_topic(0), rc.action_qos())
+        assert spin_until(nodes, lambda: act.get_subscription_count() >= 1, 30)
+        errors = client.status["error_count"]
+        act.publish(String(data=rc.format_action("left", before)))  # the late answer
+        old = rc.Stamp(before.episode, 99)  # any other old stamp still is an error
+        act.publish(String(data=rc.format_action("left", old)))
+        assert spin_until(nodes, lambda: client.status["error_count"] > errors, 30)
+        spin_until(nodes, lambda: False, 0.5)
+        # in order from one publisher: the late answer was served first, and was no error
+        assert client.status["error_count"] == errors + 1, client.status["error"]
+        assert "stale" in client.status["error"] and str(old) in client.status["error"]
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        code, out = sim.stop()
+    assert_clean_exit(code, out)
