@@ -15,8 +15,11 @@
       </interfaceWhiteList>
     </transport_descriptor>
     <transport_descriptor>
+      <!-- 16 MB, not the default 512 KB: a 480 px render frame (~0.8 MB) did not fit and
+           went in UDP fragments, of which best effort lost whole frames under load -->
       <transport_id>findshape_shm</transport_id>
       <type>SHM</type>
+      <segment_size>16777216</segment_size>
     </transport_descriptor>
   </transport_descriptors>
   <participant profile_name="findshape_local" is_default_profile="true">
