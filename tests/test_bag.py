@@ -19,6 +19,7 @@ from rosfleet_util import (
     fresh_namespace,
     ros_context,
     spin_until,
+    start_language,
     start_sim,
 )
 
@@ -40,10 +41,12 @@ def sim():
     ns = fresh_namespace("bag")
     proc = start_sim(ns, num_agents=AGENTS, max_steps=1000, action_timeout=60.0,
                      republish_period=0.0, render=True, render_hz=20.0, render_tile=4)
+    lang = start_language(ns)  # the reader of the instructions the tests send
     client = FleetClient(AGENTS, namespace=ns, node_name="client")
     assert spin_until([client], lambda: client.status is not None, 20), proc.output()
     yield ns, proc, client
     client.destroy_node()
+    assert_clean_exit(*lang.stop())
     assert_clean_exit(*proc.stop())
 
 
@@ -58,7 +61,7 @@ def _record_episode(sim, path: Path, instruction: str):
     wanted += [rc.qualify(ns, rc.STATUS_TOPIC), rc.qualify(ns, rc.RENDER_TOPIC)]
     assert spin_until([client], lambda: all(f"recording {t} " in recorder.output()
                                             for t in wanted), 20), recorder.output()
-    assert client.wait_for_subscribers(2, 20), recorder.output()
+    assert client.wait_for_subscribers(2, 90), recorder.output()  # language node + recorder
     spin_until([client], lambda: False, 0.2)
     policy = ScriptedPolicy(AGENTS, ns, lambda a, s: "left" if s.step < STEPS else None)
     client.send_instruction(instruction)
