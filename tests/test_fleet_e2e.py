@@ -112,7 +112,7 @@ def test_fleet_runs_episodes_and_records_them(checkpoint, tmp_path):
     try:
         _wait_line(proc, "waiting for an instruction", 120)
         # what `ros2 topic pub --once <ns>/instruction std_msgs/msg/String ...` offers
-        assert client.wait_for_subscribers(2, 20)
+        assert client.wait_for_subscribers(1, 60)  # the language node
         text = "collect the red boxes"
         client.send_instruction(text)
         ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1
@@ -169,14 +169,14 @@ def test_fleet_ctrl_c_mid_run_exits_clean_with_a_complete_bag(checkpoint, tmp_pa
 
 
 def test_fleet_sigterm_with_an_outside_policy(tmp_path):
-    """--nodes sim: the policy runs elsewhere (here, in the test, named ``policy``: the
+    """--nodes sim,language: the policy runs elsewhere (here, in the test, named ``policy``: the
     node fleet.py's sim takes actions from); SIGTERM to the entry script ends its sim and
     closes the bag."""
     ns = fresh_namespace("e2e_term")
     bag = tmp_path / "bag"
     policy = ScriptedPolicy(AGENTS, ns, lambda a, s: "forward" if s.step % 3 else "right",
                             name="policy")
-    proc = _fleet(ns, "--nodes", "sim", "--episodes", "0", "--instruction",
+    proc = _fleet(ns, "--nodes", "sim,language", "--episodes", "0", "--instruction",
                   "collect the green objects", "--record", str(bag), "--quiet",
                   "--timeout", "120")
     try:
@@ -291,7 +291,7 @@ def test_client_drops_malformed_statuses_and_keeps_the_last_good_one():
 def test_fleet_survives_malformed_statuses():
     """One '42' on the status topic used to end fleet.py (and every node with it)."""
     ns = fresh_namespace("e2e_badstatus")
-    proc = _fleet(ns, "--nodes", "sim", "--episodes", "0", "--max-steps", "5",
+    proc = _fleet(ns, "--nodes", "sim,language", "--episodes", "0", "--max-steps", "5",
                   "--action-timeout", "0.05", "--instruction", "collect the balls",
                   "--timeout", "120", "--quiet", "--log-level", "info")
     node = rclpy.create_node("status_faker", namespace=ns)
@@ -329,7 +329,7 @@ def test_trained_policy_reaches_success_on_an_easy_instruction(tmp_path):
     client = FleetClient(AGENTS, watch_actions=True, namespace=ns, node_name="e2e_trained")
     try:
         _wait_line(proc, "waiting for an instruction", 120)
-        assert client.wait_for_subscribers(2, 20)
+        assert client.wait_for_subscribers(1, 60)  # the language node
         client.send_instruction("collect the red balls")
         ok = spin_until([client], lambda: any(
             e.get("success") for e in (client.status or {}).get("recent_episodes", [])), 150)

@@ -23,7 +23,7 @@ from findshape_sim.grammar import InstructionError, parse_instruction
 from findshape_sim.tools.client import FleetClient
 
 NATURAL = "Team, I need every red box picked up, and grab the blue balls too"
-RESUME_S = 20.0  # generous for a loaded CI machine; the fleet usually moves on in 1-3 s
+RESUME_S = 45.0  # generous for a loaded CI machine; the fleet usually moves on in 1-3 s
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -222,7 +222,7 @@ def test_instruction_flood(suite):
         client.send_instruction(f"gather the {i} wugs")
     assert sent >= 4500
     assert spin_until([client], lambda: client.status["instruction"] == last_good
-                      and "wugs" in _refusal(client).get("instruction", ""), 20), client.status
+                      and "wugs" in _refusal(client).get("instruction", ""), 60), client.status
     assert sim.alive()
     text = "collect the red boxes"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text, 10)

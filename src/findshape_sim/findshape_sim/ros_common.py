@@ -500,7 +500,7 @@ _NUMBER = (int, float)
 # only required to be present.
 _STATUS_TYPES: dict[str, tuple[type, ...]] = {
     "state": (str,), "message": (str,), "instruction": (str,), "instruction_id": (str,),
-    "reading": (str,), "kinds": (list,), "refusal": (dict, type(None)),
+    "reading": (str, type(None)), "kinds": (list, type(None)), "refusal": (dict, type(None)),
     "task": (list,), "task_text": (str,), "episode": (int,), "step": (int,),
     "max_steps": (int,), "targets_left": (int,), "collected": (int,), "pickups": (int,),
     "success": (bool, type(None)), "last_episode": (dict, type(None)),
