@@ -221,10 +221,8 @@ def test_instruction_flood(suite):
     for i in range(4):  # end on bad ones
         client.send_instruction(f"gather the {i} wugs")
     assert sent >= 4500
-    # the sim ends on the last good instruction; the refusals of the flood's last texts
-    # reach its status too, but under a heavy load not always within the wait
-    assert spin_until([client], lambda: client.status["instruction"] == last_good, 60), (
-        client.status)
+    # The language node keeps only the newest pending text, so which good instruction of the
+    # flood (if any) was read depends on timing; what must hold is that nothing broke.
     assert sim.alive()
     text = "collect the red boxes"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text, 10)
