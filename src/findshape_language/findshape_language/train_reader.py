@@ -189,10 +189,8 @@ def train(cfg: ReaderTrainConfig, out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     save_file({k: v.contiguous() for k, v in tagger.state_dict().items()},
               str(out / "tagger.safetensors"))  # fmt: skip
-    enc = encoder.config_dict()
-    enc["name_or_path"] = cfg.encoder
     config = {"encoder": {"name_or_path": cfg.encoder, "max_tokens": cfg.max_tokens,
-                          "dim": enc["dim"]},
+                          "dim": encoder.dim},
               "tagger": tagger.config_dict(), "ambiguity": cfg.ambiguity,
               "train_config": asdict(cfg)}  # fmt: skip
     (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")

@@ -62,8 +62,9 @@ from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 from torch.nn.functional import conv2d, linear, relu
 
 from findshape_sim import ros_common as rc
-from findshape_sim.constants import COLORS, NUM_ACTIONS, SHAPES, STILL
+from findshape_sim.constants import NUM_ACTIONS, STILL
 from findshape_sim.diagnostics import OK, WARN, Diagnostics, Rate
+from findshape_sim.reading import kinds_table
 from findshape_sim.ros_common import (
     bool_param,
     float_param,
@@ -161,12 +162,8 @@ TABLE_LABELS = ("shape", "color")
 
 
 def table_from_kinds(kinds) -> np.ndarray:
-    """[[colour, shape], ...] (a status's or a reading's kinds) -> the (shapes, colours) table
-    gate; ValueError for anything else."""
-    out = np.zeros((len(SHAPES), len(COLORS)), dtype=np.float32)
-    for c, s in kinds:
-        out[SHAPES.index(s), COLORS.index(c)] = 1.0
-    return out
+    """[[colour, shape], ...] (a status's kinds) -> the (shapes, colours) table gate."""
+    return kinds_table(kinds)
 
 
 _STATUS_FIELD = {k: re.compile(rb'"' + k.encode() + rb'"\s*:\s*"([0-9a-fA-F]*)"')

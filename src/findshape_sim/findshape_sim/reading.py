@@ -40,6 +40,16 @@ def describe_kinds(kinds) -> str:
     return ", ".join(parts)
 
 
+def kinds_table(kinds) -> np.ndarray:
+    """(colour, shape) pairs (a reading's or a status's kinds) -> the (shapes, colours)
+    float32 0/1 table (``SHAPES`` x ``COLORS``, the layout of
+    ``findshape_policy.model.TABLE_SHAPE``); ValueError for a name this world lacks."""
+    out = np.zeros((len(SHAPES), len(COLORS)), dtype=np.float32)
+    for c, s in kinds:
+        out[SHAPES.index(s), COLORS.index(c)] = 1.0
+    return out
+
+
 @dataclass(frozen=True)
 class Reading:
     """``kinds``: (colour, shape) pairs in ``KINDS`` order; empty exactly when refused."""
@@ -85,12 +95,8 @@ class Reading:
         return "collect " + body
 
     def table(self) -> np.ndarray:
-        """(shapes, colours) float32 0/1: the table gate the policy acts on (``SHAPES`` x
-        ``COLORS``, the layout of ``findshape_policy.model.TABLE_SHAPE``)."""
-        out = np.zeros((len(SHAPES), len(COLORS)), dtype=np.float32)
-        for c, s in self.kinds:
-            out[SHAPES.index(s), COLORS.index(c)] = 1.0
-        return out
+        """(shapes, colours) float32 0/1: the table gate the policy acts on."""
+        return kinds_table(self.kinds)
 
     def task(self) -> Task:
         """The world's task for this reading (ValueError for a refusal)."""
