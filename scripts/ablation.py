@@ -61,9 +61,18 @@ def main(argv: list[str] | None = None) -> int:
     trained = next(w for w, frames in reversed(stages) if frames > 0)
     world = replace(trained, rewards=RewardConfig())  # evaluation reports the paper's reward
     out = Path(args.out)
-    rows, doc = [], {"frames": args.frames, "curriculum": args.curriculum,
-                     "train_flags": train_flags, "episodes": args.episodes, "seed": SEED,
-                     "world": world.to_dict(), "variants": {}}
+    rows, doc = (
+        [],
+        {
+            "frames": args.frames,
+            "curriculum": args.curriculum,
+            "train_flags": train_flags,
+            "episodes": args.episodes,
+            "seed": SEED,
+            "world": world.to_dict(),
+            "variants": {},
+        },
+    )
     for variant in args.variants:
         run = out / variant
         summary_path = run / "summary.json"
@@ -71,23 +80,42 @@ def main(argv: list[str] | None = None) -> int:
             json.loads(summary_path.read_text())["frames"] >= args.frames
         )
         if not finished:
-            cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "--variant", variant,
-                   "--curriculum", args.curriculum, "--frames", str(args.frames),
-                   "--snapshot_every", "0", "--progress", "false", "--out", str(run),
-                   *train_flags]
+            cmd = [
+                sys.executable,
+                str(ROOT / "scripts" / "train.py"),
+                "--variant",
+                variant,
+                "--curriculum",
+                args.curriculum,
+                "--frames",
+                str(args.frames),
+                "--snapshot_every",
+                "0",
+                "--progress",
+                "false",
+                "--out",
+                str(run),
+                *train_flags,
+            ]
             print("+ " + " ".join(cmd), flush=True)
             if subprocess.call(cmd) != 0:
                 print(f"ablation.py: error: training {variant} failed", file=sys.stderr)
                 return 1
         summary = json.loads(summary_path.read_text())
         t0 = time.time()
-        result = evaluate(load_actor(run / "checkpoint", seed=SEED), "train",
-                          episodes=args.episodes, seed=SEED, config=world)
+        result = evaluate(
+            load_actor(run / "checkpoint", seed=SEED),
+            "train",
+            episodes=args.episodes,
+            seed=SEED,
+            config=world,
+        )
         print(f"{variant:16s} {_cell(result.overall)}  ({time.time() - t0:.0f}s)", flush=True)
         rows.append((variant, result.overall, summary))
         doc["variants"][variant] = {"summary": summary, **result.to_json()}
-    chance = evaluate(make_baseline("random", seed=SEED), "train", episodes=args.episodes,
-                      seed=SEED, config=world)
+    chance = evaluate(
+        make_baseline("random", seed=SEED), "train", episodes=args.episodes, seed=SEED, config=world
+    )
     doc["random"] = chance.to_json()
 
     lines = [
@@ -104,8 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for variant, m, summary in rows:
         fps = summary["agent_frames"] / summary["wall_s"]
-        lines.append(f"| `{variant}` | {_cell(m)} | {summary['wall_s'] / 60:.0f} min | "
-                     f"{fps:,.0f} |")
+        lines.append(
+            f"| `{variant}` | {_cell(m)} | {summary['wall_s'] / 60:.0f} min | {fps:,.0f} |"
+        )
     lines.append(f"| random baseline | {_cell(chance.overall)} | – | – |")
     doc_path = Path(args.doc)
     doc_path.parent.mkdir(parents=True, exist_ok=True)

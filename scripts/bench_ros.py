@@ -98,8 +98,13 @@ class Proc:
     def __init__(self, cmd: list[str], name: str) -> None:
         self.name = name
         self.log = tempfile.NamedTemporaryFile("w+", suffix=f".{name}.log", delete=False)  # noqa: SIM115
-        self.proc = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
-                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        self.proc = subprocess.Popen(
+            cmd,
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+            cwd=ROOT,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        )
 
     def output(self) -> str:
         return Path(self.log.name).read_text(errors="replace")
@@ -175,8 +180,10 @@ def bench_pingpong(rounds: int, kind: str = "single") -> dict:
     from std_msgs.msg import String
 
     ns = f"/bench_pp_{uuid.uuid4().hex[:6]}"
-    child = Proc([sys.executable, str(Path(__file__).resolve()), "--pong", ns,
-                  "--pong-executor", kind], "pong")
+    child = Proc(
+        [sys.executable, str(Path(__file__).resolve()), "--pong", ns, "--pong-executor", kind],
+        "pong",
+    )
     node = rclpy.create_node("ping", namespace=ns)
     got: list[str] = []
     pub = node.create_publisher(String, "ping", 10)
@@ -185,8 +192,11 @@ def bench_pingpong(rounds: int, kind: str = "single") -> dict:
     exe.add_node(node)
     rtts: list[float] = []
     try:
-        ready = spin_until(exe, lambda: pub.get_subscription_count() >= 1
-                           and node.count_publishers(ns + "/pong") >= 1, 60)
+        ready = spin_until(
+            exe,
+            lambda: pub.get_subscription_count() >= 1 and node.count_publishers(ns + "/pong") >= 1,
+            60,
+        )
         if not ready:
             raise RuntimeError("pong process did not come up:\n" + child.output()[-2000:])
         for i in range(rounds + 20):
@@ -219,16 +229,17 @@ class Probe:
         self.exe = rc.make_executor()  # the EventsExecutor: its own overhead hardly counts
         self.exe.add_node(self.node)
         self.num_agents = num_agents
-        self.instr = self.node.create_publisher(String, rc.INSTRUCTION_TOPIC,
-                                                rc.instruction_qos())
+        self.instr = self.node.create_publisher(String, rc.INSTRUCTION_TOPIC, rc.instruction_qos())
         self.status: dict | None = None
         self.steps_total = 0
         self._last: tuple[int, int] | None = None  # (episode, step) of the last status seen
-        self.node.create_subscription(String, rc.STATUS_TOPIC, self._on_status,
-                                      rc.status_sub_qos(), raw=True)
+        self.node.create_subscription(
+            String, rc.STATUS_TOPIC, self._on_status, rc.status_sub_qos(), raw=True
+        )
         self.gates: dict[str, float] = {}
-        self.node.create_subscription(Float32MultiArray, rc.GATING_TOPIC, self._on_gate,
-                                      rc.gating_qos())
+        self.node.create_subscription(
+            Float32MultiArray, rc.GATING_TOPIC, self._on_gate, rc.gating_qos()
+        )
         self.obs_seen: dict[tuple[int, bytes], float] = {}
         self.latencies: list[float] = []
         self._subs: list = []
@@ -261,12 +272,24 @@ class Probe:
 
         rc = self.rc
         for i in agents:
-            self._subs.append(self.node.create_subscription(
-                UInt8MultiArray, rc.observation_topic(i), lambda m, i=i: self._on_obs(i, m),
-                rc.observation_qos(), raw=True))
-            self._subs.append(self.node.create_subscription(
-                String, rc.action_topic(i), lambda m, i=i: self._on_action(i, m),
-                rc.action_qos(), raw=True))
+            self._subs.append(
+                self.node.create_subscription(
+                    UInt8MultiArray,
+                    rc.observation_topic(i),
+                    lambda m, i=i: self._on_obs(i, m),
+                    rc.observation_qos(),
+                    raw=True,
+                )
+            )
+            self._subs.append(
+                self.node.create_subscription(
+                    String,
+                    rc.action_topic(i),
+                    lambda m, i=i: self._on_action(i, m),
+                    rc.action_qos(),
+                    raw=True,
+                )
+            )
 
     def unwatch(self) -> None:
         for sub in self._subs:
@@ -309,30 +332,51 @@ def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) ->
     ns = f"/bench_{n}_{uuid.uuid4().hex[:6]}"
     world = FLEETS[n]
     out: dict = {"world": dict(world), "load_before": load()}
-    sim = node_proc("findshape_sim.sim_node", ns, {
-        **world, "step_mode": "lockstep", "render": False, "action_timeout": 5.0,
-        "status_hz": 1.0, "log_period": 5.0}, "sim")
+    sim = node_proc(
+        "findshape_sim.sim_node",
+        ns,
+        {
+            **world,
+            "step_mode": "lockstep",
+            "render": False,
+            "action_timeout": 5.0,
+            "status_hz": 1.0,
+            "log_period": 5.0,
+        },
+        "sim",
+    )
     lang = node_proc("findshape_language.language_node", ns, {"log_period": 5.0}, "language")
-    pol = node_proc("findshape_policy.policy_node", ns,
-                    {"checkpoint": checkpoint, "num_agents": n, "log_period": 5.0}, "policy")
+    pol = node_proc(
+        "findshape_policy.policy_node",
+        ns,
+        {"checkpoint": checkpoint, "num_agents": n, "log_period": 5.0},
+        "policy",
+    )
     procs = [sim, lang, pol]
     probe = Probe(ns, n)
     try:
+
         def up() -> bool:
             for p in procs:
                 if not p.alive():
                     raise RuntimeError(f"{p.name} exited:\n{p.output()[-3000:]}")
-            return ("policy ready" in pol.output() and "language ready" in lang.output()
-                    and probe.instr.get_subscription_count() >= 1 and probe.status is not None)
+            return (
+                "policy ready" in pol.output()
+                and "language ready" in lang.output()
+                and probe.instr.get_subscription_count() >= 1
+                and probe.status is not None
+            )
 
         if not spin_until(probe.exe, up, 120):
-            raise RuntimeError("the suite did not come up:\n" + "\n".join(
-                p.output()[-1500:] for p in procs))
+            raise RuntimeError(
+                "the suite did not come up:\n" + "\n".join(p.output()[-1500:] for p in procs)
+            )
         texts = instructions(k_instructions + 1, salt=n)
         probe.instr.publish(String(data=texts[0]))
         if not spin_until(probe.exe, lambda: probe.steps_total > 20, 60):
-            raise RuntimeError("no lockstep steps:\n" + "\n".join(
-                p.output()[-1500:] for p in procs))
+            raise RuntimeError(
+                "no lockstep steps:\n" + "\n".join(p.output()[-1500:] for p in procs)
+            )
         probe.spin_for(1.0)  # warm-up
 
         # lockstep throughput, probe on status only
@@ -349,9 +393,12 @@ def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) ->
         probe.spin_for(seconds)
         probe.unwatch()
         lat = probe.latencies
-        out.update(obs_to_action_ms_median=percentile(lat, 50),
-                   obs_to_action_ms_p99=percentile(lat, 99), obs_to_action_samples=len(lat),
-                   latency_agents_probed=agents)
+        out.update(
+            obs_to_action_ms_median=percentile(lat, 50),
+            obs_to_action_ms_p99=percentile(lat, 99),
+            obs_to_action_samples=len(lat),
+            latency_agents_probed=agents,
+        )
 
         # instruction -> gate (new instructions: the encoder runs; then a cached one)
         def gate_latency(text: str) -> float | None:
@@ -367,9 +414,11 @@ def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) ->
 
         fresh = [ms for t in texts[1:] if (ms := gate_latency(t)) is not None]
         cached = [ms for t in texts[1:] if (ms := gate_latency(t)) is not None]
-        out.update(instruction_to_gate_ms_median=percentile(fresh, 50),
-                   instruction_to_gate_cached_ms_median=percentile(cached, 50),
-                   instruction_to_gate_samples=len(fresh))
+        out.update(
+            instruction_to_gate_ms_median=percentile(fresh, 50),
+            instruction_to_gate_cached_ms_median=percentile(cached, 50),
+            instruction_to_gate_samples=len(fresh),
+        )
         out["load_after"] = load()
         out["errors"] = [p.name for p in procs if not p.alive()]
     finally:
@@ -398,20 +447,26 @@ def check_bars(results: dict) -> list[str]:
             if value is None:
                 continue
             ok = value <= bar if op == "<=" else value >= bar
-            lines.append(f"{'PASS' if ok else 'FAIL'} {fleet}.{key} = {value:.2f} "
-                         f"(bar {op} {bar:g})")
+            lines.append(
+                f"{'PASS' if ok else 'FAIL'} {fleet}.{key} = {value:.2f} (bar {op} {bar:g})"
+            )
     return lines
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--json", type=Path, help="write the results here")
     p.add_argument("--seconds", type=float, default=5.0, help="length of each timed part")
     p.add_argument("--checkpoint", help="policy checkpoint (default: shipped, else untrained)")
     p.add_argument("--fleets", default="3,30", help="fleet sizes to run, from: 3, 30")
-    p.add_argument("--instructions", type=int, default=10,
-                   help="new instructions timed for instruction -> gate")
+    p.add_argument(
+        "--instructions",
+        type=int,
+        default=10,
+        help="new instructions timed for instruction -> gate",
+    )
     p.add_argument("--pingpong-rounds", type=int, default=300)
     p.add_argument("--pong", metavar="NS", help=argparse.SUPPRESS)
     p.add_argument("--pong-executor", default="single", help=argparse.SUPPRESS)
@@ -425,9 +480,14 @@ def main(argv: list[str] | None = None) -> int:
 
     import rclpy
 
-    results: dict = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                                 "python": platform.python_version(),
-                                 "load_average": load()}}
+    results: dict = {
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "load_average": load(),
+        }
+    }
     with tempfile.TemporaryDirectory() as tmp:
         if args.checkpoint:
             ckpt, kind = args.checkpoint, "given"
@@ -441,20 +501,29 @@ def main(argv: list[str] | None = None) -> int:
             results.update(
                 pingpong_ms_median=single["median"],
                 pingpong_one_way_ms_median=single["median"] / 2,
-                pingpong_ms_p99=single["p99"], pingpong_rounds=single["rounds"],
-                pingpong_events_ms_median=events["median"], pingpong_events_ms_p99=events["p99"])
-            print(f"pingpong: median round trip {single['median']:.3f} ms (one way "
-                  f"{single['median'] / 2:.3f} ms) SingleThreadedExecutor; "
-                  f"{events['median']:.3f} ms EventsExecutor", flush=True)
+                pingpong_ms_p99=single["p99"],
+                pingpong_rounds=single["rounds"],
+                pingpong_events_ms_median=events["median"],
+                pingpong_events_ms_p99=events["p99"],
+            )
+            print(
+                f"pingpong: median round trip {single['median']:.3f} ms (one way "
+                f"{single['median'] / 2:.3f} ms) SingleThreadedExecutor; "
+                f"{events['median']:.3f} ms EventsExecutor",
+                flush=True,
+            )
             for n in fleets:
                 r = bench_fleet(n, ckpt, args.seconds, args.instructions)
                 results[f"agents_{n}"] = r
-                print(f"agents_{n}: obs->action median {r['obs_to_action_ms_median']:.2f} ms, "
-                      f"p99 {r['obs_to_action_ms_p99']:.2f} ms; lockstep "
-                      f"{r['lockstep_steps_per_s']:.1f} steps/s; instruction->gate "
-                      f"{r['instruction_to_gate_ms_median']:.1f} ms (cached "
-                      f"{r['instruction_to_gate_cached_ms_median']:.1f} ms); load "
-                      f"{r['load_before']} -> {r['load_after']}", flush=True)
+                print(
+                    f"agents_{n}: obs->action median {r['obs_to_action_ms_median']:.2f} ms, "
+                    f"p99 {r['obs_to_action_ms_p99']:.2f} ms; lockstep "
+                    f"{r['lockstep_steps_per_s']:.1f} steps/s; instruction->gate "
+                    f"{r['instruction_to_gate_ms_median']:.1f} ms (cached "
+                    f"{r['instruction_to_gate_cached_ms_median']:.1f} ms); load "
+                    f"{r['load_before']} -> {r['load_after']}",
+                    flush=True,
+                )
         finally:
             rclpy.try_shutdown()
     results["machine"]["load_average_after"] = load()

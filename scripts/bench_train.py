@@ -23,8 +23,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--updates", type=int, default=6)
     p.add_argument("--num_worlds", type=int, default=64)
     p.add_argument("--algo", default="ppo", choices=("ppo", "a2c"))
-    p.add_argument("--variants", nargs="+",
-                   default=["gated_attention", "paper", "concat", "blind"])
+    p.add_argument("--variants", nargs="+", default=["gated_attention", "paper", "concat", "blind"])
     p.add_argument("--encoder", default="default")
     p.add_argument("--json", default=None)
     args, train_flags = p.parse_known_args(argv)  # anything else is a training flag
@@ -38,13 +37,29 @@ def main(argv: list[str] | None = None) -> int:
 
     results = {}
     for variant in args.variants:
-        cfg = parse_train_args(["--variant", variant, "--num_worlds", str(args.num_worlds),
-                                "--algo", args.algo, "--encoder", args.encoder,
-                                "--curriculum", "none", "--progress", "false",
-                                "--out", "/tmp/bench_train", *train_flags])
+        cfg = parse_train_args(
+            [
+                "--variant",
+                variant,
+                "--num_worlds",
+                str(args.num_worlds),
+                "--algo",
+                args.algo,
+                "--encoder",
+                args.encoder,
+                "--curriculum",
+                "none",
+                "--progress",
+                "false",
+                "--out",
+                "/tmp/bench_train",
+                *train_flags,
+            ]
+        )
         tr = Trainer(cfg)
-        world = BatchedWorld(cfg.num_worlds, cfg.world_config(), tr.instructions.tasks, seed=0,
-                             parallel=False)
+        world = BatchedWorld(
+            cfg.num_worlds, cfg.world_config(), tr.instructions.tasks, seed=0, parallel=False
+        )
         obs = world.reset()
         coverage = Coverage(world)
         coverage.start(obs, world)
@@ -68,20 +83,30 @@ def main(argv: list[str] | None = None) -> int:
             "parameters": sum(x.numel() for x in tr.model.parameters()),
             "peak_rss_mb": peak_rss_mb(),
         }
-        print(f"{variant:16s} {results[variant]['agent_frames_per_s']:8.0f} agent-frames/s  "
-              f"(collect {100 * results[variant]['collect_share']:.0f}%, "
-              f"{results[variant]['parameters']:,} parameters, "
-              f"peak RSS {results[variant]['peak_rss_mb']:.0f} MB)", flush=True)
+        print(
+            f"{variant:16s} {results[variant]['agent_frames_per_s']:8.0f} agent-frames/s  "
+            f"(collect {100 * results[variant]['collect_share']:.0f}%, "
+            f"{results[variant]['parameters']:,} parameters, "
+            f"peak RSS {results[variant]['peak_rss_mb']:.0f} MB)",
+            flush=True,
+        )
     base = results.get("gated_attention", {}).get("agent_frames_per_s")
     if base:
         for r in results.values():
             r["ratio_vs_gated_attention"] = r["agent_frames_per_s"] / base
-        print("ratios vs gated_attention: " + ", ".join(
-            f"{v} {r['ratio_vs_gated_attention']:.2f}x" for v, r in results.items()))
-    doc = {"algo": args.algo, "num_worlds": args.num_worlds, "updates": args.updates,
-           "train_flags": train_flags, "load_average": os.getloadavg(),
-           "torch_threads": torch.get_num_threads(),
-           "variants": results}
+        print(
+            "ratios vs gated_attention: "
+            + ", ".join(f"{v} {r['ratio_vs_gated_attention']:.2f}x" for v, r in results.items())
+        )
+    doc = {
+        "algo": args.algo,
+        "num_worlds": args.num_worlds,
+        "updates": args.updates,
+        "train_flags": train_flags,
+        "load_average": os.getloadavg(),
+        "torch_threads": torch.get_num_threads(),
+        "variants": results,
+    }
     if args.json:
         with open(args.json, "w") as f:
             json.dump(doc, f, indent=2)

@@ -32,7 +32,7 @@ def load_fleet():
 
 
 def pick_checkpoint(num_agents: int) -> str:
-    """"default" when the shipped checkpoint loads; else an untrained one, with a notice."""
+    """ "default" when the shipped checkpoint loads; else an untrained one, with a notice."""
     try:
         from findshape_policy.checkpoint import load_checkpoint
 
@@ -40,9 +40,12 @@ def pick_checkpoint(num_agents: int) -> str:
         return "default"
     except Exception as e:  # missing, or not loadable: say why, then carry on untrained
         reason = str(e).splitlines()[0][:200] if str(e) else type(e).__name__
-    print("NOTICE: no usable trained checkpoint ships with findshape_policy yet "
-          f"({reason}).\nNOTICE: running with an UNTRAINED policy: the agents will wander "
-          "and rarely succeed. Train one with `make train`.", flush=True)
+    print(
+        "NOTICE: no usable trained checkpoint ships with findshape_policy yet "
+        f"({reason}).\nNOTICE: running with an UNTRAINED policy: the agents will wander "
+        "and rarely succeed. Train one with `make train`.",
+        flush=True,
+    )
     from findshape_policy.untrained import make_untrained_checkpoint
 
     path = OUT / "untrained"
@@ -52,13 +55,18 @@ def pick_checkpoint(num_agents: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--instruction", default=DEFAULT_INSTRUCTION)
     parser.add_argument("--episodes", type=int, default=2)
     parser.add_argument("--num-agents", type=int, default=3)
-    parser.add_argument("--step-hz", type=float, default=15.0,
-                        help="steps per second, slow enough to watch the progress line")
+    parser.add_argument(
+        "--step-hz",
+        type=float,
+        default=15.0,
+        help="steps per second, slow enough to watch the progress line",
+    )
     args, rest = parser.parse_known_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     bag = OUT / "bag"
@@ -66,10 +74,23 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(bag)  # the previous demo's bag; a bag is always a new folder
     checkpoint = pick_checkpoint(args.num_agents)
     fleet_args = [
-        "--instruction", args.instruction, "--episodes", str(args.episodes),
-        "--num-agents", str(args.num_agents), "--checkpoint", checkpoint,
-        "--step-hz", str(args.step_hz), "--record", str(bag), "--gif", str(OUT / "demo.gif"),
-        "--timeout", "900", *rest,
+        "--instruction",
+        args.instruction,
+        "--episodes",
+        str(args.episodes),
+        "--num-agents",
+        str(args.num_agents),
+        "--checkpoint",
+        checkpoint,
+        "--step-hz",
+        str(args.step_hz),
+        "--record",
+        str(bag),
+        "--gif",
+        str(OUT / "demo.gif"),
+        "--timeout",
+        "900",
+        *rest,
     ]
     shown = " ".join(repr(a) if " " in a else a for a in fleet_args)
     print(f"demo: python scripts/fleet.py {shown}", flush=True)

@@ -92,9 +92,11 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(f"--instructions {args.instructions!r}: {err}")
     skipped = len(instructions.refusals)
     if not instructions.entries:
-        return _fail(f"--instructions {args.instructions!r}: no entries with targets to play "
-                     f"({skipped} 'expect: refuse' entries; score those with "
-                     "scripts/evaluate_language.py)")
+        return _fail(
+            f"--instructions {args.instructions!r}: no entries with targets to play "
+            f"({skipped} 'expect: refuse' entries; score those with "
+            "scripts/evaluate_language.py)"
+        )
     try:
         actor = _make_actor(args)
     except RuntimeError as err:
@@ -124,8 +126,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"skipped {skipped} 'expect: refuse' entries (nothing to play)")
     refused = list(getattr(actor, "refused", []))
     if refused:
-        print(f"the reader refused {len(refused)} of {len(instructions.entries)} instructions "
-              f"with targets (their episodes count as failures): {refused[:5]}")
+        print(
+            f"the reader refused {len(refused)} of {len(instructions.entries)} instructions "
+            f"with targets (their episodes count as failures): {refused[:5]}"
+        )
     data = result.to_json()
     data["skipped_refusal_entries"] = skipped
     data["reader_refused"] = refused

@@ -49,55 +49,107 @@ OWN_NODES = {"fleet", "recorder"}
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--namespace", default="/fleet", help="ROS namespace of the suite")
-    p.add_argument("--checkpoint", default="default",
-                   help="policy checkpoint folder, or 'default' for the shipped one")
-    p.add_argument("--reader", default="",
-                   help="reader folder for the language node ('' = the shipped reader)")
+    p.add_argument(
+        "--checkpoint",
+        default="default",
+        help="policy checkpoint folder, or 'default' for the shipped one",
+    )
+    p.add_argument(
+        "--reader", default="", help="reader folder for the language node ('' = the shipped reader)"
+    )
     p.add_argument("--step-mode", choices=("lockstep", "rate"), default="lockstep")
-    p.add_argument("--step-hz", type=float, default=0.0,
-                   help="lockstep: at most this many steps/s (0: as fast as the policy); "
-                        "rate: steps/s (default 10)")
+    p.add_argument(
+        "--step-hz",
+        type=float,
+        default=0.0,
+        help="lockstep: at most this many steps/s (0: as fast as the policy); "
+        "rate: steps/s (default 10)",
+    )
     p.add_argument("--num-agents", type=int, default=3)
     p.add_argument("--size", type=int, default=20)
     p.add_argument("--max-steps", type=int, default=200)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--episodes", type=int, default=1, help="stop after N episodes (0: never)")
-    p.add_argument("--instruction", default=None,
-                   help="publish this instruction once the nodes are up (else wait for one)")
+    p.add_argument(
+        "--instruction",
+        default=None,
+        help="publish this instruction once the nodes are up (else wait for one)",
+    )
     p.add_argument("--record", default=None, metavar="DIR", help="record a bag to DIR (new)")
     p.add_argument("--gif", default=None, metavar="PATH", help="write a GIF of the run")
     p.add_argument("--gif-fps", type=float, default=8.0)
-    p.add_argument("--timeout", type=float, default=0.0,
-                   help="give up after this many seconds in all (0: never); exit 1")
-    p.add_argument("--startup-timeout", type=float, default=90.0,
-                   help="seconds to wait for the nodes to discover each other")
-    p.add_argument("--action-timeout", type=float, default=2.0,
-                   help="lockstep: seconds before missing actions count as 'still'")
-    p.add_argument("--nodes", default="sim,language,policy",
-                   help="which nodes to start (comma-separated); others may run elsewhere")
-    p.add_argument("--log-level", default="warn", choices=("debug", "info", "warn", "error"),
-                   help="log level of the nodes (their lines are shown prefixed)")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=0.0,
+        help="give up after this many seconds in all (0: never); exit 1",
+    )
+    p.add_argument(
+        "--startup-timeout",
+        type=float,
+        default=90.0,
+        help="seconds to wait for the nodes to discover each other",
+    )
+    p.add_argument(
+        "--action-timeout",
+        type=float,
+        default=2.0,
+        help="lockstep: seconds before missing actions count as 'still'",
+    )
+    p.add_argument(
+        "--nodes",
+        default="sim,language,policy",
+        help="which nodes to start (comma-separated); others may run elsewhere",
+    )
+    p.add_argument(
+        "--log-level",
+        default="warn",
+        choices=("debug", "info", "warn", "error"),
+        help="log level of the nodes (their lines are shown prefixed)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
-    p.add_argument("--node-arg", action="append", default=[], metavar="NODE:NAME:=VALUE",
-                   help="extra parameter for one node, e.g. sim:render_tile:=8 (repeatable)")
+    p.add_argument(
+        "--node-arg",
+        action="append",
+        default=[],
+        metavar="NODE:NAME:=VALUE",
+        help="extra parameter for one node, e.g. sim:render_tile:=8 (repeatable)",
+    )
     g = p.add_argument_group("who can reach the fleet (docs/ros.md, Security)")
-    g.add_argument("--network", action="store_true",
-                   help=f"discover and be discovered on the subnet ({DISCOVERY}=SUBNET); "
-                        "anyone on that network and domain can then command the fleet. "
-                        "Default: this machine only (LOCALHOST), unless the environment "
-                        f"sets {DISCOVERY}")
-    g.add_argument("--domain-id", type=int, default=None, metavar="N",
-                   help="ROS_DOMAIN_ID for fleet.py and the nodes (0..232; default: the "
-                        "environment's, else 0)")
-    g.add_argument("--accept-actions-from", default="policy", metavar="NODES",
-                   help="the sim takes agents' actions only from these nodes (default: the "
-                        "policy node); 'any' also takes hand-typed ones")
-    g.add_argument("--secure", default=None, metavar="KEYSTORE",
-                   help="run with SROS2 DDS-Security (Enforce), each process in its enclave "
-                        "/findshape/<node> of KEYSTORE; exit 3 if the middleware has none")
+    g.add_argument(
+        "--network",
+        action="store_true",
+        help=f"discover and be discovered on the subnet ({DISCOVERY}=SUBNET); "
+        "anyone on that network and domain can then command the fleet. "
+        "Default: this machine only (LOCALHOST), unless the environment "
+        f"sets {DISCOVERY}",
+    )
+    g.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        metavar="N",
+        help="ROS_DOMAIN_ID for fleet.py and the nodes (0..232; default: the "
+        "environment's, else 0)",
+    )
+    g.add_argument(
+        "--accept-actions-from",
+        default="policy",
+        metavar="NODES",
+        help="the sim takes agents' actions only from these nodes (default: the "
+        "policy node); 'any' also takes hand-typed ones",
+    )
+    g.add_argument(
+        "--secure",
+        default=None,
+        metavar="KEYSTORE",
+        help="run with SROS2 DDS-Security (Enforce), each process in its enclave "
+        "/findshape/<node> of KEYSTORE; exit 3 if the middleware has none",
+    )
     return p
 
 
@@ -106,8 +158,9 @@ def _float(x: float) -> str:
 
 
 # --------------------------------------------------------------------------- environment
-def ros_environment(args: argparse.Namespace,
-                    environ: dict[str, str]) -> tuple[dict[str, str | None], str]:
+def ros_environment(
+    args: argparse.Namespace, environ: dict[str, str]
+) -> tuple[dict[str, str | None], str]:
     """The ROS variables fleet.py sets for itself and its nodes (None: remove), and the one
     line that says who can reach the fleet. ValueError on a value rcl would refuse."""
     from findshape_sim.dds_security import LOOPBACK_PROFILE, PROFILE_VARIABLES, uses_fast_dds
@@ -134,35 +187,48 @@ def ros_environment(args: argparse.Namespace,
     domain = env.get("ROS_DOMAIN_ID") or environ.get("ROS_DOMAIN_ID") or "0"
     peers = environ.get("ROS_STATIC_PEERS", "").strip()
     transport = ""
-    if (rng == "LOCALHOST" and not peers and uses_fast_dds(environ)
-            and not any(environ.get(v) for v in PROFILE_VARIABLES)):
+    if (
+        rng == "LOCALHOST"
+        and not peers
+        and uses_fast_dds(environ)
+        and not any(environ.get(v) for v in PROFILE_VARIABLES)
+    ):
         # LOCALHOST alone leaves the sockets on every interface (a host naming this one in
         # ROS_STATIC_PEERS gets in); this profile binds them to 127.0.0.1 (and shared memory)
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(LOOPBACK_PROFILE)
         transport = ", Fast DDS on loopback only"
     if rng in ("LOCALHOST", "OFF"):
-        line = (f"network: this machine only ({DISCOVERY}={rng}{transport}, "
-                f"ROS_DOMAIN_ID={domain}{', ROS_STATIC_PEERS=' + peers if peers else ''}); "
-                "--network opens the fleet to the subnet")
+        line = (
+            f"network: this machine only ({DISCOVERY}={rng}{transport}, "
+            f"ROS_DOMAIN_ID={domain}{', ROS_STATIC_PEERS=' + peers if peers else ''}); "
+            "--network opens the fleet to the subnet"
+        )
     else:
-        line = (f"WARNING: network discovery ({DISCOVERY}={rng}, ROS_DOMAIN_ID={domain}): "
-                f"anyone on this network using domain {domain} can read and command the fleet")
+        line = (
+            f"WARNING: network discovery ({DISCOVERY}={rng}, ROS_DOMAIN_ID={domain}): "
+            f"anyone on this network using domain {domain} can read and command the fleet"
+        )
     return env, line
 
 
-def security_environment(args: argparse.Namespace,
-                         environ: dict[str, str]) -> dict[str, str | None] | None:
+def security_environment(
+    args: argparse.Namespace, environ: dict[str, str]
+) -> dict[str, str | None] | None:
     """SROS2 variables when security is asked for (--secure, or ROS_SECURITY_ENABLE=true in
     the environment), else None. Always Enforce: never fall back to running unsecured."""
     if not args.secure and environ.get("ROS_SECURITY_ENABLE", "").strip().lower() != "true":
         return None
     keystore = args.secure or environ.get("ROS_SECURITY_KEYSTORE", "").strip()
     if not keystore:
-        raise ValueError("ROS_SECURITY_ENABLE=true needs a keystore: --secure KEYSTORE or "
-                         "ROS_SECURITY_KEYSTORE")
-    return {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce",
-            "ROS_SECURITY_KEYSTORE": str(Path(keystore).resolve()),
-            "ROS_SECURITY_ENCLAVE_OVERRIDE": None}  # each process has its own enclave
+        raise ValueError(
+            "ROS_SECURITY_ENABLE=true needs a keystore: --secure KEYSTORE or ROS_SECURITY_KEYSTORE"
+        )
+    return {
+        "ROS_SECURITY_ENABLE": "true",
+        "ROS_SECURITY_STRATEGY": "Enforce",
+        "ROS_SECURITY_KEYSTORE": str(Path(keystore).resolve()),
+        "ROS_SECURITY_ENCLAVE_OVERRIDE": None,
+    }  # each process has its own enclave
 
 
 def apply_environment(updates: dict[str, str | None]) -> None:
@@ -180,11 +246,20 @@ def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
     py = sys.executable
     base = ["--ros-args", "-r", f"__ns:={args.namespace}", "--log-level", args.log_level]
     sim = [
-        "-p", f"num_agents:={args.num_agents}", "-p", f"size:={args.size}",
-        "-p", f"seed:={args.seed}", "-p", f"max_steps:={args.max_steps}",
-        "-p", f"step_mode:={args.step_mode}",
-        "-p", f"action_timeout:={_float(args.action_timeout)}",
-        "-p", f"accept_actions_from:={args.accept_actions_from}",
+        "-p",
+        f"num_agents:={args.num_agents}",
+        "-p",
+        f"size:={args.size}",
+        "-p",
+        f"seed:={args.seed}",
+        "-p",
+        f"max_steps:={args.max_steps}",
+        "-p",
+        f"step_mode:={args.step_mode}",
+        "-p",
+        f"action_timeout:={_float(args.action_timeout)}",
+        "-p",
+        f"accept_actions_from:={args.accept_actions_from}",
     ]
     if args.step_mode == "lockstep":
         sim += ["-p", f"max_step_hz:={_float(args.step_hz)}"]
@@ -198,11 +273,14 @@ def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
     for item in args.node_arg:
         name, _, param = item.partition(":")
         if name not in extra or ":=" not in param:
-            raise SystemExit(f"--node-arg {item!r}: expected NODE:NAME:=VALUE, NODE one of "
-                             f"{', '.join(MODULES)}")
+            raise SystemExit(
+                f"--node-arg {item!r}: expected NODE:NAME:=VALUE, NODE one of {', '.join(MODULES)}"
+            )
         extra[name] += ["-p", param]
-    return {name: [py, "-m", MODULES[name], *base, "--enclave", enclave(name), *extra[name]]
-            for name in MODULES}
+    return {
+        name: [py, "-m", MODULES[name], *base, "--enclave", enclave(name), *extra[name]]
+        for name in MODULES
+    }
 
 
 # --------------------------------------------------------------------------- processes
@@ -220,8 +298,14 @@ class Child:
         self.tail: deque[str] = deque(maxlen=40)
         env = dict(environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
         self.proc = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            env=env, start_new_session=True, preexec_fn=_die_with_parent, text=True,
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+            preexec_fn=_die_with_parent,
+            text=True,
             errors="replace",
         )
         self.thread = threading.Thread(target=self._pump, daemon=True)
@@ -286,18 +370,28 @@ class FleetRun:
         names = [n.strip() for n in args.nodes.split(",") if n.strip()]
         unknown = [n for n in names if n not in MODULES]
         if unknown:
-            print(f"error: --nodes: unknown {unknown}; accepted {', '.join(MODULES)}",
-                  file=sys.stderr)
+            print(
+                f"error: --nodes: unknown {unknown}; accepted {', '.join(MODULES)}", file=sys.stderr
+            )
             return 2
-        missing = [n for n in names if importlib.util.find_spec(MODULES[n].rsplit(".", 1)[0])
-                   is None or importlib.util.find_spec(MODULES[n]) is None]
+        missing = [
+            n
+            for n in names
+            if importlib.util.find_spec(MODULES[n].rsplit(".", 1)[0]) is None
+            or importlib.util.find_spec(MODULES[n]) is None
+        ]
         if missing:
-            print(f"error: node module(s) not installed: "
-                  f"{', '.join(MODULES[n] for n in missing)} (run `make setup`)", file=sys.stderr)
+            print(
+                f"error: node module(s) not installed: "
+                f"{', '.join(MODULES[n] for n in missing)} (run `make setup`)",
+                file=sys.stderr,
+            )
             return 2
         if args.record and Path(args.record).exists():
-            print(f"error: --record {args.record} exists already; a bag is always a new folder",
-                  file=sys.stderr)
+            print(
+                f"error: --record {args.record} exists already; a bag is always a new folder",
+                file=sys.stderr,
+            )
             return 2
         from findshape_sim.action_sources import parse_allowed
         from findshape_sim.dds_security import enclave, middleware_security, missing_enclaves
@@ -315,18 +409,28 @@ class FleetRun:
             apply_environment(secure)
             ok, detail = middleware_security()
             if ok is False:
-                print(f"error: DDS-Security was asked for, but {detail}; not starting "
-                      "unsecured (docs/ros.md, Security)", file=sys.stderr, flush=True)
+                print(
+                    f"error: DDS-Security was asked for, but {detail}; not starting "
+                    "unsecured (docs/ros.md, Security)",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 return EXIT_NO_SECURITY
             keystore = secure["ROS_SECURITY_KEYSTORE"]
             missing = missing_enclaves(keystore, [*names, "fleet"])
             if missing:
-                print(f"error: keystore {keystore} lacks enclave(s) {', '.join(missing)}; "
-                      "create them with `ros2 security create_enclave "
-                      f"{keystore} <enclave>`", file=sys.stderr)
+                print(
+                    f"error: keystore {keystore} lacks enclave(s) {', '.join(missing)}; "
+                    "create them with `ros2 security create_enclave "
+                    f"{keystore} <enclave>`",
+                    file=sys.stderr,
+                )
                 return 2
-            print(f"security: DDS-Security enforced, keystore {keystore}, enclaves "
-                  f"{', '.join(enclave(n) for n in [*names, 'fleet'])}", flush=True)
+            print(
+                f"security: DDS-Security enforced, keystore {keystore}, enclaves "
+                f"{', '.join(enclave(n) for n in [*names, 'fleet'])}",
+                flush=True,
+            )
         signal.signal(signal.SIGINT, self._on_signal)
         signal.signal(signal.SIGTERM, self._on_signal)
 
@@ -341,10 +445,13 @@ class FleetRun:
         from rclpy.impl.implementation_singleton import rclpy_implementation
 
         try:  # ours handle signals
-            rclpy.init(args=["fleet", "--ros-args", "--enclave", enclave("fleet")],
-                       signal_handler_options=SignalHandlerOptions.NO)
-            self.client = FleetClient(args.num_agents, node_name="fleet",
-                                      namespace=args.namespace, history=50)
+            rclpy.init(
+                args=["fleet", "--ros-args", "--enclave", enclave("fleet")],
+                signal_handler_options=SignalHandlerOptions.NO,
+            )
+            self.client = FleetClient(
+                args.num_agents, node_name="fleet", namespace=args.namespace, history=50
+            )
         except rclpy_implementation.RCLError as e:  # e.g. security the middleware lacks
             print(f"error: cannot start a ROS node: {str(e).splitlines()[0]}", file=sys.stderr)
             rclpy.try_shutdown()
@@ -357,21 +464,23 @@ class FleetRun:
             from findshape_sim.bag import BagRecorder, suite_topic_types
 
             Path(args.record).parent.mkdir(parents=True, exist_ok=True)
-            self.recorder = BagRecorder(args.record, suite_topic_types(args.num_agents),
-                                        namespace=args.namespace)
+            self.recorder = BagRecorder(
+                args.record, suite_topic_types(args.num_agents), namespace=args.namespace
+            )
             self.recorder.get_logger().set_level(LoggingSeverity.WARN)  # we say it ourselves
             self.executor.add_node(self.recorder)
         from std_msgs.msg import String
 
         # did the language node read what we sent? (else it is sent again, see _loop)
-        for topic, qos in ((rc.READING_TOPIC, rc.reading_qos()),
-                           (rc.REFUSED_TOPIC, rc.refused_qos())):
+        for topic, qos in (
+            (rc.READING_TOPIC, rc.reading_qos()),
+            (rc.REFUSED_TOPIC, rc.refused_qos()),
+        ):
             self.client.create_subscription(String, topic, self._on_reading, qos)
         if args.gif:
             from sensor_msgs.msg import Image
 
-            self.client.create_subscription(Image, rc.RENDER_TOPIC, self._on_frame,
-                                            rc.render_qos())
+            self.client.create_subscription(Image, rc.RENDER_TOPIC, self._on_frame, rc.render_qos())
         self.started = time.monotonic()
         try:
             commands = node_commands(args)
@@ -381,9 +490,12 @@ class FleetRun:
             if args.instruction:
                 self._send(args.instruction)
             else:
-                print(f"waiting for an instruction on {args.namespace}/instruction, e.g. "
-                      f"python -m findshape_sim.tools.instruct --namespace {args.namespace} "
-                      "\"collect the red boxes\"", flush=True)
+                print(
+                    f"waiting for an instruction on {args.namespace}/instruction, e.g. "
+                    f"python -m findshape_sim.tools.instruct --namespace {args.namespace} "
+                    '"collect the red boxes"',
+                    flush=True,
+                )
             self._loop()
         except Stop:
             pass
@@ -421,8 +533,11 @@ class FleetRun:
 
         def endpoints(kind: str, topic: str) -> int:
             fq = node.resolve_topic_name(topic)
-            infos = (node.get_publishers_info_by_topic(fq) if kind == "pub"
-                     else node.get_subscriptions_info_by_topic(fq))
+            infos = (
+                node.get_publishers_info_by_topic(fq)
+                if kind == "pub"
+                else node.get_subscriptions_info_by_topic(fq)
+            )
             return sum(1 for i in infos if i.node_name not in OWN_NODES)
 
         def ready() -> list[str]:
@@ -434,8 +549,10 @@ class FleetRun:
                 waiting.append("instruction subscribers")
             if "policy" in names:
                 for i in range(args.num_agents):
-                    if (endpoints("pub", rc.action_topic(i)) < 1
-                            or endpoints("sub", rc.observation_topic(i)) < 1):
+                    if (
+                        endpoints("pub", rc.action_topic(i)) < 1
+                        or endpoints("sub", rc.observation_topic(i)) < 1
+                    ):
                         waiting.append("policy")
                         break
             if "language" in names and endpoints("pub", rc.GATING_TOPIC) < 1:
@@ -459,8 +576,11 @@ class FleetRun:
                 break
             now = time.monotonic()
             if now - t0 > args.startup_timeout:
-                print(f"error: after {args.startup_timeout:g} s still waiting for: "
-                      f"{', '.join(waiting)}", file=sys.stderr)
+                print(
+                    f"error: after {args.startup_timeout:g} s still waiting for: "
+                    f"{', '.join(waiting)}",
+                    file=sys.stderr,
+                )
                 self.exit_code = 1
                 raise Stop
             if now - last_print > 10:
@@ -476,8 +596,7 @@ class FleetRun:
         self.sent_at = time.monotonic()
         self.sent_run = self.run_id
         self.heard = False
-        print(f"instruction{' sent again (' + again + ')' if again else ''}: {text!r}",
-              flush=True)
+        print(f"instruction{' sent again (' + again + ')' if again else ''}: {text!r}", flush=True)
 
     def _on_reading(self, msg) -> None:
         """A reading or a refusal: the language node read an instruction. Ours, if it has
@@ -510,8 +629,10 @@ class FleetRun:
         refusal = status.get("refusal")
         if isinstance(refusal, dict) and refusal.get("id") != self.last_refusal:
             self.last_refusal = refusal.get("id")
-            print(f"refused {str(refusal.get('instruction'))[:80]!r}: {refusal.get('reason')}",
-                  flush=True)
+            print(
+                f"refused {str(refusal.get('instruction'))[:80]!r}: {refusal.get('reason')}",
+                flush=True,
+            )
         err = status.get("error")
         if err and err not in self.seen_errors and len(self.seen_errors) < 100:
             self.seen_errors.add(err)
@@ -520,7 +641,8 @@ class FleetRun:
         for ep in status.get("recent_episodes") or []:
             episode = int(ep["episode"])
             if episode <= self.printed.get(run, -1) or (
-                    self.args.episodes and self.episodes_seen >= self.args.episodes):
+                self.args.episodes and self.episodes_seen >= self.args.episodes
+            ):
                 continue
             self.printed[run] = episode
             self.printed.move_to_end(run)
@@ -529,9 +651,12 @@ class FleetRun:
             self.episodes_seen += 1
             self.episodes_won += bool(ep["success"])
             total = f"/{self.args.episodes}" if self.args.episodes else ""
-            print(f"\repisode {self.episodes_seen}{total}: {ep['instruction']!r}  "
-                  f"steps {ep['steps']}  collected {ep['collected']}  "
-                  f"success {'yes' if ep['success'] else 'no'}", flush=True)
+            print(
+                f"\repisode {self.episodes_seen}{total}: {ep['instruction']!r}  "
+                f"steps {ep['steps']}  collected {ep['collected']}  "
+                f"success {'yes' if ep['success'] else 'no'}",
+                flush=True,
+            )
 
     def _loop(self) -> None:
         args = self.args
@@ -544,8 +669,7 @@ class FleetRun:
                 return
             status = self.client.status or {}
             now = time.monotonic()
-            if (args.instruction and status.get("state") == "waiting"
-                    and now - self.sent_at > 3.0):
+            if args.instruction and status.get("state") == "waiting" and now - self.sent_at > 3.0:
                 # Only when it was lost (no reading came back: a language node not quite
                 # matched yet) or the sim restarted without the latched reading. A sim that
                 # is still busy starting the episode has it already: sending it again only
@@ -556,14 +680,18 @@ class FleetRun:
                     self._send(args.instruction, "no reading came back")
                 elif status.get("run_id") != self.sent_run:
                     self._send(args.instruction, "the sim restarted")
-            if not args.quiet and status.get("state") == "running" and (
-                    now - last_progress > (0.5 if tty else 10.0)):
+            if (
+                not args.quiet
+                and status.get("state") == "running"
+                and (now - last_progress > (0.5 if tty else 10.0))
+            ):
                 last_progress = now
-                line = (f"  episode {self.episodes_seen + 1}: step {status['step']}/"
-                        f"{status['max_steps']}  collected {status['collected']}  "
-                        f"left {status['targets_left']}")
-                print(("\r" + line + "   ") if tty else line, end="" if tty else "\n",
-                      flush=True)
+                line = (
+                    f"  episode {self.episodes_seen + 1}: step {status['step']}/"
+                    f"{status['max_steps']}  collected {status['collected']}  "
+                    f"left {status['targets_left']}"
+                )
+                print(("\r" + line + "   ") if tty else line, end="" if tty else "\n", flush=True)
 
     # ------------------------------------------------------------------ ending
     def _shutdown(self) -> None:
@@ -577,8 +705,9 @@ class FleetRun:
                 time.sleep(0.05)
         for child in self.children.values():
             if child.alive():
-                print(f"warning: the {child.name} node did not stop in 10 s; killed",
-                      file=sys.stderr)
+                print(
+                    f"warning: the {child.name} node did not stop in 10 s; killed", file=sys.stderr
+                )
                 child.kill()
                 child.proc.wait()
             child.thread.join(timeout=1.0)
@@ -586,8 +715,10 @@ class FleetRun:
         if self.recorder is not None:
             self.recorder.close()
             total = sum(self.recorder.counts.values())
-            print(f"bag: {self.args.record} ({total} messages on "
-                  f"{len(self.recorder.counts)} topics)", flush=True)
+            print(
+                f"bag: {self.args.record} ({total} messages on {len(self.recorder.counts)} topics)",
+                flush=True,
+            )
         if self.args.gif:
             if self.frames:
                 from findshape_sim.render import write_gif

@@ -29,8 +29,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rows = {int(r["update"]): r for r in csv.DictReader((run / "progress.csv").open())}
     except (OSError, KeyError, ValueError) as exc:
-        print(f"pick_checkpoint.py: error: cannot read {run / 'progress.csv'}: {exc}",
-              file=sys.stderr)
+        print(
+            f"pick_checkpoint.py: error: cannot read {run / 'progress.csv'}: {exc}", file=sys.stderr
+        )
         return 2
     last_stage = max(int(r["stage"]) for r in rows.values())
     candidates = [*sorted(run.glob("snapshots/update_*")), run / "checkpoint"]
@@ -46,12 +47,16 @@ def main(argv: list[str] | None = None) -> int:
         score = float(row["charts/success_rate"]) * float(row["charts/precision"])
         scored.append((score, update, folder, row))
     if not scored:
-        print(f"pick_checkpoint.py: error: no checkpoint of {run} from its last stage",
-              file=sys.stderr)
+        print(
+            f"pick_checkpoint.py: error: no checkpoint of {run} from its last stage",
+            file=sys.stderr,
+        )
         return 2
     for score, update, folder, row in sorted(scored, key=lambda s: s[1]):
-        print(f"update {update:6d}  success {float(row['charts/success_rate']):.3f}  "
-              f"precision {float(row['charts/precision']):.3f}  score {score:.3f}  {folder}")
+        print(
+            f"update {update:6d}  success {float(row['charts/success_rate']):.3f}  "
+            f"precision {float(row['charts/precision']):.3f}  score {score:.3f}  {folder}"
+        )
     score, update, folder, row = max(scored, key=lambda s: (s[0], s[1]))
     print(f"chosen: {folder} (update {update}, score {score:.3f})")
     if args.copy:

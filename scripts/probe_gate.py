@@ -34,8 +34,12 @@ def read_table(table) -> str:
     from findshape_policy.model import TABLE_COLORS, TABLE_SHAPES
     from findshape_sim.constants import COLOR_NAMES, OBJECT_NAMES
 
-    on = [f"{COLOR_NAMES[TABLE_COLORS[c]]} {OBJECT_NAMES[TABLE_SHAPES[s]]}"
-          for s in range(table.shape[0]) for c in range(table.shape[1]) if table[s, c] > 0.5]
+    on = [
+        f"{COLOR_NAMES[TABLE_COLORS[c]]} {OBJECT_NAMES[TABLE_SHAPES[s]]}"
+        for s in range(table.shape[0])
+        for c in range(table.shape[1])
+        if table[s, c] > 0.5
+    ]
     return ", ".join(on) or "nothing"
 
 
@@ -76,8 +80,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"probe_gate.py: error: {exc}", file=sys.stderr)
         return 2
     if bundle is not None and not bundle.config.uses_table:
-        print("probe_gate.py: error: --policy needs a checkpoint with the table gate "
-              f"(this one: {bundle.config.variant}, {bundle.config.gate_stage})", file=sys.stderr)
+        print(
+            "probe_gate.py: error: --policy needs a checkpoint with the table gate "
+            f"(this one: {bundle.config.variant}, {bundle.config.gate_stage})",
+            file=sys.stderr,
+        )
         return 2
     if bundle is not None:
         ckpt = bundle.checkpoint
@@ -105,12 +112,17 @@ def main(argv: list[str] | None = None) -> int:
         name_gate(gating, encoder)
         loss = fit_gate(gating, *train, steps=args.steps, lr=args.lr)
         scores.append(exact(gating, *test))
-        print(f"seed {seed}: loss {loss:.4f}  {args.train} exact {exact(gating, *train):.3f}  "
-              f"{args.test} exact {scores[-1]:.3f}", flush=True)
+        print(
+            f"seed {seed}: loss {loss:.4f}  {args.train} exact {exact(gating, *train):.3f}  "
+            f"{args.test} exact {scores[-1]:.3f}",
+            flush=True,
+        )
         if args.show:
             show_wrong(gating, *test, sets[args.test].entries)
-    print(f"{args.gating}: {args.test} exact, mean over {len(seeds)} seeds: "
-          f"{sum(scores) / len(scores):.3f}")
+    print(
+        f"{args.gating}: {args.test} exact, mean over {len(seeds)} seeds: "
+        f"{sum(scores) / len(scores):.3f}"
+    )
     return 0
 
 

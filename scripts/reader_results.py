@@ -24,8 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SEEN = {
     **{
         f"operator/{n}": "development: looked at while building the reader"
-        for n in ("dev", "natural", "synonyms", "lists", "typos", "negation", "relative",
-                  "refuse")
+        for n in ("dev", "natural", "synonyms", "lists", "typos", "negation", "relative", "refuse")
     },
     "operator_b/negation": "blind until scored once (80.4% exact, 12.5% misread); then seen",
     "operator_b/mixed": "blind until scored once (82.1% exact, 3.8% misread); then seen",

@@ -35,8 +35,14 @@ class NodeProcess:
 
     started: ClassVar[list[NodeProcess]] = []  # conftest kills what a test module left running
 
-    def __init__(self, module: str, namespace: str, params: dict | None = None,
-                 extra: list[str] | None = None, args: list[str] | None = None) -> None:
+    def __init__(
+        self,
+        module: str,
+        namespace: str,
+        params: dict | None = None,
+        extra: list[str] | None = None,
+        args: list[str] | None = None,
+    ) -> None:
         self.log = tempfile.NamedTemporaryFile("w+", suffix=".log", delete=False)  # noqa: SIM115
         cmd = [sys.executable, "-m", module, *(args or [])]
         if module.endswith("_node") or params or extra:
@@ -45,8 +51,13 @@ class NodeProcess:
                 cmd += ["-p", f"{key}:={_param(value)}"]
             cmd += extra or []
         self.cmd = cmd
-        self.proc = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT,
-                                     cwd=ROOT, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        self.proc = subprocess.Popen(
+            cmd,
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+            cwd=ROOT,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        )
         NodeProcess.started.append(self)
 
     def alive(self) -> bool:
@@ -98,18 +109,28 @@ class ScriptedPolicy(Node):
     """Answers each observation with ``choose(agent, stamp)`` (an action name, or None to
     stay silent), stamped with the observation it answers."""
 
-    def __init__(self, num_agents: int, namespace: str,
-                 choose: Callable[[int, rc.Stamp], str | None] | None = None,
-                 name: str = "test_policy") -> None:
+    def __init__(
+        self,
+        num_agents: int,
+        namespace: str,
+        choose: Callable[[int, rc.Stamp], str | None] | None = None,
+        name: str = "test_policy",
+    ) -> None:
         super().__init__(name, namespace=namespace)
         self.choose = choose or (lambda agent, stamp: "left")
         self.seen: list[tuple[int, rc.Stamp]] = []
         self.answered: dict[int, rc.Stamp] = {}
-        self.pubs = [self.create_publisher(String, rc.action_topic(i), rc.action_qos())
-                     for i in range(num_agents)]
+        self.pubs = [
+            self.create_publisher(String, rc.action_topic(i), rc.action_qos())
+            for i in range(num_agents)
+        ]
         for i in range(num_agents):
-            self.create_subscription(UInt8MultiArray, rc.observation_topic(i),
-                                     lambda m, i=i: self._on_obs(i, m), rc.observation_qos())
+            self.create_subscription(
+                UInt8MultiArray,
+                rc.observation_topic(i),
+                lambda m, i=i: self._on_obs(i, m),
+                rc.observation_qos(),
+            )
 
     def _on_obs(self, agent: int, msg: UInt8MultiArray) -> None:
         obs, stamp = rc.msg_to_obs(msg)

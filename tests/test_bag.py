@@ -39,8 +39,16 @@ def _ros():
 @pytest.fixture(scope="module")
 def sim():
     ns = fresh_namespace("bag")
-    proc = start_sim(ns, num_agents=AGENTS, max_steps=1000, action_timeout=60.0,
-                     republish_period=0.0, render=True, render_hz=20.0, render_tile=4)
+    proc = start_sim(
+        ns,
+        num_agents=AGENTS,
+        max_steps=1000,
+        action_timeout=60.0,
+        republish_period=0.0,
+        render=True,
+        render_hz=20.0,
+        render_tile=4,
+    )
     lang = start_language(ns)  # the reader of the instructions the tests send
     client = FleetClient(AGENTS, namespace=ns, node_name="client")
     assert spin_until([client], lambda: client.status is not None, 20), proc.output()
@@ -53,20 +61,26 @@ def sim():
 def _record_episode(sim, path: Path, instruction: str):
     """Start a recorder, run one instructed episode for STEPS steps, stop the policy."""
     ns, proc, client = sim
-    recorder = NodeProcess("findshape_sim.bag", ns,
-                           args=["record", str(path), "--namespace", ns, "--num-agents",
-                                 str(AGENTS)])
+    recorder = NodeProcess(
+        "findshape_sim.bag",
+        ns,
+        args=["record", str(path), "--namespace", ns, "--num-agents", str(AGENTS)],
+    )
     # the recorder logs each topic once its publisher is matched
     wanted = [rc.qualify(ns, rc.observation_topic(i)) for i in range(AGENTS)]
     wanted += [rc.qualify(ns, rc.STATUS_TOPIC), rc.qualify(ns, rc.RENDER_TOPIC)]
-    assert spin_until([client], lambda: all(f"recording {t} " in recorder.output()
-                                            for t in wanted), 20), recorder.output()
+    assert spin_until(
+        [client], lambda: all(f"recording {t} " in recorder.output() for t in wanted), 20
+    ), recorder.output()
     assert client.wait_for_subscribers(2, 90), recorder.output()  # language node + recorder
     spin_until([client], lambda: False, 0.2)
     policy = ScriptedPolicy(AGENTS, ns, lambda a, s: "left" if s.step < STEPS else None)
     client.send_instruction(instruction)
-    done = spin_until([client, policy], lambda: client.status["instruction"] == instruction
-                      and client.status["step"] == STEPS, 20)
+    done = spin_until(
+        [client, policy],
+        lambda: client.status["instruction"] == instruction and client.status["step"] == STEPS,
+        20,
+    )
     assert done, (client.status, proc.output()[-2000:])
     episode = client.status["episode"]
     spin_until([client, policy], lambda: False, 0.6)  # a few renders and heartbeats more
@@ -99,11 +113,14 @@ def test_bag_is_complete_after_signal(sim, tmp_path, sig):
         assert name in info and info[name]["type"] == msgtype, (name, sorted(info))
     # the publishers' offered QoS, as ros2 bag record stores it
     assert info[topic(rc.STATUS_TOPIC)]["offered_qos"] == [
-        {"reliability": "reliable", "durability": "transient_local"}]
+        {"reliability": "reliable", "durability": "transient_local"}
+    ]
     assert info[topic(rc.RENDER_TOPIC)]["offered_qos"] == [
-        {"reliability": "best_effort", "durability": "volatile"}]
+        {"reliability": "best_effort", "durability": "volatile"}
+    ]
     assert info[topic(rc.observation_topic(0))]["offered_qos"] == [
-        {"reliability": "reliable", "durability": "volatile"}]
+        {"reliability": "reliable", "durability": "volatile"}
+    ]
 
     # rosbags: every message deserializes; counts agree with the steps taken
     obs_stamps: dict[str, list] = {}
@@ -153,6 +170,10 @@ def test_sigkill_loses_only_the_tail_and_repair_rebuilds(sim, tmp_path):
     info = bag_info(fixed)
     obs = rc.qualify(sim[0], rc.observation_topic(0))
     assert counts[obs] == info[obs]["count"] >= STEPS
-    out = subprocess.run([sys.executable, "-m", "findshape_sim.bag", "info", str(fixed)],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "findshape_sim.bag", "info", str(fixed)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 0 and "version 9" in out.stdout, out.stderr

@@ -12,16 +12,31 @@ from pathlib import Path
 from findshape_policy.untrained import make_untrained_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
-FLEET_KEYS = {"obs_to_action_ms_median", "obs_to_action_ms_p99", "lockstep_steps_per_s",
-              "instruction_to_gate_ms_median"}
+FLEET_KEYS = {
+    "obs_to_action_ms_median",
+    "obs_to_action_ms_p99",
+    "lockstep_steps_per_s",
+    "instruction_to_gate_ms_median",
+}
 
 
 def test_bench_ros_smoke(tmp_path):
     ck = make_untrained_checkpoint(tmp_path / "ck")
     out = tmp_path / "bench.json"
-    cmd = [sys.executable, str(ROOT / "scripts" / "bench_ros.py"), "--json", str(out),
-           "--seconds", "0.7", "--instructions", "2", "--pingpong-rounds", "20",
-           "--checkpoint", str(ck)]
+    cmd = [
+        sys.executable,
+        str(ROOT / "scripts" / "bench_ros.py"),
+        "--json",
+        str(out),
+        "--seconds",
+        "0.7",
+        "--instructions",
+        "2",
+        "--pingpong-rounds",
+        "20",
+        "--checkpoint",
+        str(ck),
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=170, cwd=ROOT)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     results = json.loads(out.read_text())

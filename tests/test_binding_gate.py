@@ -87,8 +87,12 @@ def test_binding_gate_composes_pairs_by_its_documented_rules() -> None:
         for p in (gate.query.weight, gate.query.bias, gate.key.weight, gate.key.bias):
             p.zero_()
         gate.distance[gate.MAX_DISTANCE + 1] = 20.0
-    texts = ["collect the green ball and the red box", "collect the red ball and the green box",
-             "collect the blue object", "collect the box"]
+    texts = [
+        "collect the green ball and the red box",
+        "collect the red ball and the green box",
+        "collect the blue object",
+        "collect the box",
+    ]
     hidden, mask = enc.encode(texts)
     want = torch.zeros(4, 2, 4, dtype=torch.bool)
     want[0, 0, 2] = want[0, 1, 0] = want[1, 0, 0] = want[1, 1, 2] = True
@@ -119,8 +123,7 @@ def test_init_from_takes_the_policy_not_the_gate_and_names_a_size_mismatch(
     first = _trainer(tmp_path, "a", "--frames", "32")
     first.run()
     source = str(tmp_path / "a" / "checkpoint")
-    second = _trainer(tmp_path, "b", "--gating", "binding", "--init_from", source,
-                      "--frames", "16")
+    second = _trainer(tmp_path, "b", "--gating", "binding", "--init_from", source, "--frames", "16")
     theirs = load_checkpoint(source).state_dict
     for name, value in second.model.policy.state_dict().items():
         assert torch.equal(value, theirs["policy." + name]), name
@@ -137,17 +140,35 @@ def test_probe_gate_prints_a_score_per_seed_and_refuses_bad_input(tmp_path: Path
     import sys
 
     script = str(Path(__file__).resolve().parents[1] / "scripts" / "probe_gate.py")
-    args = ["--encoder", "tiny-random-bert-0", "--train", "paper", "--test", "paper",
-            "--steps", "3", "--seeds", "0,1"]
+    args = [
+        "--encoder",
+        "tiny-random-bert-0",
+        "--train",
+        "paper",
+        "--test",
+        "paper",
+        "--steps",
+        "3",
+        "--seeds",
+        "0,1",
+    ]
     for gating in ("binding", "attention"):
-        proc = subprocess.run([sys.executable, script, "--gating", gating, *args],
-                              capture_output=True, text=True, timeout=120)
+        proc = subprocess.run(
+            [sys.executable, script, "--gating", gating, *args],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert proc.returncode == 0, proc.stderr
         lines = proc.stdout.strip().splitlines()
         assert [line.split(":")[0] for line in lines] == ["seed 0", "seed 1", gating]
         score = float(lines[-1].rsplit(" ", 1)[1])
         assert 0.0 <= score <= 1.0
-    proc = subprocess.run([sys.executable, script, "--policy", str(tmp_path / "none")],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, script, "--policy", str(tmp_path / "none")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and len(lines) == 1 and "no checkpoint" in lines[0]

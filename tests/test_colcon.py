@@ -24,9 +24,20 @@ def install(tmp_path_factory) -> Path:
     if not COLCON.exists():
         pytest.skip(f"{COLCON} not installed (make setup installs colcon-common-extensions)")
     base = tmp_path_factory.mktemp("colcon")
-    cmd = [str(COLCON), "--log-base", str(base / "log"), "build", "--base-paths", "src",
-           "--build-base", str(base / "build"), "--install-base", str(base / "install"),
-           "--event-handlers", "console_direct-"]
+    cmd = [
+        str(COLCON),
+        "--log-base",
+        str(base / "log"),
+        "build",
+        "--base-paths",
+        "src",
+        "--build-base",
+        str(base / "build"),
+        "--install-base",
+        str(base / "install"),
+        "--event-handlers",
+        "console_direct-",
+    ]
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
@@ -51,8 +62,14 @@ def test_installed_sim_node_runs(install):
     site = next((install / "findshape_sim" / "lib").glob("python3*/site-packages"))
     env = dict(os.environ, PYTHONPATH=f"{site}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     node = install / "findshape_sim" / "lib" / "findshape_sim" / "sim_node"
-    out = subprocess.run([str(node), "--ros-args", "-p", "step_mode:=bogus"], env=env,
-                         capture_output=True, text=True, timeout=60, cwd="/")
+    out = subprocess.run(
+        [str(node), "--ros-args", "-p", "step_mode:=bogus"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd="/",
+    )
     assert out.returncode == 2, out.stdout + out.stderr
     assert "step_mode='bogus'" in out.stderr and "Traceback" not in out.stderr
     # and the tools it ships with are installed too

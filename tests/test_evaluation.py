@@ -91,7 +91,13 @@ def test_deterministic_under_a_seed() -> None:
 
 def check_schema(doc: dict) -> None:
     assert set(doc) - {"skipped_refusal_entries", "reader_refused"} == {
-        "overall", "per_instruction", "policy", "instructions", "seed", "config"}
+        "overall",
+        "per_instruction",
+        "policy",
+        "instructions",
+        "seed",
+        "config",
+    }
     assert set(doc["overall"]) == METRIC_KEYS
     for row in doc["per_instruction"]:
         assert set(row) == METRIC_KEYS | {"instruction", "targets"}

@@ -53,15 +53,22 @@ def checkpoint(tmp_path_factory) -> Path:
 
         if importlib.util.find_spec(module) is None:
             pytest.skip(f"{module} is not there yet")
-    return make_untrained_checkpoint(tmp_path_factory.mktemp("ckpt") / "untrained",
-                                     num_agents=AGENTS)
+    return make_untrained_checkpoint(
+        tmp_path_factory.mktemp("ckpt") / "untrained", num_agents=AGENTS
+    )
 
 
 def _fleet(ns: str, *args: str, new_session: bool = False) -> subprocess.Popen:
     cmd = [sys.executable, str(FLEET), "--namespace", ns, "--num-agents", str(AGENTS), *args]
-    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=new_session,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    return subprocess.Popen(
+        cmd,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=new_session,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )
 
 
 def _children_of(ns: str) -> list[str]:
@@ -90,7 +97,7 @@ def _per_episode_stamps(bag: Path, ns: str):
     counts: Counter[str] = Counter()
     for topic, _, msg in read_bag(bag):
         counts[topic] += 1
-        rel = topic[len(ns) + 1:]
+        rel = topic[len(ns) + 1 :]
         if rel.endswith("/observation"):
             _, stamp = rc.msg_to_obs(msg)
             obs[int(rel.split("/")[0][6:])][stamp.episode].append(stamp.step)
@@ -105,9 +112,24 @@ def _per_episode_stamps(bag: Path, ns: str):
 def test_fleet_runs_episodes_and_records_them(checkpoint, tmp_path):
     ns = fresh_namespace("e2e")
     bag, gif = tmp_path / "bag", tmp_path / "run.gif"
-    proc = _fleet(ns, "--checkpoint", str(checkpoint), "--episodes", "2", "--max-steps", "25",
-                  "--action-timeout", "20", "--record", str(bag), "--gif", str(gif),
-                  "--timeout", "150", "--quiet")
+    proc = _fleet(
+        ns,
+        "--checkpoint",
+        str(checkpoint),
+        "--episodes",
+        "2",
+        "--max-steps",
+        "25",
+        "--action-timeout",
+        "20",
+        "--record",
+        str(bag),
+        "--gif",
+        str(gif),
+        "--timeout",
+        "150",
+        "--quiet",
+    )
     client = FleetClient(AGENTS, watch_actions=True, namespace=ns, node_name="e2e_client")
     try:
         _wait_line(proc, "waiting for an instruction", 120)
@@ -115,8 +137,14 @@ def test_fleet_runs_episodes_and_records_them(checkpoint, tmp_path):
         assert client.wait_for_subscribers(1, 60)  # the language node
         text = "collect the red boxes"
         client.send_instruction(text)
-        ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1
-                        and all(client.action_counts[i] > 0 for i in range(AGENTS)), 60)
+        ok = spin_until(
+            [client],
+            lambda: (
+                (client.status or {}).get("episodes_done", 0) >= 1
+                and all(client.action_counts[i] > 0 for i in range(AGENTS))
+            ),
+            60,
+        )
         assert ok, (client.status, dict(client.action_counts))
         out, _ = proc.communicate(timeout=90)
     finally:
@@ -148,9 +176,21 @@ def test_fleet_runs_episodes_and_records_them(checkpoint, tmp_path):
 def test_fleet_ctrl_c_mid_run_exits_clean_with_a_complete_bag(checkpoint, tmp_path):
     ns = fresh_namespace("e2e_int")
     bag = tmp_path / "bag"
-    proc = _fleet(ns, "--checkpoint", str(checkpoint), "--episodes", "0",
-                  "--instruction", "collect the balls", "--record", str(bag), "--quiet",
-                  "--timeout", "150", new_session=True)
+    proc = _fleet(
+        ns,
+        "--checkpoint",
+        str(checkpoint),
+        "--episodes",
+        "0",
+        "--instruction",
+        "collect the balls",
+        "--record",
+        str(bag),
+        "--quiet",
+        "--timeout",
+        "150",
+        new_session=True,
+    )
     try:
         _wait_line(proc, "instruction: 'collect the balls'", 120)
         time.sleep(2.0)
@@ -174,11 +214,23 @@ def test_fleet_sigterm_with_an_outside_policy(tmp_path):
     closes the bag."""
     ns = fresh_namespace("e2e_term")
     bag = tmp_path / "bag"
-    policy = ScriptedPolicy(AGENTS, ns, lambda a, s: "forward" if s.step % 3 else "right",
-                            name="policy")
-    proc = _fleet(ns, "--nodes", "sim,language", "--episodes", "0", "--instruction",
-                  "collect the green objects", "--record", str(bag), "--quiet",
-                  "--timeout", "120")
+    policy = ScriptedPolicy(
+        AGENTS, ns, lambda a, s: "forward" if s.step % 3 else "right", name="policy"
+    )
+    proc = _fleet(
+        ns,
+        "--nodes",
+        "sim,language",
+        "--episodes",
+        "0",
+        "--instruction",
+        "collect the green objects",
+        "--record",
+        str(bag),
+        "--quiet",
+        "--timeout",
+        "120",
+    )
     try:
         spin_until([policy], lambda: len(policy.seen) >= 3 * AGENTS, 60)
         assert len(policy.seen) >= 3 * AGENTS
@@ -195,8 +247,6 @@ def test_fleet_sigterm_with_an_outside_policy(tmp_path):
     for agent in range(AGENTS):
         assert len(obs[agent][0]) >= 3
         assert set(act[agent][0]) <= set(obs[agent][0])
-
-
 
 
 class _LineCounter:
@@ -225,11 +275,25 @@ def test_fleet_memory_stays_bounded_over_many_episodes():
     run = fleet.FleetRun(fleet.build_parser().parse_args(["--episodes", "0", "--quiet"]))
 
     def status(run_id: str, episode: int) -> dict:  # as the sim sends it: the last 8 episodes
-        recent = [{"episode": e, "instruction": "collect the red boxes and the blue balls",
-                   "steps": 200, "collected": e % 3, "pickups": e % 5, "success": e % 2 == 0}
-                  for e in range(max(0, episode - 7), episode + 1)]
-        return {"run_id": run_id, "error": None, "recent_episodes": recent,
-                "last_episode": recent[-1], "state": "running", "episode": episode + 1}
+        recent = [
+            {
+                "episode": e,
+                "instruction": "collect the red boxes and the blue balls",
+                "steps": 200,
+                "collected": e % 3,
+                "pickups": e % 5,
+                "success": e % 2 == 0,
+            }
+            for e in range(max(0, episode - 7), episode + 1)
+        ]
+        return {
+            "run_id": run_id,
+            "error": None,
+            "recent_episodes": recent,
+            "last_episode": recent[-1],
+            "state": "running",
+            "episode": episode + 1,
+        }
 
     out = _LineCounter()
     with contextlib.redirect_stdout(out):
@@ -250,8 +314,13 @@ def test_fleet_memory_stays_bounded_over_many_episodes():
     assert grown < 100_000, f"{grown} bytes more after 5,000 episodes"
 
 
-MALFORMED_STATUSES = ["42", '{"recent_episodes": 5}', "{not json", "[]",
-                      '{"state": "running", "recent_episodes": [5]}']
+MALFORMED_STATUSES = [
+    "42",
+    '{"recent_episodes": 5}',
+    "{not json",
+    "[]",
+    '{"state": "running", "recent_episodes": [5]}',
+]
 
 
 def test_client_drops_malformed_statuses_and_keeps_the_last_good_one():
@@ -269,11 +338,26 @@ def test_client_drops_malformed_statuses_and_keeps_the_last_good_one():
     client.on_status = handler
     try:
         assert spin_until([client, pub_node], lambda: pub.get_subscription_count() >= 1, 10)
-        good = rc.make_status(state=rc.WAITING, message="waiting for instruction",
-                              instruction="", instruction_id="", task=[], task_text="",
-                              episode=0, step=0, max_steps=5, targets_left=0, collected=0,
-                              pickups=0, recent_episodes=[], episodes_done=0, run_id="ab12",
-                              num_agents=1, step_mode="lockstep", error_count=0)
+        good = rc.make_status(
+            state=rc.WAITING,
+            message="waiting for instruction",
+            instruction="",
+            instruction_id="",
+            task=[],
+            task_text="",
+            episode=0,
+            step=0,
+            max_steps=5,
+            targets_left=0,
+            collected=0,
+            pickups=0,
+            recent_episodes=[],
+            episodes_done=0,
+            run_id="ab12",
+            num_agents=1,
+            step_mode="lockstep",
+            error_count=0,
+        )
         pub.publish(rc.status_to_msg(good))
         assert spin_until([client, pub_node], lambda: client.status_count == 1, 10)
         for n, text in enumerate(MALFORMED_STATUSES, 1):  # one at a time: depth 1
@@ -291,9 +375,24 @@ def test_client_drops_malformed_statuses_and_keeps_the_last_good_one():
 def test_fleet_survives_malformed_statuses():
     """One '42' on the status topic used to end fleet.py (and every node with it)."""
     ns = fresh_namespace("e2e_badstatus")
-    proc = _fleet(ns, "--nodes", "sim,language", "--episodes", "0", "--max-steps", "5",
-                  "--action-timeout", "0.05", "--instruction", "collect the balls",
-                  "--timeout", "120", "--quiet", "--log-level", "info")
+    proc = _fleet(
+        ns,
+        "--nodes",
+        "sim,language",
+        "--episodes",
+        "0",
+        "--max-steps",
+        "5",
+        "--action-timeout",
+        "0.05",
+        "--instruction",
+        "collect the balls",
+        "--timeout",
+        "120",
+        "--quiet",
+        "--log-level",
+        "info",
+    )
     node = rclpy.create_node("status_faker", namespace=ns)
     pub = node.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
     try:
@@ -323,16 +422,34 @@ def test_trained_policy_reaches_success_on_an_easy_instruction(tmp_path):
 
     load_checkpoint("default")  # the shipped policy must be there
     ns = fresh_namespace("e2e_trained")
-    proc = _fleet(ns, "--checkpoint", "default", "--episodes", "0", "--size", "10",
-                  "--max-steps", "100", "--node-arg", "sim:num_balls:=3",
-                  "--node-arg", "sim:num_boxes:=3", "--timeout", "200", "--quiet")
+    proc = _fleet(
+        ns,
+        "--checkpoint",
+        "default",
+        "--episodes",
+        "0",
+        "--size",
+        "10",
+        "--max-steps",
+        "100",
+        "--node-arg",
+        "sim:num_balls:=3",
+        "--node-arg",
+        "sim:num_boxes:=3",
+        "--timeout",
+        "200",
+        "--quiet",
+    )
     client = FleetClient(AGENTS, watch_actions=True, namespace=ns, node_name="e2e_trained")
     try:
         _wait_line(proc, "waiting for an instruction", 120)
         assert client.wait_for_subscribers(1, 60)  # the language node
         client.send_instruction("collect the red balls")
-        ok = spin_until([client], lambda: any(
-            e.get("success") for e in (client.status or {}).get("recent_episodes", [])), 150)
+        ok = spin_until(
+            [client],
+            lambda: any(e.get("success") for e in (client.status or {}).get("recent_episodes", [])),
+            150,
+        )
         assert ok, json.dumps(client.status)
         assert all(client.action_counts[i] > 0 for i in range(AGENTS))
     finally:

@@ -18,8 +18,12 @@ def _snapshot(folder: Path, update: int) -> None:
 
 
 def _pick(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "scripts" / "pick_checkpoint.py"), *args],
-                          capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "pick_checkpoint.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 def test_best_last_stage_snapshot_is_chosen_and_copied(tmp_path: Path) -> None:

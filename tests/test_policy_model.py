@@ -198,8 +198,7 @@ def test_table_gate_marks_each_object_with_its_shape_and_color_entry() -> None:
     model = FleetPolicy(cfg)
     assert not hasattr(model, "target_head")  # the plane is the prediction: no extra head
     seq = obs.expand(1, 1, 3, 7, 7, 6)  # (T, B, A, ...)
-    *_, logits = model.forward_sequence(
-        seq, table[None], model.initial_memory(1), torch.ones(1, 3))
+    *_, logits = model.forward_sequence(seq, table[None], model.initial_memory(1), torch.ones(1, 3))
     assert torch.sigmoid(logits[0, 0, 0, 2, 3]) == pytest.approx(0.9, abs=1e-4)
     table = table.clone().requires_grad_(True)
     *_, logits = model.forward_sequence(seq, table[None], model.initial_memory(1), torch.ones(1, 3))

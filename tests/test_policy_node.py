@@ -55,16 +55,26 @@ def _ros():
 @pytest.fixture(scope="module")
 def checkpoints(tmp_path_factory):
     root = tmp_path_factory.mktemp("ckpt")
-    made = {v: make_untrained_checkpoint(root / v, variant=v) for v in
-            ("gated_attention", "paper", "concat", "blind")}
+    made = {
+        v: make_untrained_checkpoint(root / v, variant=v)
+        for v in ("gated_attention", "paper", "concat", "blind")
+    }
     for stage in ("cells", "features"):
         made[f"gated_attention/{stage}"] = make_untrained_checkpoint(
-            root / stage, variant="gated_attention", gate_stage=stage)
+            root / stage, variant="gated_attention", gate_stage=stage
+        )
     return made
 
 
-CHECKPOINTS = ["gated_attention", "gated_attention/cells", "gated_attention/features", "paper",
-               "concat", "blind", "shipped"]
+CHECKPOINTS = [
+    "gated_attention",
+    "gated_attention/cells",
+    "gated_attention/features",
+    "paper",
+    "concat",
+    "blind",
+    "shipped",
+]
 
 
 # ----------------------------------------------------------------------------- lean path
@@ -103,8 +113,9 @@ def test_fast_observation_parser_matches_the_generic_one():
             got = parse_observation_cdr(raw, (v, v, 6))
             assert got is not None and np.array_equal(got[0], obs) and got[1] == stamp
             assert parse_observation_cdr(raw, (v, v, 5)) is None
-            assert all(parse_observation_cdr(raw[:cut], (v, v, 6)) is None
-                       for cut in range(0, len(raw), 5))
+            assert all(
+                parse_observation_cdr(raw[:cut], (v, v, 6)) is None for cut in range(0, len(raw), 5)
+            )
     # what the fast path does not take goes the generic way (no stamp, other labels)
     assert parse_observation_cdr(serialize_message(rc.obs_to_msg(obs)), (9, 9, 6)) is None
     for text in ("forward@3/17", "left", ""):
@@ -117,17 +128,20 @@ class FakeSuite(Node):
 
     def __init__(self, namespace: str, num_agents: int = A) -> None:
         super().__init__("fake_suite", namespace=namespace)
-        self.gate_pub = self.create_publisher(Float32MultiArray, rc.GATING_TOPIC,
-                                              rc.gating_qos())
+        self.gate_pub = self.create_publisher(Float32MultiArray, rc.GATING_TOPIC, rc.gating_qos())
         self.status_pub = self.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
-        self.obs_pubs = [self.create_publisher(UInt8MultiArray, rc.observation_topic(i),
-                                               rc.observation_qos())
-                         for i in range(num_agents)]
+        self.obs_pubs = [
+            self.create_publisher(UInt8MultiArray, rc.observation_topic(i), rc.observation_qos())
+            for i in range(num_agents)
+        ]
         self.actions: list[tuple[int, str]] = []
         for i in range(num_agents):
-            self.create_subscription(String, rc.action_topic(i),
-                                     lambda m, i=i: self.actions.append((i, m.data)),
-                                     rc.action_qos())
+            self.create_subscription(
+                String,
+                rc.action_topic(i),
+                lambda m, i=i: self.actions.append((i, m.data)),
+                rc.action_qos(),
+            )
 
     def send_obs(self, agent: int, stamp: rc.Stamp | None, obs: np.ndarray | None = None):
         self.obs_pubs[agent].publish(rc.obs_to_msg(_obs() if obs is None else obs, stamp))
@@ -161,8 +175,9 @@ def _gate(seed: int = 0, size: int = 32) -> np.ndarray:
 
 def _policy(ns: str, checkpoint, **params) -> PolicyNode:
     values = {"checkpoint": str(checkpoint), "num_agents": A, "log_period": 0.0, **params}
-    return PolicyNode(namespace=ns, parameter_overrides=[Parameter(k, value=v)
-                                                         for k, v in values.items()])
+    return PolicyNode(
+        namespace=ns, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()]
+    )
 
 
 @pytest.fixture()
@@ -171,9 +186,15 @@ def pair(checkpoints):
     suite = FakeSuite(ns)
     policy = _policy(ns, checkpoints["gated_attention/cells"])  # a gate of 32 "feature"s
     nodes = [suite, policy]
-    assert spin_until(nodes, lambda: all(p.get_subscription_count() for p in suite.obs_pubs)
-                      and suite.gate_pub.get_subscription_count()
-                      and all(p.get_subscription_count() for p in policy.action_pubs), 10)
+    assert spin_until(
+        nodes,
+        lambda: (
+            all(p.get_subscription_count() for p in suite.obs_pubs)
+            and suite.gate_pub.get_subscription_count()
+            and all(p.get_subscription_count() for p in policy.action_pubs)
+        ),
+        10,
+    )
     yield suite, policy, nodes
     policy.destroy_node()
     suite.destroy_node()
@@ -248,22 +269,26 @@ def test_bad_observations_are_dropped_and_later_ones_served(pair):
         _obs_msg(good.tobytes()[:-10], lay),  # data shorter than the layout
         _obs_msg(good.tobytes(), [("stamp/0/1", 1), ("col", v), ("row", v), ("channel", c)]),
         _obs_msg(good.tobytes(), []),  # no layout at all
-        _obs_msg(np.zeros((5, 5, 6), np.uint8).tobytes(),
-                 [("stamp/0/1", 1), ("row", 5), ("col", 5), ("channel", c)]),  # wrong window
+        _obs_msg(
+            np.zeros((5, 5, 6), np.uint8).tobytes(),
+            [("stamp/0/1", 1), ("row", 5), ("col", 5), ("channel", c)],
+        ),  # wrong window
         _obs_msg(np.full((7, 7, 6), 9, np.uint8).tobytes(), lay),  # cell codes out of range
         _obs_msg(good.tobytes(), [("stamp/zz", 1), ("row", v), ("col", v), ("channel", c)]),
         _obs_msg(good.tobytes(), [("stamp/0/1", 4), ("row", v), ("col", v), ("channel", c)]),
         _obs_msg(good.tobytes(), lay, offset=10**6),
         _obs_msg(np.ones((7, 7, 6), np.float32).tobytes(), lay),  # float32 bytes as uint8
     ]
-    raw = [serialize_message(m) for m in corpus] + _garbage(UInt8MultiArray,
-                                                            rc.obs_to_msg(good))
+    raw = [serialize_message(m) for m in corpus] + _garbage(UInt8MultiArray, rc.obs_to_msg(good))
     for agent in range(A):  # one at a time: a burst over the depth-10 queue would lose some
         for n, blob in enumerate(raw):
             bad = policy.bad_inputs
             suite.obs_pubs[agent].publish(blob)
-            assert spin_until(nodes, lambda bad=bad: policy.bad_inputs > bad, 5) or not blob, \
-                (agent, n, policy.last_error)
+            assert spin_until(nodes, lambda bad=bad: policy.bad_inputs > bad, 5) or not blob, (
+                agent,
+                n,
+                policy.last_error,
+            )
     assert suite.actions == []
     s = rc.Stamp(0, 2)
     suite.send_step(s)
@@ -296,15 +321,19 @@ def test_bad_gates_are_dropped_and_the_last_good_one_kept(pair):
     suite.send_step(s)
     assert spin_until(nodes, lambda: len(suite.answers(s)) == A, 5)
     suite.send_gate(_gate(3), text="collect the blue balls")
-    assert spin_until(nodes, lambda: policy.active_gate == rc.instruction_id(
-        "collect the blue balls"), 5)
+    assert spin_until(
+        nodes, lambda: policy.active_gate == rc.instruction_id("collect the blue balls"), 5
+    )
 
 
 def test_follows_the_instruction_in_the_sim_status(pair):
     suite, policy, nodes = pair
     x, y = "collect the red boxes", "florp the zibble"  # the sim refused y
-    suite.status_pub.publish(rc.status_to_msg(rc.make_status(
-        instruction=x, instruction_id=rc.instruction_id(x), run_id="aaaa")))
+    suite.status_pub.publish(
+        rc.status_to_msg(
+            rc.make_status(instruction=x, instruction_id=rc.instruction_id(x), run_id="aaaa")
+        )
+    )
     assert spin_until(nodes, lambda: policy.status_instruction == rc.instruction_id(x), 5)
     suite.send_gate(_gate(1), text=x)
     assert spin_until(nodes, lambda: policy.active_gate == rc.instruction_id(x), 5)
@@ -315,8 +344,11 @@ def test_follows_the_instruction_in_the_sim_status(pair):
     suite.send_obs(0, s)
     assert spin_until(nodes, lambda: 0 in suite.answers(s), 5)
     suite.status_pub.publish(String(data="{not json"))
-    suite.status_pub.publish(rc.status_to_msg(rc.make_status(
-        instruction=y, instruction_id=rc.instruction_id(y), run_id="bbbb")))
+    suite.status_pub.publish(
+        rc.status_to_msg(
+            rc.make_status(instruction=y, instruction_id=rc.instruction_id(y), run_id="bbbb")
+        )
+    )
     assert spin_until(nodes, lambda: policy.active_gate == rc.instruction_id(y), 5)
     # the sim restarted (new run id): answered stamps are forgotten, 0/0 is served again
     s0 = rc.Stamp(0, 0)
@@ -324,11 +356,13 @@ def test_follows_the_instruction_in_the_sim_status(pair):
     assert spin_until(nodes, lambda: 0 in suite.answers(s0), 5)
 
 
-
 def _writable(node) -> set[str]:
     names = node.list_parameters([], 0).names
-    return {n for n, d in zip(names, node.describe_parameters(names), strict=True)
-            if not d.read_only and n != "use_sim_time"}  # use_sim_time is rclpy's own
+    return {
+        n
+        for n, d in zip(names, node.describe_parameters(names), strict=True)
+        if not d.read_only and n != "use_sim_time"
+    }  # use_sim_time is rclpy's own
 
 
 def test_parameters_are_typed_and_writable_ones_take_effect(pair):
@@ -349,9 +383,14 @@ def test_parameters_are_typed_and_writable_ones_take_effect(pair):
     assert spin_until(nodes, lambda: 1 in suite.answers(older), 5), policy.last_error
     result = policy.set_parameters([Parameter("log_period", value=30)])[0]
     assert result.successful and policy.rlog.period == 30.0
-    for name, value, words in [("stale_reset", "soon", "double"), ("stale_reset", -1, "0..3600"),
-                               ("stale_reset", True, "double"), ("log_period", 1e9, "3600"),
-                               ("threads", 2, "read-only"), ("executor", "fast", "read-only")]:
+    for name, value, words in [
+        ("stale_reset", "soon", "double"),
+        ("stale_reset", -1, "0..3600"),
+        ("stale_reset", True, "double"),
+        ("log_period", 1e9, "3600"),
+        ("threads", 2, "read-only"),
+        ("executor", "fast", "read-only"),
+    ]:
         result = policy.set_parameters([Parameter(name, value=value)])[0]
         assert not result.successful, (name, value)
         assert words in result.reason, result.reason
@@ -366,8 +405,11 @@ def test_parameter_types_at_start(checkpoints):
         assert isinstance(policy.get_parameter("batch_wait").value, float)
     finally:
         policy.destroy_node()
-    for name, value, words in [("stale_reset", "soon", "double"), ("batch_wait", 2.0, "0..1"),
-                               ("executor", "fast", "accepted events, single")]:
+    for name, value, words in [
+        ("stale_reset", "soon", "double"),
+        ("batch_wait", 2.0, "0..1"),
+        ("executor", "fast", "accepted events, single"),
+    ]:
         with pytest.raises(ValueError, match=words):
             _policy("/x", ck, **{name: value})
 
@@ -378,8 +420,9 @@ def test_paper_waits_for_every_agent_of_a_step(checkpoints):
     policy = _policy(ns, checkpoints["paper"])
     nodes = [suite, policy]
     try:
-        assert spin_until(nodes, lambda: all(p.get_subscription_count()
-                                             for p in suite.obs_pubs), 10)
+        assert spin_until(
+            nodes, lambda: all(p.get_subscription_count() for p in suite.obs_pubs), 10
+        )
         gate = np.random.default_rng(0).random((7, 7, 18)).astype(np.float32)
         suite.send_gate(gate, labels=("row", "col", "channel"))
         assert spin_until(nodes, lambda: policy.active_gate is not None, 5)
@@ -402,8 +445,11 @@ def test_startup_errors_are_one_line(checkpoints, tmp_path):
         _policy("/x", tmp_path / "missing")
     with pytest.raises(CheckpointError, match="trained for 3 agents"):
         _policy("/x", checkpoints["paper"], num_agents=5)
-    proc = NodeProcess("findshape_policy.policy_node", fresh_namespace("bad"),
-                       {"checkpoint": str(tmp_path / "missing")})
+    proc = NodeProcess(
+        "findshape_policy.policy_node",
+        fresh_namespace("bad"),
+        {"checkpoint": str(tmp_path / "missing")},
+    )
     proc.proc.wait(60)
     code, out = proc.stop()
     assert code == 2 and "error: no checkpoint" in out and "Traceback" not in out, out
@@ -417,12 +463,19 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
     ck = str(checkpoints["gated_attention/cells"])
     params = {"checkpoint": ck, "num_agents": A, "log_period": 0.5}
     policy = NodeProcess("findshape_policy.policy_node", ns, params)
-    sim = start_sim(ns, num_agents=A, max_steps=100_000, max_step_hz=40.0,
-                    action_timeout=0.0, republish_period=0.5)
+    sim = start_sim(
+        ns,
+        num_agents=A,
+        max_steps=100_000,
+        max_step_hz=40.0,
+        action_timeout=0.0,
+        republish_period=0.5,
+    )
     test = Node("restart_test", namespace=ns)
     status: dict = {}
-    test.create_subscription(String, rc.STATUS_TOPIC,
-                             lambda m: status.update(json.loads(m.data)), rc.status_sub_qos())
+    test.create_subscription(
+        String, rc.STATUS_TOPIC, lambda m: status.update(json.loads(m.data)), rc.status_sub_qos()
+    )
     gate_pub = test.create_publisher(Float32MultiArray, rc.GATING_TOPIC, rc.gating_qos())
     # what a language node would publish: the reading the sim plays (the test is the reader)
     instr = test.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
@@ -432,7 +485,9 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
         assert spin_until([test], lambda: instr.get_subscription_count() >= 1, 30), sim.output()
         instr.publish(String(data=Reading(TEXT, kinds=(("red", "box"),)).to_json()))
         assert spin_until([test], lambda: status.get("step", 0) >= 20, 40), (
-            status, policy.output()[-2000:])
+            status,
+            policy.output()[-2000:],
+        )
         episode = status["episode"]
         policy.proc.send_signal(signal.SIGKILL)
         policy.proc.wait(10)
@@ -442,7 +497,9 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
         assert status["step"] == frozen  # no actions, no timeout: the sim waits
         restarted = NodeProcess("findshape_policy.policy_node", ns, params)
         assert spin_until([test], lambda: status.get("step", 0) >= frozen + 20, 40), (
-            status, restarted.output()[-2000:])
+            status,
+            restarted.output()[-2000:],
+        )
         assert status["episode"] == episode
         assert sim.alive() and restarted.alive()
         code, out = restarted.stop(signal.SIGTERM)
@@ -457,12 +514,18 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
 
 def test_sigint_exits_cleanly_after_serving(checkpoints):
     ns = fresh_namespace("sigint")
-    proc = NodeProcess("findshape_policy.policy_node", ns,
-                       {"checkpoint": str(checkpoints["blind"]), "num_agents": A})
+    proc = NodeProcess(
+        "findshape_policy.policy_node",
+        ns,
+        {"checkpoint": str(checkpoints["blind"]), "num_agents": A},
+    )
     suite = FakeSuite(ns)
     try:
-        assert spin_until([suite], lambda: suite.obs_pubs[0].get_subscription_count()
-                          and "policy ready" in proc.output(), 40), proc.output()
+        assert spin_until(
+            [suite],
+            lambda: suite.obs_pubs[0].get_subscription_count() and "policy ready" in proc.output(),
+            40,
+        ), proc.output()
         s = rc.Stamp(0, 0)
         end = time.monotonic() + 20
         while 0 not in suite.answers(s) and time.monotonic() < end:  # blind: no gate needed
@@ -474,19 +537,27 @@ def test_sigint_exits_cleanly_after_serving(checkpoints):
         assert_clean_exit(*proc.stop(signal.SIGINT))
 
 
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_while_busy_stops_it_silently(checkpoints, sig):
     """Ctrl-C while the node was inside a callback logged an empty `[FATAL] Exception in
     'subscriptions' callback:` and a stack (the KeyboardInterrupt was raised in the callback,
     and rclpy's events executor logs what leaves one)."""
     ns = fresh_namespace("busy")
-    proc = NodeProcess("findshape_policy.policy_node", ns,
-                       {"checkpoint": str(checkpoints["blind"]), "num_agents": A})
+    proc = NodeProcess(
+        "findshape_policy.policy_node",
+        ns,
+        {"checkpoint": str(checkpoints["blind"]), "num_agents": A},
+    )
     suite = FakeSuite(ns)
     try:
-        assert spin_until([suite], lambda: all(p.get_subscription_count() for p in suite.obs_pubs)
-                          and "policy ready" in proc.output(), 60), proc.output()
+        assert spin_until(
+            [suite],
+            lambda: (
+                all(p.get_subscription_count() for p in suite.obs_pubs)
+                and "policy ready" in proc.output()
+            ),
+            60,
+        ), proc.output()
         raw = serialize_message(rc.obs_to_msg(_obs(), rc.Stamp(0, 0)))
         suite.obs_pubs[0].publish(raw)
         assert spin_until([suite], lambda: suite.actions, 20), proc.output()
@@ -503,7 +574,12 @@ def test_a_signal_while_busy_stops_it_silently(checkpoints, sig):
         if proc.alive():
             proc.stop(signal.SIGKILL)
     assert_clean_exit(code, out)
-    for noise in ("FATAL", "Exception in", "Error occurred", "context is invalid",
-                  "KeyboardInterrupt"):
+    for noise in (
+        "FATAL",
+        "Exception in",
+        "Error occurred",
+        "context is invalid",
+        "KeyboardInterrupt",
+    ):
         assert noise not in out, out[-3000:]
     assert took < 10, took

@@ -63,7 +63,8 @@ def test_gating_round_trip():
     vec, labels, stamp = rc.msg_to_gating(rc.gating_to_msg(np.arange(5.0)))
     assert labels == ("feature",) and stamp is None and vec.tolist() == [0, 1, 2, 3, 4]
     custom, labels, _ = rc.msg_to_gating(
-        rc.gating_to_msg(np.ones((2, 3, 4)), labels=("layer", "agent", "unit")))
+        rc.gating_to_msg(np.ones((2, 3, 4)), labels=("layer", "agent", "unit"))
+    )
     assert labels == ("layer", "agent", "unit") and custom.shape == (2, 3, 4)
 
 
@@ -125,17 +126,39 @@ def test_status_fields_and_json():
         rc.make_status(bogus=1)
 
 
-
 def _full_status(**fields) -> dict:
     """A status as the sim makes one, one finished episode in it."""
-    ep = {"episode": 0, "instruction": "collect the balls", "steps": 5, "collected": 0,
-          "pickups": 0, "success": False}
-    base = dict(state=rc.RUNNING, message="collecting balls", instruction="collect the balls",
-                instruction_id=rc.instruction_id("collect the balls"),
-                task=[{"color": "na", "shape": "ball"}], task_text="balls", episode=1, step=2,
-                max_steps=5, targets_left=3, collected=0, pickups=0, success=None,
-                last_episode=ep, recent_episodes=[ep], episodes_done=1, run_id="abcd0123",
-                num_agents=1, step_mode="lockstep", error=None, error_count=0)
+    ep = {
+        "episode": 0,
+        "instruction": "collect the balls",
+        "steps": 5,
+        "collected": 0,
+        "pickups": 0,
+        "success": False,
+    }
+    base = dict(
+        state=rc.RUNNING,
+        message="collecting balls",
+        instruction="collect the balls",
+        instruction_id=rc.instruction_id("collect the balls"),
+        task=[{"color": "na", "shape": "ball"}],
+        task_text="balls",
+        episode=1,
+        step=2,
+        max_steps=5,
+        targets_left=3,
+        collected=0,
+        pickups=0,
+        success=None,
+        last_episode=ep,
+        recent_episodes=[ep],
+        episodes_done=1,
+        run_id="abcd0123",
+        num_agents=1,
+        step_mode="lockstep",
+        error=None,
+        error_count=0,
+    )
     base.update(fields)
     return rc.make_status(**base)
 
@@ -143,8 +166,15 @@ def _full_status(**fields) -> dict:
 def test_parse_status_takes_a_status_and_refuses_anything_else():
     good = _full_status()
     assert rc.parse_status(rc.status_to_msg(good).data) == json.loads(json.dumps(good))
-    waiting = _full_status(state=rc.WAITING, instruction="", instruction_id="", task=[],
-                           last_episode=None, recent_episodes=[], episodes_done=0)
+    waiting = _full_status(
+        state=rc.WAITING,
+        instruction="",
+        instruction_id="",
+        task=[],
+        last_episode=None,
+        recent_episodes=[],
+        episodes_done=0,
+    )
     assert rc.parse_status(json.dumps(waiting))["last_episode"] is None
     episode = dict(good["last_episode"])
     bad = {
@@ -199,7 +229,8 @@ def test_rate_limited_log_counts_drops():
 
 def test_run_node_exits_cleanly_on_sigint_and_sigterm(tmp_path):
     script = tmp_path / "node.py"
-    script.write_text(textwrap.dedent("""
+    script.write_text(
+        textwrap.dedent("""
         from rclpy.node import Node
         from findshape_sim.ros_common import init_node_process, run_node
 
@@ -214,12 +245,16 @@ def test_run_node_exits_cleanly_on_sigint_and_sigterm(tmp_path):
 
         if __name__ == "__main__":
             init_node_process(lambda: run_node(N))
-    """))
+    """)
+    )
     procs = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
-        procs[sig] = subprocess.Popen([sys.executable, str(script), "--ros-args", "-r",
-                                       "__ns:=/rc_test"], stdout=subprocess.PIPE,
-                                      stderr=subprocess.STDOUT, text=True)
+        procs[sig] = subprocess.Popen(
+            [sys.executable, str(script), "--ros-args", "-r", "__ns:=/rc_test"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
     for sig, p in procs.items():
         assert p.stdout.readline().strip() == "up"
         time.sleep(0.2)

@@ -111,8 +111,9 @@ def test_refusals_and_bad_instructions_change_nothing(suite):
         "drop table instructions; --": "",
     }
     refused: list[dict] = []
-    sub = raw.create_subscription(String, rc.REFUSED_TOPIC,
-                                  lambda m: refused.append(json.loads(m.data)), rc.refused_qos())
+    sub = raw.create_subscription(
+        String, rc.REFUSED_TOPIC, lambda m: refused.append(json.loads(m.data)), rc.refused_qos()
+    )
     for text, expected in corpus.items():
         before = len(refused)
         client.send_instruction(text)
@@ -120,8 +121,9 @@ def test_refusals_and_bad_instructions_change_nothing(suite):
         assert ok, (text[:40], sim.output()[-1500:])
         assert refused[-1]["refused"] and expected in refused[-1]["reason"], refused[-1]
         # the sim shows it, and the fleet's task did not change
-        assert spin_until([client], lambda r=refused[-1]: _refusal(client).get("reason")
-                          == r["reason"], 5), client.status
+        assert spin_until(
+            [client], lambda r=refused[-1]: _refusal(client).get("reason") == r["reason"], 5
+        ), client.status
         assert client.status["instruction"] == "pick up all the green objects"
         assert client.status["episode"] == episode
     # bytes that are no std_msgs/String at all: refused as not text
@@ -234,11 +236,13 @@ def test_policy_restart_and_sim_restart():
     ns = fresh_namespace("restart")
     policy = ScriptedPolicy(2, ns, lambda a, s: "left", name="policy_a")  # before the sim
     lang = start_language(ns)
-    sim = start_sim(ns, num_agents=2, instruction="collect the boxes", action_timeout=5.0,
-                    republish_period=0.3)
+    sim = start_sim(
+        ns, num_agents=2, instruction="collect the boxes", action_timeout=5.0, republish_period=0.3
+    )
     client = FleetClient(2, namespace=ns, node_name="client")
-    assert spin_until([client, policy], lambda: (client.status or {}).get("step", 0) >= 5,
-                      90), sim.output()
+    assert spin_until([client, policy], lambda: (client.status or {}).get("step", 0) >= 5, 90), (
+        sim.output()
+    )
     run_id = client.status["run_id"]
     policy.destroy_node()
     spin_until([client], lambda: False, 0.3)
@@ -250,8 +254,11 @@ def test_policy_restart_and_sim_restart():
     assert_clean_exit(*sim.stop(signal.SIGTERM))
     seen = len(policy.seen)
     sim = start_sim(ns, num_agents=2, instruction="collect the balls")
-    assert spin_until([client, policy], lambda: client.status["run_id"] != run_id
-                      and client.status["step"] >= 3, 90), sim.output()
+    assert spin_until(
+        [client, policy],
+        lambda: client.status["run_id"] != run_id and client.status["step"] >= 3,
+        90,
+    ), sim.output()
     assert client.status["episode"] == 0 and client.status["instruction"] == "collect the balls"
     # the new sim's first observation reached the policy (status comes at most 10/s, so by
     # now the sim may be many steps further)
@@ -267,11 +274,17 @@ def test_rate_mode_keep_and_timeout():
     on_instruction:=keep changes the task without a reset."""
     ns = fresh_namespace("rate")
     lang = start_language(ns)
-    sim = start_sim(ns, num_agents=2, step_mode="rate", rate_hz=40.0, on_instruction="keep",
-                    instruction="collect the red objects", max_steps=10_000)
+    sim = start_sim(
+        ns,
+        num_agents=2,
+        step_mode="rate",
+        rate_hz=40.0,
+        on_instruction="keep",
+        instruction="collect the red objects",
+        max_steps=10_000,
+    )
     client = FleetClient(2, namespace=ns, node_name="client")
-    assert spin_until([client], lambda: (client.status or {}).get("step", 0) >= 5, 90), \
-        sim.output()
+    assert spin_until([client], lambda: (client.status or {}).get("step", 0) >= 5, 90), sim.output()
     t0, s0 = time.monotonic(), client.status["step"]
     spin_until([client], lambda: False, 1.0)
     rate = (client.status["step"] - s0) / (time.monotonic() - t0)
@@ -289,8 +302,14 @@ def test_rate_mode_keep_and_timeout():
 def test_lockstep_timeout_moves_on_without_a_policy():
     ns = fresh_namespace("timeout")
     lang = start_language(ns)
-    sim = start_sim(ns, num_agents=1, action_timeout=0.1, max_steps=5, auto_reset=True,
-                    instruction="collect the balls")
+    sim = start_sim(
+        ns,
+        num_agents=1,
+        action_timeout=0.1,
+        max_steps=5,
+        auto_reset=True,
+        instruction="collect the balls",
+    )
     client = FleetClient(1, namespace=ns, node_name="client")
     ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1, 90)
     assert ok, sim.output()
@@ -300,8 +319,7 @@ def test_lockstep_timeout_moves_on_without_a_policy():
     assert last["steps"] == 5 and last["success"] is False
     assert last["episode"] == client.status["episodes_done"] - 1
     assert client.status["recent_episodes"][-1] == last  # oldest first
-    assert all(e["steps"] == 5 and e["success"] is False
-               for e in client.status["recent_episodes"])
+    assert all(e["steps"] == 5 and e["success"] is False for e in client.status["recent_episodes"])
     client.destroy_node()
     assert_clean_exit(*sim.stop(signal.SIGINT))
     assert_clean_exit(*lang.stop(signal.SIGINT))
@@ -315,11 +333,9 @@ def test_bad_parameters_exit_with_one_line():
     assert "step_mode='sideways'" in out and "Traceback" not in out
 
 
-
 # Writable sim parameters; the sim reads each where it is used, so a new value takes effect
 # at once (test_parameters_set_at_runtime... shows it for max_step_hz).
-SIM_WRITABLE = {"max_step_hz", "action_timeout", "republish_period", "auto_reset",
-                "render_tile"}
+SIM_WRITABLE = {"max_step_hz", "action_timeout", "republish_period", "auto_reset", "render_tile"}
 
 
 def test_parameter_types_are_enforced_in_process():
@@ -328,16 +344,24 @@ def test_parameter_types_are_enforced_in_process():
     from findshape_sim.sim_node import SimNode
 
     ns = fresh_namespace("ptypes")
-    sim = SimNode(namespace=ns, parameter_overrides=[  # integers for doubles: converted
-        Parameter("rate_hz", value=20), Parameter("max_step_hz", value=50),
-        Parameter("render", value=False)])
+    sim = SimNode(
+        namespace=ns,
+        parameter_overrides=[  # integers for doubles: converted
+            Parameter("rate_hz", value=20),
+            Parameter("max_step_hz", value=50),
+            Parameter("render", value=False),
+        ],
+    )
     try:
         for name in ("rate_hz", "max_step_hz"):
             value = sim.get_parameter(name).value
             assert isinstance(value, float) and value in (20.0, 50.0), (name, value)
         names = sim.list_parameters([], 0).names
-        writable = {n for n, d in zip(names, sim.describe_parameters(names), strict=True)
-                    if not d.read_only and n != "use_sim_time"}
+        writable = {
+            n
+            for n, d in zip(names, sim.describe_parameters(names), strict=True)
+            if not d.read_only and n != "use_sim_time"
+        }
         assert writable == SIM_WRITABLE
         cases = [
             ("max_step_hz", 5000, "0..1000"),  # an integer out of range passed before
@@ -361,8 +385,13 @@ def test_parameter_types_are_enforced_in_process():
             assert sim.get_parameter(name).value == before
         result = sim.set_parameters([Parameter("max_step_hz", Parameter.Type.NOT_SET)])[0]
         assert not result.successful and sim.has_parameter("max_step_hz")
-        for name, value in [("max_step_hz", 500), ("action_timeout", 0), ("republish_period", 2),
-                            ("auto_reset", False), ("render_tile", 8)]:
+        for name, value in [
+            ("max_step_hz", 500),
+            ("action_timeout", 0),
+            ("republish_period", 2),
+            ("auto_reset", False),
+            ("render_tile", 8),
+        ]:
             result = sim.set_parameters([Parameter(name, value=value)])[0]
             assert result.successful, (name, result.reason)
             got = sim._param(name)
@@ -388,8 +417,11 @@ def test_parameters_set_at_runtime_are_typed_and_take_effect():
     params = AsyncParameterClient(client, f"{ns}/sim")
     nodes = [client, policy]
     try:
-        assert spin_until(nodes, lambda: params.services_are_ready()
-                          and (client.status or {}).get("step", 0) >= 5, 90), sim.output()
+        assert spin_until(
+            nodes,
+            lambda: params.services_are_ready() and (client.status or {}).get("step", 0) >= 5,
+            90,
+        ), sim.output()
 
         def set_param(name, value):
             future = params.set_parameters([Parameter(name, value=value)])
@@ -397,8 +429,10 @@ def test_parameters_set_at_runtime_are_typed_and_take_effect():
             return future.result().results[0]
 
         errors = client.status["error_count"]
-        for name, value, words in [("max_step_hz", 5000, "0..1000"),
-                                   ("action_timeout", "fast", "double")]:
+        for name, value, words in [
+            ("max_step_hz", 5000, "0..1000"),
+            ("action_timeout", "fast", "double"),
+        ]:
             result = set_param(name, value)
             assert not result.successful and words in result.reason, result
         result = set_param("max_step_hz", 20)  # an integer for a double: converted
@@ -419,7 +453,6 @@ def test_parameters_set_at_runtime_are_typed_and_take_effect():
         assert_clean_exit(*sim.stop(signal.SIGINT))
 
 
-
 def test_status_is_rate_limited_and_no_episode_end_is_missed():
     """The sim published a status on every step (~300/s with a fast policy) into a depth-1
     queue, so `ros2 topic echo` lost messages: now at most 10/s, plus one at once on each
@@ -431,14 +464,15 @@ def test_status_is_rate_limited_and_no_episode_end_is_missed():
     sim = start_sim(ns, num_agents=1, instruction="collect the balls", max_steps=30)
     received: list[dict] = []
     watcher = Node("status_watcher", namespace=ns)
-    watcher.create_subscription(String, rc.STATUS_TOPIC,
-                                lambda m: received.append(json.loads(m.data)),
-                                rc.status_sub_qos())
+    watcher.create_subscription(
+        String, rc.STATUS_TOPIC, lambda m: received.append(json.loads(m.data)), rc.status_sub_qos()
+    )
     policy = ScriptedPolicy(1, ns, lambda a, s: "left")  # turning: episodes time out
     nodes = [watcher, policy]
     try:
-        assert spin_until(nodes, lambda: received and received[-1]["episodes_done"] >= 1, 90), \
+        assert spin_until(nodes, lambda: received and received[-1]["episodes_done"] >= 1, 90), (
             sim.output()
+        )
         start, t0 = len(received), time.monotonic()
         spin_until(nodes, lambda: False, 3.0)
         elapsed = time.monotonic() - t0
@@ -447,8 +481,12 @@ def test_status_is_rate_limited_and_no_episode_end_is_missed():
         episodes = last["episodes_done"] - first["episodes_done"]
         steps = (last["episodes_done"] - first["episodes_done"]) * 30 + last["step"] - first["step"]
         assert steps > 40, steps  # the policy kept the sim busy, or the count means nothing
-        assert len(window) <= 10 * (elapsed + 0.3) + 2 * episodes + 2, (len(window), steps,
-                                                                        episodes, elapsed)
+        assert len(window) <= 10 * (elapsed + 0.3) + 2 * episodes + 2, (
+            len(window),
+            steps,
+            episodes,
+            elapsed,
+        )
         finished = {e["episode"] for s in received for e in s["recent_episodes"]}
         assert set(range(last["episodes_done"])) <= finished, (last["episodes_done"], finished)
         assert last["last_episode"]["episode"] == last["episodes_done"] - 1

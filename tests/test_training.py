@@ -153,18 +153,32 @@ def test_target_head_labels_follow_the_instruction_and_its_loss_falls(tmp_path: 
     from findshape_sim import BatchedWorld
     from findshape_sim.constants import BALL, BOX, CH_COLOR, CH_TYPE
 
-    args = [*TINY, "--instructions_path", easy_instructions(tmp_path),
-            "--out", str(tmp_path / "r"),
-            "--aux_coef", "1.0", "--num_worlds", "8", "--train_every_n_iters", "8",
-            "--lr", "3e-3", "--seed", "1"]
+    args = [
+        *TINY,
+        "--instructions_path",
+        easy_instructions(tmp_path),
+        "--out",
+        str(tmp_path / "r"),
+        "--aux_coef",
+        "1.0",
+        "--num_worlds",
+        "8",
+        "--train_every_n_iters",
+        "8",
+        "--lr",
+        "3e-3",
+        "--seed",
+        "1",
+    ]
     trainer = Trainer(parse_train_args(args))
     assert trainer.model.config.target_head
     # "collect the red ball" wants red balls only; "pick up the blue box" blue boxes only.
     wanted = trainer.wanted
     assert wanted[0, BALL, 1] and not wanted[0, BOX, 1] and not wanted[0, BALL, 2]
     assert wanted[1, BOX, 2] and not wanted[1, BOX, 1] and not wanted[1, BALL, 2]
-    world = BatchedWorld(8, trainer.cfg.world_config(), trainer.instructions.tasks, seed=0,
-                         parallel=False)
+    world = BatchedWorld(
+        8, trainer.cfg.world_config(), trainer.instructions.tasks, seed=0, parallel=False
+    )
     obs = world.reset()
     memory = trainer.model.policy.initial_memory(8)
     rollout, *_ = trainer.collect(world, obs, memory, torch.ones(memory.shape[0]))
@@ -190,10 +204,27 @@ def test_target_head_labels_follow_the_instruction_and_its_loss_falls(tmp_path: 
 
 def test_ablation_trains_each_variant_at_one_budget_and_writes_the_table(tmp_path: Path) -> None:
     doc = tmp_path / "ablation.md"
-    cmd = [sys.executable, str(ROOT / "scripts" / "ablation.py"), "--frames", "32",
-           "--episodes", "6", "--variants", "gated_attention", "blind", "--out",
-           str(tmp_path / "runs"), "--doc", str(doc), "--encoder", "tiny-random-bert-0",
-           "--num_worlds", "4", "--train_every_n_iters", "4"]
+    cmd = [
+        sys.executable,
+        str(ROOT / "scripts" / "ablation.py"),
+        "--frames",
+        "32",
+        "--episodes",
+        "6",
+        "--variants",
+        "gated_attention",
+        "blind",
+        "--out",
+        str(tmp_path / "runs"),
+        "--doc",
+        str(doc),
+        "--encoder",
+        "tiny-random-bert-0",
+        "--num_worlds",
+        "4",
+        "--train_every_n_iters",
+        "4",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     table = doc.read_text()
@@ -213,14 +244,23 @@ def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path)
 
     ckpt = make_untrained_checkpoint(tmp_path / "ckpt")
     out = tmp_path / "results.md"
-    cmd = [sys.executable, str(ROOT / "scripts" / "results.py"), "--policy", str(ckpt),
-           "--episodes", "2", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        str(ROOT / "scripts" / "results.py"),
+        "--policy",
+        str(ckpt),
+        "--episodes",
+        "2",
+        "--out",
+        str(out),
+    ]
     first = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert first.returncode == 0, first.stderr[-2000:]
     table = out.read_text()
     assert table.count("\n| ") == 5 and "not trained yet" in table  # header + 4 splits
-    again = subprocess.run([*cmd, "--compositional", str(ckpt), "--reuse"],
-                           capture_output=True, text=True, timeout=600)
+    again = subprocess.run(
+        [*cmd, "--compositional", str(ckpt), "--reuse"], capture_output=True, text=True, timeout=600
+    )
     assert again.returncode == 0, again.stderr[-2000:]
     lines = [line for line in again.stdout.splitlines() if line.startswith(("seen", "the", "un"))]
     evaluated = [line for line in lines if "(kept)" not in line]
@@ -228,8 +268,9 @@ def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path)
     assert "not trained yet" not in out.read_text()
     # New weights at the same path: their cells are evaluated again, the baselines kept.
     make_untrained_checkpoint(tmp_path / "ckpt", seed=1)
-    third = subprocess.run([*cmd, "--compositional", str(ckpt), "--reuse"],
-                           capture_output=True, text=True, timeout=600)
+    third = subprocess.run(
+        [*cmd, "--compositional", str(ckpt), "--reuse"], capture_output=True, text=True, timeout=600
+    )
     assert third.returncode == 0, third.stderr[-2000:]
     lines = [line for line in third.stdout.splitlines() if line.startswith(("seen", "the", "un"))]
     evaluated = [line for line in lines if "(kept)" not in line]

@@ -10,8 +10,18 @@ from findshape_policy.train import Trainer
 
 TINY = ["--encoder", "tiny-random-bert-0", "--progress", "false", "--curriculum", "none"]
 # An easy level: one agent in a 3x3 room with one ball and one box.
-EASY = ["--size", "5", "--num_agents", "1", "--num_balls", "1", "--num_boxes", "1",
-        "--max_steps", "16"]
+EASY = [
+    "--size",
+    "5",
+    "--num_agents",
+    "1",
+    "--num_balls",
+    "1",
+    "--num_boxes",
+    "1",
+    "--max_steps",
+    "16",
+]
 
 
 def easy_instructions(tmp_path: Path) -> str:
@@ -27,6 +37,13 @@ def easy_instructions(tmp_path: Path) -> str:
 
 def easy_trainer(tmp_path: Path, *extra: str, out: str = "run") -> Trainer:
     """A Trainer on the easy level with the tiny encoder, writing to tmp_path / out."""
-    args = [*TINY, *EASY, "--instructions_path", easy_instructions(tmp_path),
-            "--out", str(tmp_path / out), *extra]
+    args = [
+        *TINY,
+        *EASY,
+        "--instructions_path",
+        easy_instructions(tmp_path),
+        "--out",
+        str(tmp_path / out),
+        *extra,
+    ]
     return Trainer(parse_train_args(args))

@@ -222,10 +222,19 @@ class LanguageNode(Node):
         }
         if not self._worker.is_alive():
             return ERROR, "the reader thread is not running: instructions are not read", values
-        if self.refused_at is not None and now - self.refused_at < 10.0 and (
-                self.served_at is None or self.refused_at > self.served_at):
-            return WARN, (f"the last instruction was refused ({self.refused} refused in all); "
-                          "the current reading stays"), values
+        if (
+            self.refused_at is not None
+            and now - self.refused_at < 10.0
+            and (self.served_at is None or self.refused_at > self.served_at)
+        ):
+            return (
+                WARN,
+                (
+                    f"the last instruction was refused ({self.refused} refused in all); "
+                    "the current reading stays"
+                ),
+                values,
+            )
         if current is None:
             return OK, "waiting for an instruction", values
         return OK, current.words, values

@@ -111,8 +111,14 @@ def parse_observation_cdr(raw: bytes, shape: tuple[int, int, int]):
         offset, count = _U32X2.unpack_from(raw, pos)
         pos += 8
         need = shape[0] * shape[1] * shape[2]
-        if (tuple(labels[1:]) != _OBS_LABELS or sizes[0] != 1 or tuple(sizes[1:]) != shape
-                or offset != 0 or count < need or pos + need > len(raw)):
+        if (
+            tuple(labels[1:]) != _OBS_LABELS
+            or sizes[0] != 1
+            or tuple(sizes[1:]) != shape
+            or offset != 0
+            or count < need
+            or pos + need > len(raw)
+        ):
             return None
         m = _STAMP.fullmatch(labels[0])
         if m is None:
@@ -166,8 +172,10 @@ def table_from_kinds(kinds) -> np.ndarray:
     return kinds_table(kinds)
 
 
-_STATUS_FIELD = {k: re.compile(rb'"' + k.encode() + rb'"\s*:\s*"([0-9a-fA-F]*)"')
-                 for k in ("instruction_id", "run_id")}
+_STATUS_FIELD = {
+    k: re.compile(rb'"' + k.encode() + rb'"\s*:\s*"([0-9a-fA-F]*)"')
+    for k in ("instruction_id", "run_id")
+}
 
 
 @contextlib.contextmanager
@@ -210,8 +218,12 @@ class LeanPolicy:
                 cells = policy.encoder.cells[0]
                 self.cells = (cells.weight.flatten(1), cells.bias)
             self.fc = (policy.fc[0].weight, policy.fc[0].bias)
-            self.actor = (policy.actor[0].weight, policy.actor[0].bias,
-                          policy.actor[2].weight, policy.actor[2].bias)
+            self.actor = (
+                policy.actor[0].weight,
+                policy.actor[0].bias,
+                policy.actor[2].weight,
+                policy.actor[2].bias,
+            )
             self.text_proj = getattr(policy, "text_proj", None)
             self.offsets = torch.tensor(_ONEHOT_OFFSETS, dtype=torch.long)
         self.gate: torch.Tensor | None = None
@@ -219,8 +231,11 @@ class LeanPolicy:
 
     def set_condition(self, condition: np.ndarray | None) -> None:
         with torch.inference_mode():
-            c = None if condition is None else torch.from_numpy(
-                np.array(condition, dtype=np.float32))
+            c = (
+                None
+                if condition is None
+                else torch.from_numpy(np.array(condition, dtype=np.float32))
+            )
             if self.variant == "gated_attention":
                 self.gate = c[None] if self.table else c.view(1, -1, 1, 1)
             elif self.variant == "paper":
@@ -274,33 +289,68 @@ class PolicyNode(Node):
         # (stale_reset, log_period) take effect when set: see _on_param.
         self.params = rc.TypedParameters(self)
         p = self.params.declare
-        p("checkpoint", "default", str_param("policy checkpoint folder, or 'default' for the "
-                                             "shipped one"))
+        p(
+            "checkpoint",
+            "default",
+            str_param("policy checkpoint folder, or 'default' for the shipped one"),
+        )
         p("num_agents", 0, int_param("fleet size (0 = the checkpoint's)", 0, 254))
         p("greedy", False, bool_param("take the most likely action instead of sampling"))
         p("seed", 0, int_param("sampling seed", 0, 2**31 - 1))
         p("threads", 1, int_param("torch threads (1 suits a shared machine)", 1, 256))
-        p("follow_status", True, bool_param("use the gate of the instruction the sim's status "
-                                            "names when it is known"))
-        p("stale_reset", 2.0, float_param("seconds of only-stale observations for an agent "
-                                          "before it starts over (a restarted sim)",
-                                          0.0, 3600.0, read_only=False))
-        p("batch_wait", 0.001, float_param("per-agent variants: seconds an observation waits for "
-                                           "the other agents' before a partial batch is acted "
-                                           "on (0 = act on each at once)", 0.0, 1.0, True))
-        p("executor", "events", str_param("events (rclpy's EventsExecutor, less overhead per "
-                                          "message) or single (SingleThreadedExecutor)",
-                                          choices=("events", "single")))
-        p("log_period", 2.0, float_param("seconds between repeated log lines about bad input",
-                                         0.0, 3600.0, read_only=False))
+        p(
+            "follow_status",
+            True,
+            bool_param("use the gate of the instruction the sim's status names when it is known"),
+        )
+        p(
+            "stale_reset",
+            2.0,
+            float_param(
+                "seconds of only-stale observations for an agent "
+                "before it starts over (a restarted sim)",
+                0.0,
+                3600.0,
+                read_only=False,
+            ),
+        )
+        p(
+            "batch_wait",
+            0.001,
+            float_param(
+                "per-agent variants: seconds an observation waits for "
+                "the other agents' before a partial batch is acted "
+                "on (0 = act on each at once)",
+                0.0,
+                1.0,
+                True,
+            ),
+        )
+        p(
+            "executor",
+            "events",
+            str_param(
+                "events (rclpy's EventsExecutor, less overhead per "
+                "message) or single (SingleThreadedExecutor)",
+                choices=("events", "single"),
+            ),
+        )
+        p(
+            "log_period",
+            2.0,
+            float_param(
+                "seconds between repeated log lines about bad input", 0.0, 3600.0, read_only=False
+            ),
+        )
         g = self._param
         set_torch_threads(g("threads"))
         self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
         self.bundle = load_bundle(g("checkpoint"))
         cfg = self.bundle.config
         self.num_agents = int(g("num_agents")) or cfg.num_agents
-        self.runtime = FleetRuntime(self.bundle, self.num_agents, greedy=g("greedy"),
-                                    seed=g("seed"))
+        self.runtime = FleetRuntime(
+            self.bundle, self.num_agents, greedy=g("greedy"), seed=g("seed")
+        )
         self.lean = LeanPolicy(self.bundle.model.policy)
         self.paper = cfg.variant == "paper"
         self.needs_gate = cfg.variant != "blind"
@@ -331,26 +381,37 @@ class PolicyNode(Node):
         self.bad_inputs = 0
         self.last_error: str | None = None
 
-        self.action_pubs = [self.create_publisher(String, rc.action_topic(i), rc.action_qos())
-                            for i in range(a)]
+        self.action_pubs = [
+            self.create_publisher(String, rc.action_topic(i), rc.action_qos()) for i in range(a)
+        ]
         # raw subscriptions: bytes that do not decode must not raise inside the executor
-        self.create_subscription(Float32MultiArray, rc.GATING_TOPIC, self._guard(self._on_gate),
-                                 rc.gating_qos(), raw=True)
+        self.create_subscription(
+            Float32MultiArray,
+            rc.GATING_TOPIC,
+            self._guard(self._on_gate),
+            rc.gating_qos(),
+            raw=True,
+        )
         self.reads_text = self.needs_gate and self.gate_labels != TABLE_LABELS
         if self.reads_text:  # a gate that reads text: from each reading's plain sentence
-            self.create_subscription(String, rc.READING_TOPIC, self._guard(self._on_reading),
-                                     rc.reading_qos(), raw=True)
+            self.create_subscription(
+                String, rc.READING_TOPIC, self._guard(self._on_reading), rc.reading_qos(), raw=True
+            )
         if self.follow_status:
-            self.create_subscription(String, rc.STATUS_TOPIC, self._guard(self._on_status),
-                                     rc.status_qos(), raw=True)
+            self.create_subscription(
+                String, rc.STATUS_TOPIC, self._guard(self._on_status), rc.status_qos(), raw=True
+            )
         for i in range(a):
-            self.create_subscription(UInt8MultiArray, rc.observation_topic(i),
-                                     self._guard(self._obs_cb(i)), rc.observation_qos(),
-                                     raw=True)
+            self.create_subscription(
+                UInt8MultiArray,
+                rc.observation_topic(i),
+                self._guard(self._obs_cb(i)),
+                rc.observation_qos(),
+                raw=True,
+            )
         # a partial batch is flushed by this timer (EventsExecutor has no guard conditions)
         self.batch_wait = float(g("batch_wait"))
-        self.flush_timer = self.create_timer(max(self.batch_wait, 1e-4),
-                                             self._guard(self._flush))
+        self.flush_timer = self.create_timer(max(self.batch_wait, 1e-4), self._guard(self._flush))
         self.flush_timer.cancel()
         self._actions_rate, self._bad_rate = Rate(), Rate()
         self.diagnostics = Diagnostics(self, self._health)
@@ -390,8 +451,9 @@ class PolicyNode(Node):
             msg = deserialize_message(raw, Float32MultiArray)
             arr, labels, stamp = rc.msg_to_gating(msg)
         except Exception as e:
-            self._bad("gate", f"gate ignored: not a usable Float32MultiArray "
-                      f"({type(e).__name__}: {e})")
+            self._bad(
+                "gate", f"gate ignored: not a usable Float32MultiArray ({type(e).__name__}: {e})"
+            )
             return
         if self.reads_text and labels == TABLE_LABELS:
             return  # the language node's table; this policy conditions on the reading
@@ -436,12 +498,12 @@ class PolicyNode(Node):
                 status = rc.msg_to_status(deserialize_message(raw, String))
                 iid, run_id = status.get("instruction_id") or None, status.get("run_id")
             except Exception as e:
-                self._bad("status", f"status ignored: not a JSON object "
-                          f"({type(e).__name__}: {e})")
+                self._bad("status", f"status ignored: not a JSON object ({type(e).__name__}: {e})")
                 return
         if run_id and self.run_id and run_id != self.run_id:
-            self.get_logger().info(f"sim restarted (run {self.run_id} -> {run_id}): every "
-                                   "agent starts over")
+            self.get_logger().info(
+                f"sim restarted (run {self.run_id} -> {run_id}): every agent starts over"
+            )
             self._start_over(range(self.num_agents))
         self.run_id = run_id or self.run_id
         if iid != self.status_instruction:
@@ -471,8 +533,9 @@ class PolicyNode(Node):
             return
         self.lean.set_condition(self.gates[gid])
         self.runtime.reset_memory()
-        self.get_logger().info(f"gate {gid} in use{'' if self.active_gate is None else ' (new)'}"
-                               "; memory reset")
+        self.get_logger().info(
+            f"gate {gid} in use{'' if self.active_gate is None else ' (new)'}; memory reset"
+        )
         self.active_gate = gid
         self.gate_since = time.monotonic()
         self._flush()
@@ -496,8 +559,14 @@ class PolicyNode(Node):
             "observations waiting": waiting,
         }
         if self.active_gate is None and waiting:
-            return WARN, (f"observations arrive but no gate: nothing to act on (waiting on "
-                          f"{self.resolve_topic_name(rc.GATING_TOPIC)})"), values
+            return (
+                WARN,
+                (
+                    f"observations arrive but no gate: nothing to act on (waiting on "
+                    f"{self.resolve_topic_name(rc.GATING_TOPIC)})"
+                ),
+                values,
+            )
         if bad > 0:
             return WARN, f"bad input: {self.last_error}", values
         if self.active_gate is None:
@@ -526,23 +595,33 @@ class PolicyNode(Node):
             try:
                 obs, stamp = rc.msg_to_obs(deserialize_message(raw, UInt8MultiArray))
             except Exception as e:
-                self._bad(f"obs{agent}", f"agent {agent}: observation ignored "
-                          f"({type(e).__name__}: {e})")
+                self._bad(
+                    f"obs{agent}", f"agent {agent}: observation ignored ({type(e).__name__}: {e})"
+                )
                 return
         if obs.shape != self.obs_shape:
-            self._bad(f"obs{agent}", f"agent {agent}: observation of shape {obs.shape} ignored; "
-                      f"this policy sees {self.obs_shape} windows")
+            self._bad(
+                f"obs{agent}",
+                f"agent {agent}: observation of shape {obs.shape} ignored; "
+                f"this policy sees {self.obs_shape} windows",
+            )
             return
         if (obs[..., :4] >= _CELL_LIMITS).any():
-            self._bad(f"obs{agent}", f"agent {agent}: observation ignored: cell codes out of "
-                      f"range (type<6, color<5, agent_dir<5, self<2)")
+            self._bad(
+                f"obs{agent}",
+                f"agent {agent}: observation ignored: cell codes out of "
+                f"range (type<6, color<5, agent_dir<5, self<2)",
+            )
             return
         if stamp is not None and not self._fresh(agent, stamp):
             return
         self.pending[agent] = (obs, stamp)
         if self.active_gate is None:
-            self.rlog.info("nogate", f"observations arriving but no gate yet on "
-                           f"{self.resolve_topic_name(rc.GATING_TOPIC)}; they wait for one")
+            self.rlog.info(
+                "nogate",
+                f"observations arriving but no gate yet on "
+                f"{self.resolve_topic_name(rc.GATING_TOPIC)}; they wait for one",
+            )
             return
         if self.paper:
             self._act_paper()
@@ -560,8 +639,10 @@ class PolicyNode(Node):
             return True
         if stamp == done[0]:
             self.action_pubs[agent].publish(action_cdr(rc.format_action(done[1], stamp)))
-            self.rlog.info(f"dup{agent}", f"agent {agent}: observation {stamp} again; re-sent "
-                           f"{rc.action_name(done[1])!r}")
+            self.rlog.info(
+                f"dup{agent}",
+                f"agent {agent}: observation {stamp} again; re-sent {rc.action_name(done[1])!r}",
+            )
             return False
         if stamp > done[0]:
             self.stale_since[agent] = None
@@ -571,13 +652,17 @@ class PolicyNode(Node):
         if since is None:
             self.stale_since[agent] = since = now
         if now - since >= self.stale_reset:
-            self.get_logger().warning(f"agent {agent}: observation stamps went back from "
-                                      f"{done[0]} to {stamp} for {now - since:.1f} s; starting "
-                                      "over (sim restarted?)")
+            self.get_logger().warning(
+                f"agent {agent}: observation stamps went back from "
+                f"{done[0]} to {stamp} for {now - since:.1f} s; starting "
+                "over (sim restarted?)"
+            )
             self._start_over([agent])
             return True
-        self._bad(f"stale{agent}", f"agent {agent}: stale observation {stamp} ignored (already "
-                  f"answered {done[0]})")
+        self._bad(
+            f"stale{agent}",
+            f"agent {agent}: stale observation {stamp} ignored (already answered {done[0]})",
+        )
         return False
 
     def _flush(self) -> None:
@@ -644,8 +729,10 @@ def spin(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     rc.install_stop_signals()  # a signal ends the spin loop, never raises inside a callback
-    rclpy.init(args=list(sys.argv if args is None else args),
-               signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        args=list(sys.argv if args is None else args),
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     node = None
     code = 0
     try:

@@ -179,12 +179,15 @@ class Trainer:
         policy = {k[7:]: v for k, v in ckpt.state_dict.items() if k.startswith("policy.")}
         self.model.policy.load_state_dict(policy)
         # Where the weights come from, earlier links first: the checkpoint's training history.
-        self.lineage = [*ckpt.meta.get("lineage", []), {
-            "path": str(path),
-            "instructions": ckpt.meta.get("instructions"),
-            "gating": (ckpt.gating_config or {}).get("kind", "attention"),
-            "progress": ckpt.meta.get("progress", {}),
-        }]
+        self.lineage = [
+            *ckpt.meta.get("lineage", []),
+            {
+                "path": str(path),
+                "instructions": ckpt.meta.get("instructions"),
+                "gating": (ckpt.gating_config or {}).get("kind", "attention"),
+                "progress": ckpt.meta.get("progress", {}),
+            },
+        ]
 
     def pretrain_gate(self, steps: int) -> float:
         """Fit the gate to the target tables of the instruction set; returns the last loss."""

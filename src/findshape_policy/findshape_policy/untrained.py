@@ -26,10 +26,19 @@ def make_untrained_checkpoint(
 
     torch.manual_seed(seed)
     text_encoder = make_encoder(encoder, token_features(gating))
-    cfg = ModelConfig(variant=variant, num_agents=num_agents, view_size=view_size,
-                      text_dim=text_encoder.dim, gate_stage=gate_stage)
+    cfg = ModelConfig(
+        variant=variant,
+        num_agents=num_agents,
+        view_size=view_size,
+        text_dim=text_encoder.dim,
+        gate_stage=gate_stage,
+    )
     model = InstructedPolicy(cfg, gating_kind=gating)
     name_gate(model.gating, text_encoder)
-    meta = {"model": cfg.to_dict(), "gating": model.gating_config(), "encoder": encoder,
-            "untrained": True}
+    meta = {
+        "model": cfg.to_dict(),
+        "gating": model.gating_config(),
+        "encoder": encoder,
+        "untrained": True,
+    }
     return save_checkpoint(path, model.state_dict(), meta)

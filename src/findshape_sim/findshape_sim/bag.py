@@ -47,8 +47,12 @@ def suite_topic_types(num_agents: int, depth: int = 100) -> dict[str, tuple[str,
     absolute, so a bag opens in a viewer as a scene with its time and health."""
 
     def deep(profile: QoSProfile) -> QoSProfile:
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                          reliability=profile.reliability, durability=profile.durability)
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=depth,
+            reliability=profile.reliability,
+            durability=profile.durability,
+        )
 
     out = {
         rc.INSTRUCTION_TOPIC: ("std_msgs/msg/String", deep(rc.instruction_qos())),
@@ -61,12 +65,10 @@ def suite_topic_types(num_agents: int, depth: int = 100) -> dict[str, tuple[str,
         rc.MARKERS_TOPIC: ("visualization_msgs/msg/MarkerArray", deep(rc.markers_qos())),
         # absolute names: every sim's clock and every node's diagnostics in the domain
         rc.CLOCK_TOPIC: ("rosgraph_msgs/msg/Clock", deep(rc.clock_qos())),
-        rc.DIAGNOSTICS_TOPIC: ("diagnostic_msgs/msg/DiagnosticArray",
-                               deep(rc.diagnostics_qos())),
+        rc.DIAGNOSTICS_TOPIC: ("diagnostic_msgs/msg/DiagnosticArray", deep(rc.diagnostics_qos())),
     }
     for i in range(num_agents):
-        out[rc.observation_topic(i)] = ("std_msgs/msg/UInt8MultiArray",
-                                        deep(rc.observation_qos()))
+        out[rc.observation_topic(i)] = ("std_msgs/msg/UInt8MultiArray", deep(rc.observation_qos()))
         out[rc.action_topic(i)] = ("std_msgs/msg/String", deep(rc.action_qos()))
     return out
 
@@ -108,9 +110,7 @@ def to_rosbags_qos(profile: QoSProfile):
 def compatible_qos(offered: Iterable[QoSProfile], depth: int = 100) -> QoSProfile:
     """A subscription QoS every offered profile can serve (what ``ros2 bag record`` picks)."""
     offered = list(offered)
-    reliable = bool(offered) and all(
-        p.reliability == ReliabilityPolicy.RELIABLE for p in offered
-    )
+    reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = bool(offered) and all(
         p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered
     )
@@ -200,8 +200,10 @@ class BagRecorder(Node):
         for topic, sub in self._subs.items():
             if topic not in self._announced and sub.get_publisher_count() > 0:
                 self._announced.add(topic)
-                self.get_logger().info(f"recording {topic} ({self._types[topic]}) from "
-                                       f"{sub.get_publisher_count()} publisher(s)")
+                self.get_logger().info(
+                    f"recording {topic} ({self._types[topic]}) from "
+                    f"{sub.get_publisher_count()} publisher(s)"
+                )
 
     def matched(self, topic: str) -> bool:
         """Whether the subscription to ``topic`` (fully qualified) has a matched publisher."""
@@ -285,8 +287,10 @@ def bag_info(path: str | Path) -> dict:
                 "type": c.msgtype,
                 "count": c.msgcount,
                 "offered_qos": [
-                    {"reliability": q.reliability.name.lower(),
-                     "durability": q.durability.name.lower()}
+                    {
+                        "reliability": q.reliability.name.lower(),
+                        "durability": q.durability.name.lower(),
+                    }
                     for q in c.ext.offered_qos_profiles
                 ],
             }
@@ -334,9 +338,15 @@ def repair(src: str | Path, dst: str | Path) -> dict[str, int]:
                                 qos = parse_qos(qos_text) if qos_text else []
                             except Exception:
                                 qos = []
-                            channels[record.id] = (record.topic, writer.add_connection(
-                                record.topic, schema.name, typestore=typestore,
-                                offered_qos_profiles=qos))
+                            channels[record.id] = (
+                                record.topic,
+                                writer.add_connection(
+                                    record.topic,
+                                    schema.name,
+                                    typestore=typestore,
+                                    offered_qos_profiles=qos,
+                                ),
+                            )
                         elif isinstance(record, Message) and record.channel_id in channels:
                             topic, conn = channels[record.channel_id]
                             writer.write(conn, record.log_time, record.data)
@@ -352,8 +362,9 @@ def repair(src: str | Path, dst: str | Path) -> dict[str, int]:
 def _record_main(args: argparse.Namespace) -> int:
     def make() -> BagRecorder:
         topics = suite_topic_types(args.num_agents) if args.num_agents else None
-        node = BagRecorder(args.path, topics, compress=not args.no_compress,
-                           namespace=args.namespace)
+        node = BagRecorder(
+            args.path, topics, compress=not args.no_compress, namespace=args.namespace
+        )
         node.get_logger().info(f"recording {args.namespace}/* to {args.path} (Ctrl-C to stop)")
         return node
 
@@ -362,17 +373,27 @@ def _record_main(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     own = rc.node_args() if argv is None else list(argv)
-    parser = argparse.ArgumentParser(prog="python -m findshape_sim.bag", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m findshape_sim.bag",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="cmd", required=True)
     rec = sub.add_parser("record", help="record a suite's topics until Ctrl-C / SIGTERM")
     rec.add_argument("path", help="bag folder to create (must not exist)")
     rec.add_argument("--namespace", default=rc.DEFAULT_NAMESPACE)
-    rec.add_argument("--num-agents", type=int, default=0,
-                     help="subscribe to the suite's topics for N agents at once (0: only "
-                          "discover topics as they appear)")
-    rec.add_argument("--no-compress", action="store_true",
-                     help="store MCAP chunks uncompressed (default: zstd chunks)")
+    rec.add_argument(
+        "--num-agents",
+        type=int,
+        default=0,
+        help="subscribe to the suite's topics for N agents at once (0: only "
+        "discover topics as they appear)",
+    )
+    rec.add_argument(
+        "--no-compress",
+        action="store_true",
+        help="store MCAP chunks uncompressed (default: zstd chunks)",
+    )
     info = sub.add_parser("info", help="topics, counts and QoS of a bag")
     info.add_argument("path")
     fix = sub.add_parser("repair", help="rebuild a bag from a killed recorder's .mcap")
@@ -385,8 +406,9 @@ def main(argv: list[str] | None = None) -> int:
         return _record_main(args)
     if args.cmd == "info":
         meta = bag_info(args.path)
-        print(f"{args.path}: rosbag2 version {meta.pop('_version')}, "
-              f"{meta.pop('_duration_s'):.2f} s")
+        print(
+            f"{args.path}: rosbag2 version {meta.pop('_version')}, {meta.pop('_duration_s'):.2f} s"
+        )
         for topic, t in sorted(meta.items()):
             qos = ", ".join(f"{q['reliability']}/{q['durability']}" for q in t["offered_qos"])
             print(f"  {topic:32s} {t['type']:32s} {t['count']:7d}  offered: {qos}")

@@ -283,8 +283,7 @@ def window_boxes(world: BatchedWorld, n: int = 0) -> np.ndarray:
     for a in range(world.config.num_agents):
         d = world.heading[n, a]
         r, c = int(world.pos[n, a, 0]), int(world.pos[n, a, 1])
-        out[a] = (r + d_row[d].min(), c + d_col[d].min(), r + d_row[d].max(),
-                  c + d_col[d].max())
+        out[a] = (r + d_row[d].min(), c + d_col[d].min(), r + d_row[d].max(), c + d_col[d].max())
     return out
 
 
@@ -332,8 +331,9 @@ def _text_strip(text: str, rgb: tuple[int, int, int], px: int, max_width: int) -
     font = _font(px)
     text = _fit(text, font, max_width)
     height = px + max(2, px // 3)
-    strip = Image.new("RGB", (max(1, min(max_width, int(font.getlength(text)) + 1)), height),
-                      HEADER_RGB)
+    strip = Image.new(
+        "RGB", (max(1, min(max_width, int(font.getlength(text)) + 1)), height), HEADER_RGB
+    )
     ImageDraw.Draw(strip).text((0, 0), text, fill=rgb, font=font)
     return np.asarray(strip)
 

@@ -92,8 +92,7 @@ def action_topic(agent: int) -> str:
 
 def suite_topics(num_agents: int) -> list[str]:
     """Every relative topic of a suite with ``num_agents`` agents."""
-    topics = [INSTRUCTION_TOPIC, GATING_TOPIC, STATUS_TOPIC, RENDER_TOPIC, MAP_TOPIC,
-              MARKERS_TOPIC]
+    topics = [INSTRUCTION_TOPIC, GATING_TOPIC, STATUS_TOPIC, RENDER_TOPIC, MAP_TOPIC, MARKERS_TOPIC]
     for i in range(num_agents):
         topics += [observation_topic(i), action_topic(i)]
     return topics
@@ -238,8 +237,18 @@ def to_multiarray(arr: np.ndarray, labels: Sequence[str], msg_type, stamp: str |
     return msg
 
 
-_TYPECODES = {"uint8": "B", "int8": "b", "uint16": "H", "int16": "h", "uint32": "I",
-              "int32": "i", "uint64": "Q", "int64": "q", "float32": "f", "float64": "d"}
+_TYPECODES = {
+    "uint8": "B",
+    "int8": "b",
+    "uint16": "H",
+    "int16": "h",
+    "uint32": "I",
+    "int32": "i",
+    "uint64": "Q",
+    "int64": "q",
+    "float32": "f",
+    "float64": "d",
+}
 
 
 def _as_array(arr: np.ndarray) -> array.array:
@@ -408,8 +417,10 @@ def parse_action(text: str) -> tuple[int, Stamp | None]:
     """``"forward@2/17" -> (3, Stamp(2, 17))``; ``"left" -> (1, None)``. Raises
     ActionMessageError naming what was wrong."""
     if len(text) > 200:
-        raise ActionMessageError(f"action message of {len(text)} characters; accepted: "
-                                 f"{ACCEPTED_ACTIONS}, optionally '@<episode>/<step>'")
+        raise ActionMessageError(
+            f"action message of {len(text)} characters; accepted: "
+            f"{ACCEPTED_ACTIONS}, optionally '@<episode>/<step>'"
+        )
     name, sep, rest = text.partition("@")
     code = action_code(name)
     if not sep:
@@ -499,24 +510,45 @@ _NUMBER = (int, float)
 # The type of each status field (None: the field may be null). Fields not listed here are
 # only required to be present.
 _STATUS_TYPES: dict[str, tuple[type, ...]] = {
-    "state": (str,), "message": (str,), "instruction": (str,), "instruction_id": (str,),
-    "reading": (str, type(None)), "kinds": (list, type(None)), "refusal": (dict, type(None)),
-    "task": (list,), "task_text": (str,), "episode": (int,), "step": (int,),
-    "max_steps": (int,), "targets_left": (int,), "collected": (int,), "pickups": (int,),
-    "success": (bool, type(None)), "last_episode": (dict, type(None)),
-    "recent_episodes": (list,), "episodes_done": (int,), "run_id": (str,),
-    "num_agents": (int,), "step_mode": (str,), "error": (str, type(None)),
-    "error_count": (int,), "time": _NUMBER,
+    "state": (str,),
+    "message": (str,),
+    "instruction": (str,),
+    "instruction_id": (str,),
+    "reading": (str, type(None)),
+    "kinds": (list, type(None)),
+    "refusal": (dict, type(None)),
+    "task": (list,),
+    "task_text": (str,),
+    "episode": (int,),
+    "step": (int,),
+    "max_steps": (int,),
+    "targets_left": (int,),
+    "collected": (int,),
+    "pickups": (int,),
+    "success": (bool, type(None)),
+    "last_episode": (dict, type(None)),
+    "recent_episodes": (list,),
+    "episodes_done": (int,),
+    "run_id": (str,),
+    "num_agents": (int,),
+    "step_mode": (str,),
+    "error": (str, type(None)),
+    "error_count": (int,),
+    "time": _NUMBER,
 }
 _EPISODE_TYPES: dict[str, tuple[type, ...]] = {
-    "episode": (int,), "instruction": (str,), "steps": (int,), "collected": (int,),
+    "episode": (int,),
+    "instruction": (str,),
+    "steps": (int,),
+    "collected": (int,),
     "success": (bool,),
 }
 
 
 def _type_error(where: str, value: Any, types: tuple[type, ...]) -> str | None:
     ok = isinstance(value, types) and not (
-        isinstance(value, bool) and bool not in types)  # JSON true is no number
+        isinstance(value, bool) and bool not in types
+    )  # JSON true is no number
     if ok:
         return None
     names = " or ".join("null" if t is type(None) else t.__name__ for t in types)
@@ -525,8 +557,10 @@ def _type_error(where: str, value: Any, types: tuple[type, ...]) -> str | None:
 
 def _check_episode(where: str, ep: Any) -> None:
     if not isinstance(ep, dict):
-        raise StatusError(f"{where} is {type(ep).__name__} {clip_text(ep, 40)}, expected an "
-                          "object {episode, instruction, steps, collected, success}")
+        raise StatusError(
+            f"{where} is {type(ep).__name__} {clip_text(ep, 40)}, expected an "
+            "object {episode, instruction, steps, collected, success}"
+        )
     for key, types in _EPISODE_TYPES.items():
         if key not in ep:
             raise StatusError(f"{where} has no {key!r}")
@@ -545,8 +579,9 @@ def parse_status(data: str | bytes) -> dict:
     except (ValueError, TypeError) as e:  # JSONDecodeError, undecodable bytes
         raise StatusError(f"not JSON: {e}") from None
     if not isinstance(status, dict):
-        raise StatusError(f"a JSON {type(status).__name__} {clip_text(status, 40)}, expected an "
-                          "object")
+        raise StatusError(
+            f"a JSON {type(status).__name__} {clip_text(status, 40)}, expected an object"
+        )
     missing = [k for k in STATUS_FIELDS if k not in status]
     if missing:
         raise StatusError(f"fields missing: {', '.join(missing)}")
@@ -570,8 +605,10 @@ def guarded(fn: Callable, report: Callable[[str, str], None]) -> Callable:
         try:
             fn(*args)
         except Exception as e:  # keep the node alive; say what broke
-            report("internal", f"internal error in {getattr(fn, '__name__', fn)}: "
-                   f"{type(e).__name__}: {e}")
+            report(
+                "internal",
+                f"internal error in {getattr(fn, '__name__', fn)}: {type(e).__name__}: {e}",
+            )
 
     wrapped.__name__ = getattr(fn, "__name__", "callback")
     return wrapped
@@ -580,8 +617,8 @@ def guarded(fn: Callable, report: Callable[[str, str], None]) -> Callable:
 class RateLimitedLog:
     """Log at most one line per ``key`` every ``period`` seconds; says how many were dropped.
 
-        self.rlog = RateLimitedLog(self.get_logger(), period=2.0)
-        self.rlog.warn("instruction", f"cannot parse {text!r}: ...")
+    self.rlog = RateLimitedLog(self.get_logger(), period=2.0)
+    self.rlog.warn("instruction", f"cannot parse {text!r}: ...")
     """
 
     def __init__(self, logger, period: float = 2.0, clock: Callable[[], float] = time.monotonic):
@@ -641,7 +678,9 @@ def int_param(desc: str, lo: int, hi: int, read_only: bool = True):
     from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
 
     return ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER, description=desc, read_only=read_only,
+        type=ParameterType.PARAMETER_INTEGER,
+        description=desc,
+        read_only=read_only,
         integer_range=[IntegerRange(from_value=int(lo), to_value=int(hi), step=1)],
     )
 
@@ -653,10 +692,12 @@ def float_param(desc: str, lo: float, hi: float, read_only: bool = False):
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 
     return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE, description=f"{desc} [{lo:g} .. {hi:g}]",
+        type=ParameterType.PARAMETER_DOUBLE,
+        description=f"{desc} [{lo:g} .. {hi:g}]",
         read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi),
-                                                 step=0.0)],
+        floating_point_range=[
+            FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
+        ],
     )
 
 
@@ -666,7 +707,9 @@ def str_param(desc: str, read_only: bool = True, choices: Sequence[str] | None =
 
     extra = f" ({_CHOICES_PREFIX}{', '.join(choices)})" if choices else ""
     return ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING, description=desc + extra, read_only=read_only,
+        type=ParameterType.PARAMETER_STRING,
+        description=desc + extra,
+        read_only=read_only,
         additional_constraints=_CHOICES_PREFIX + ", ".join(choices) if choices else "",
     )
 
@@ -674,8 +717,9 @@ def str_param(desc: str, read_only: bool = True, choices: Sequence[str] | None =
 def bool_param(desc: str, read_only: bool = True):
     from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
-    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=desc,
-                               read_only=read_only)
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_BOOL, description=desc, read_only=read_only
+    )
 
 
 def _expected(ptype: int, descriptor) -> str:
@@ -740,8 +784,9 @@ class TypedParameters:
             self.node.declare_parameter(name, default, descriptor)
         except ParameterException as e:  # refused by rclpy's own checks, or by _check
             descriptor.type = ptype
-            raise ParameterError(self._refusal or f"{name} refused ({e}); it takes "
-                                 f"{_expected(ptype, descriptor)}") from None
+            raise ParameterError(
+                self._refusal or f"{name} refused ({e}); it takes {_expected(ptype, descriptor)}"
+            ) from None
         return self.node.get_parameter(name).value
 
     def __getitem__(self, name: str) -> Any:
@@ -773,7 +818,7 @@ class TypedParameters:
                 return f"{param.name}={value} out of range: it takes {want}"
         c = descriptor.additional_constraints
         if ptype == T.PARAMETER_STRING and c.startswith(_CHOICES_PREFIX):
-            choices = [x.strip() for x in c[len(_CHOICES_PREFIX):].split(",")]
+            choices = [x.strip() for x in c[len(_CHOICES_PREFIX) :].split(",")]
             if value not in choices:
                 return f"{param.name}={value!r}: accepted {', '.join(choices)}"
         return None
@@ -871,8 +916,7 @@ def spin_until_stopped(executor, timeout_sec: float = 0.1) -> str | None:
     return _Stop.signal
 
 
-def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
-             executor=None) -> int:
+def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None, executor=None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
 
     Returns 0 on a signal or a normal end (no traceback, no log line). ``executor``: an
@@ -888,8 +932,10 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None,
     from rclpy.signals import SignalHandlerOptions
 
     install_stop_signals()  # ours, not rclpy's: see there
-    rclpy.init(args=list(sys.argv if args is None else args),
-               signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        args=list(sys.argv if args is None else args),
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     node = None
     code = 0
     try:

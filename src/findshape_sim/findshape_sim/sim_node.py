@@ -109,53 +109,138 @@ class SimNode(Node):
         p("view_size", d.view_size, _int("side of each agent's window (odd)", 3, 31))
         p("max_steps", d.max_steps, _int("steps before an episode times out", 1, 1_000_000))
         p("seed", 0, _int("world seed; -1 draws one", -1, 2**31 - 1))
-        p("step_mode", "lockstep", _str("lockstep: step when every agent answered the current "
-                                        "observation; rate: step at rate_hz", STEP_MODES))
+        p(
+            "step_mode",
+            "lockstep",
+            _str(
+                "lockstep: step when every agent answered the current "
+                "observation; rate: step at rate_hz",
+                STEP_MODES,
+            ),
+        )
         p("rate_hz", 10.0, _float("steps per second in rate mode", 0.1, 1000.0))
-        p("max_step_hz", 0.0, _float("lockstep: at most this many steps/s (0 = no cap)",
-                                     0.0, 1000.0, read_only=False))
-        p("action_timeout", 2.0, _float("lockstep: seconds to wait for actions before the "
-                                        "missing ones count as 'still' (0 = wait forever)",
-                                        0.0, 3600.0, read_only=False))
-        p("republish_period", 1.0, _float("lockstep: re-publish the current observation to "
-                                          "agents that have not answered, every this many "
-                                          "seconds (0 = never)", 0.0, 60.0, read_only=False))
-        p("on_instruction", "reset", _str("a new instruction resets the world, or keeps it "
-                                          "and changes only the task", ON_INSTRUCTION))
+        p(
+            "max_step_hz",
+            0.0,
+            _float(
+                "lockstep: at most this many steps/s (0 = no cap)", 0.0, 1000.0, read_only=False
+            ),
+        )
+        p(
+            "action_timeout",
+            2.0,
+            _float(
+                "lockstep: seconds to wait for actions before the "
+                "missing ones count as 'still' (0 = wait forever)",
+                0.0,
+                3600.0,
+                read_only=False,
+            ),
+        )
+        p(
+            "republish_period",
+            1.0,
+            _float(
+                "lockstep: re-publish the current observation to "
+                "agents that have not answered, every this many "
+                "seconds (0 = never)",
+                0.0,
+                60.0,
+                read_only=False,
+            ),
+        )
+        p(
+            "on_instruction",
+            "reset",
+            _str(
+                "a new instruction resets the world, or keeps it and changes only the task",
+                ON_INSTRUCTION,
+            ),
+        )
         p("auto_reset", True, _bool("start the next episode when one ends", read_only=False))
-        p("instruction", "", _str("an instruction to start with (optional): published on "
-                                  "'instruction' once a language node listens"))
+        p(
+            "instruction",
+            "",
+            _str(
+                "an instruction to start with (optional): published on "
+                "'instruction' once a language node listens"
+            ),
+        )
         p("render", True, _bool("publish rendered frames on 'render'"))
-        p("render_hz", 5.0, _float("frames per second on 'render' (0 = one per step)",
-                                   0.0, 60.0))
-        p("render_tile", 0, _int("pixels per grid cell in rendered frames (0 = the smallest "
-                                 "that makes them at least 480 px wide: 24 for 20x20; "
-                                 "1..3 count as 4)", 0, 64, False))
-        p("markers_hz", 10.0, _float("at most this many MarkerArrays per second on 'markers' "
-                                     "(one at each episode start, and after the last step "
-                                     "when steps come faster)", 0.1, 100.0))
+        p("render_hz", 5.0, _float("frames per second on 'render' (0 = one per step)", 0.0, 60.0))
+        p(
+            "render_tile",
+            0,
+            _int(
+                "pixels per grid cell in rendered frames (0 = the smallest "
+                "that makes them at least 480 px wide: 24 for 20x20; "
+                "1..3 count as 4)",
+                0,
+                64,
+                False,
+            ),
+        )
+        p(
+            "markers_hz",
+            10.0,
+            _float(
+                "at most this many MarkerArrays per second on 'markers' "
+                "(one at each episode start, and after the last step "
+                "when steps come faster)",
+                0.1,
+                100.0,
+            ),
+        )
         p("viz", True, _bool("publish 'map' and 'markers'"))
-        p("publish_clock", True, _bool("publish sim time on /clock (absolute: only one sim "
-                                       "per ROS domain may, so false for the others)"))
-        p("sim_step_s", 0.1, _float("sim time per step, seconds (/clock and the stamps of "
-                                    "map, markers, render and diagnostics)", 1e-6, 3600.0))
+        p(
+            "publish_clock",
+            True,
+            _bool(
+                "publish sim time on /clock (absolute: only one sim "
+                "per ROS domain may, so false for the others)"
+            ),
+        )
+        p(
+            "sim_step_s",
+            0.1,
+            _float(
+                "sim time per step, seconds (/clock and the stamps of "
+                "map, markers, render and diagnostics)",
+                1e-6,
+                3600.0,
+            ),
+        )
         p("status_hz", 1.0, _float("heartbeat status messages per second", 0.1, 10.0))
-        p("log_period", 2.0, _float("seconds between repeated log lines about bad input",
-                                    0.0, 3600.0))
-        p("accept_actions_from", "", _str("take actions only from these nodes (comma-"
-                                          "separated; relative names are in the sim's "
-                                          "namespace, e.g. 'policy'); '' or 'any': anyone"))
+        p(
+            "log_period",
+            2.0,
+            _float("seconds between repeated log lines about bad input", 0.0, 3600.0),
+        )
+        p(
+            "accept_actions_from",
+            "",
+            _str(
+                "take actions only from these nodes (comma-"
+                "separated; relative names are in the sim's "
+                "namespace, e.g. 'policy'); '' or 'any': anyone"
+            ),
+        )
 
         g = self._param
         self.config = WorldConfig(
-            size=g("size"), num_agents=g("num_agents"), num_balls=g("num_balls"),
-            num_boxes=g("num_boxes"), view_size=g("view_size"), max_steps=g("max_steps"),
+            size=g("size"),
+            num_agents=g("num_agents"),
+            num_balls=g("num_balls"),
+            num_boxes=g("num_boxes"),
+            view_size=g("view_size"),
+            max_steps=g("max_steps"),
         )
         self.step_mode = g("step_mode")  # one of STEP_MODES: the descriptor's choices
         self.on_instruction = g("on_instruction")
         seed = g("seed")
-        self.world = BatchedWorld(num_worlds=1, config=self.config, auto_reset=False,
-                                  seed=None if seed < 0 else seed)
+        self.world = BatchedWorld(
+            num_worlds=1, config=self.config, auto_reset=False, seed=None if seed < 0 else seed
+        )
         self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
         try:
             allowed = parse_allowed(g("accept_actions_from"))
@@ -185,8 +270,11 @@ class SimNode(Node):
         self._pending: tuple[Task, Reading] | None = None
         self._initial_instruction = self._param("instruction")
         # with an instruction parameter, other (latched) readings wait until ours is read
-        self._await_id = instruction_id(self._initial_instruction) if (
-            self._initial_instruction.strip()) else None
+        self._await_id = (
+            instruction_id(self._initial_instruction)
+            if (self._initial_instruction.strip())
+            else None
+        )
         self._actions: list[int | None] = [None] * self.num_agents
         self._obs_time = 0.0  # when the current observation was published
         self._step_time = 0.0
@@ -217,16 +305,18 @@ class SimNode(Node):
             from sensor_msgs.msg import Image
 
             self.render_pub = self.create_publisher(Image, rc.RENDER_TOPIC, rc.render_qos())
-        self.instruction_pub = self.create_publisher(String, rc.INSTRUCTION_TOPIC,
-                                                     rc.instruction_qos())
+        self.instruction_pub = self.create_publisher(
+            String, rc.INSTRUCTION_TOPIC, rc.instruction_qos()
+        )
         self.map_pub = self.markers_pub = self.clock_pub = None
         if g("viz"):
             from nav_msgs.msg import OccupancyGrid
             from visualization_msgs.msg import MarkerArray
 
             self.map_pub = self.create_publisher(OccupancyGrid, rc.MAP_TOPIC, rc.map_qos())
-            self.markers_pub = self.create_publisher(MarkerArray, rc.MARKERS_TOPIC,
-                                                     rc.markers_qos())
+            self.markers_pub = self.create_publisher(
+                MarkerArray, rc.MARKERS_TOPIC, rc.markers_qos()
+            )
         if g("publish_clock"):
             from rosgraph_msgs.msg import Clock
 
@@ -237,22 +327,27 @@ class SimNode(Node):
             from rclpy.parameter import Parameter
 
             self.set_parameters([Parameter("use_sim_time", value=False)])
-            self.get_logger().warning("use_sim_time ignored: the sim is the clock (it "
-                                      "publishes sim time on /clock)")
+            self.get_logger().warning(
+                "use_sim_time ignored: the sim is the clock (it publishes sim time on /clock)"
+            )
         # raw: a malformed message must not raise inside the executor
-        self.create_subscription(String, rc.READING_TOPIC, self._on_reading_raw,
-                                 rc.reading_qos(), raw=True)
-        self.create_subscription(String, rc.REFUSED_TOPIC, self._on_refused_raw,
-                                 rc.refused_qos(), raw=True)
+        self.create_subscription(
+            String, rc.READING_TOPIC, self._on_reading_raw, rc.reading_qos(), raw=True
+        )
+        self.create_subscription(
+            String, rc.REFUSED_TOPIC, self._on_refused_raw, rc.refused_qos(), raw=True
+        )
         from std_srvs.srv import Trigger
 
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(Trigger, "stop", self._on_stop)
-        self.action_topics = [self.resolve_topic_name(rc.action_topic(i))
-                              for i in range(self.num_agents)]
+        self.action_topics = [
+            self.resolve_topic_name(rc.action_topic(i)) for i in range(self.num_agents)
+        ]
         for i in range(self.num_agents):
-            sub = self.create_subscription(String, rc.action_topic(i), self._action_cb(i),
-                                           rc.action_qos(), raw=True)
+            sub = self.create_subscription(
+                String, rc.action_topic(i), self._action_cb(i), rc.action_qos(), raw=True
+            )
             if self.sources is not None:
                 want_publisher_gid(sub)  # GidExecutor passes (raw, info with the GID)
 
@@ -328,8 +423,11 @@ class SimNode(Node):
         try:
             return Reading.from_json(deserialize_message(raw, String).data)
         except Exception as e:  # not a String, not JSON, not a reading
-            self._report(topic, f"malformed message on {topic} ({len(raw)} bytes) ignored: "
-                         f"{type(e).__name__}: {rc.clip_text(str(e), 120)}")
+            self._report(
+                topic,
+                f"malformed message on {topic} ({len(raw)} bytes) ignored: "
+                f"{type(e).__name__}: {rc.clip_text(str(e), 120)}",
+            )
             return None
 
     def _on_reading_raw(self, raw: bytes) -> None:
@@ -363,13 +461,18 @@ class SimNode(Node):
     def _on_refusal(self, reading: Reading) -> None:
         if reading.id == self._await_id:
             self._await_id = None
-            self._report("instruction", f"the instruction parameter was refused: "
-                         f"{reading.refusal}")
-        self.refusal = {"id": reading.id, "instruction": reading.instruction,
-                        "reason": reading.refusal or "refused"}
+            self._report("instruction", f"the instruction parameter was refused: {reading.refusal}")
+        self.refusal = {
+            "id": reading.id,
+            "instruction": reading.instruction,
+            "reason": reading.refusal or "refused",
+        }
         self._status_dirty = True
-        self.rlog.info("refused", f"instruction {rc.clip_text(reading.instruction, 60)} was "
-                       f"refused ({reading.refusal}); the task stays as it was")
+        self.rlog.info(
+            "refused",
+            f"instruction {rc.clip_text(reading.instruction, 60)} was "
+            f"refused ({reading.refusal}); the task stays as it was",
+        )
 
     def _on_reset(self, request, response):
         if self.task is None:
@@ -406,8 +509,7 @@ class SimNode(Node):
                 return
             self.get_logger().info("no object matches the new task; starting a new episode")
         self.world.set_task(0, task, reset=False)
-        self.get_logger().info(f"instruction {rc.clip_text(reading.instruction)}: "
-                               f"{reading.words}")
+        self.get_logger().info(f"instruction {rc.clip_text(reading.instruction)}: {reading.words}")
         self._start_episode()
 
     # ---------------------------------------------------------------- episodes
@@ -482,16 +584,18 @@ class SimNode(Node):
             try:
                 self._on_action(agent, raw)
             except Exception as e:  # keep spinning whatever arrives
-                self._report(f"action{agent}", f"agent {agent}: action ignored: "
-                             f"{type(e).__name__}: {e}")
+                self._report(
+                    f"action{agent}", f"agent {agent}: action ignored: {type(e).__name__}: {e}"
+                )
 
         def filtered(raw: bytes, info) -> None:
             try:
                 if self._admit(agent, raw, info):
                     self._on_action(agent, raw)
             except Exception as e:
-                self._report(f"action{agent}", f"agent {agent}: action ignored: "
-                             f"{type(e).__name__}: {e}")
+                self._report(
+                    f"action{agent}", f"agent {agent}: action ignored: {type(e).__name__}: {e}"
+                )
 
         return callback if self.sources is None else filtered
 
@@ -502,8 +606,11 @@ class SimNode(Node):
     def _admit(self, agent: int, raw: bytes, info) -> bool:
         gid = gid_of(info)
         if gid is None:
-            self._refuse(agent, "a publisher this executor cannot name (no publisher GID; "
-                         "run the sim as `python -m findshape_sim.sim_node`)")
+            self._refuse(
+                agent,
+                "a publisher this executor cannot name (no publisher GID; "
+                "run the sim as `python -m findshape_sim.sim_node`)",
+            )
             return False
         if any(p[3] == gid for p in self._unattributed):  # keep its actions in order
             self._unattributed.append((time.monotonic(), agent, raw, gid))
@@ -537,8 +644,9 @@ class SimNode(Node):
                 try:
                     self._on_action(agent, raw)
                 except Exception as e:
-                    self._report(f"action{agent}", f"agent {agent}: action ignored: "
-                                 f"{type(e).__name__}: {e}")
+                    self._report(
+                        f"action{agent}", f"agent {agent}: action ignored: {type(e).__name__}: {e}"
+                    )
             else:
                 self._refuse(agent, source.node)
         self._unattributed = waiting
@@ -547,8 +655,10 @@ class SimNode(Node):
         """An action from a node that accept_actions_from does not name: it moves nothing;
         a log line at most once per second names the publisher, and status.error."""
         self.actions_refused += 1
-        message = (f"agent {agent}: action from {who} refused; this sim takes actions only "
-                   f"from {self.sources.describe()} (accept_actions_from)")
+        message = (
+            f"agent {agent}: action from {who} refused; this sim takes actions only "
+            f"from {self.sources.describe()} (accept_actions_from)"
+        )
         self.error = message
         self.error_count += 1
         self._status_dirty = True
@@ -558,8 +668,11 @@ class SimNode(Node):
         try:
             text = deserialize_message(raw, String).data
         except Exception:
-            self._report(f"action{agent}", f"agent {agent}: malformed action message "
-                         f"({len(raw)} bytes) is not a std_msgs/String; ignored")
+            self._report(
+                f"action{agent}",
+                f"agent {agent}: malformed action message "
+                f"({len(raw)} bytes) is not a std_msgs/String; ignored",
+            )
             return
         try:
             code, stamp = rc.parse_action(text)
@@ -567,25 +680,35 @@ class SimNode(Node):
             self._report(f"action{agent}", f"agent {agent}: {e}")
             return
         if self.state != rc.RUNNING:
-            self.rlog.info(f"idle{agent}", f"agent {agent}: action {rc.clip_text(text, 30)} "
-                           f"ignored: no episode running ({self.state})")
+            self.rlog.info(
+                f"idle{agent}",
+                f"agent {agent}: action {rc.clip_text(text, 30)} "
+                f"ignored: no episode running ({self.state})",
+            )
             return
         current = self.stamp
         if stamp is not None:
-            stale = (stamp.episode != current.episode if self.step_mode == "rate"
-                     else stamp != current)
+            stale = (
+                stamp.episode != current.episode if self.step_mode == "rate" else stamp != current
+            )
             if stale and stamp == self._previous_stamp:
                 # the answer to the last observation before a reset (the reset service, a new
                 # instruction): it crossed the new episode's first observation; expected
                 self.late_actions += 1
-                self.rlog.info(f"late{agent}", f"agent {agent}: answer {rc.clip_text(text, 30)}"
-                               f" to the observation before the reset ignored")
+                self.rlog.info(
+                    f"late{agent}",
+                    f"agent {agent}: answer {rc.clip_text(text, 30)}"
+                    f" to the observation before the reset ignored",
+                )
                 return
             if stale:
                 when = "stale" if stamp < current else "future"
-                self._report(f"stale{agent}", f"agent {agent}: {when} action "
-                             f"{rc.clip_text(text, 30)} ignored; current observation is "
-                             f"{current}")
+                self._report(
+                    f"stale{agent}",
+                    f"agent {agent}: {when} action "
+                    f"{rc.clip_text(text, 30)} ignored; current observation is "
+                    f"{current}",
+                )
                 return
         self._actions[agent] = code
         if self.step_mode == "lockstep" and all(a is not None for a in self._actions):
@@ -618,8 +741,11 @@ class SimNode(Node):
                 timeout = self._param("action_timeout")
                 if timeout > 0 and now - self._obs_time >= timeout:
                     missing = [i for i, a in enumerate(self._actions) if a is None]
-                    self.rlog.info("timeout", f"no action from agents {missing} for "
-                                   f"{self.stamp} within {timeout:g} s; they stay still")
+                    self.rlog.info(
+                        "timeout",
+                        f"no action from agents {missing} for "
+                        f"{self.stamp} within {timeout:g} s; they stay still",
+                    )
                     self.timeout_steps += 1
                     self._step()
                 else:
@@ -712,10 +838,14 @@ class SimNode(Node):
             return
         if self.state == rc.WAITING:
             return
-        rgb = _render(self.world, int(self._param("render_tile")), kinds=self._kinds(),
-                      instruction=self.instruction,
-                      reading=self.reading.words if self.reading else "",
-                      episode=max(self.episode, 0))
+        rgb = _render(
+            self.world,
+            int(self._param("render_tile")),
+            kinds=self._kinds(),
+            instruction=self.instruction,
+            reading=self.reading.words if self.reading else "",
+            episode=max(self.episode, 0),
+        )
         self.render_pub.publish(rc.rgb_to_image(rgb, rc.FRAME_ID, self.sim_now()))
 
     def _kinds(self) -> list[list[str]]:
@@ -737,10 +867,13 @@ class SimNode(Node):
         if self.state == rc.WAITING:
             return
         self._markers_time = time.monotonic()
-        caption = (f"{self.reading.words if self.reading else ''}   episode "
-                   f"{max(self.episode, 0)}, step {int(self.world.steps[0])}")
-        self.markers_pub.publish(viz.scene_markers(self.world, 0, self._kinds(),
-                                                   self.sim_now(), caption))
+        caption = (
+            f"{self.reading.words if self.reading else ''}   episode "
+            f"{max(self.episode, 0)}, step {int(self.world.steps[0])}"
+        )
+        self.markers_pub.publish(
+            viz.scene_markers(self.world, 0, self._kinds(), self.sim_now(), caption)
+        )
 
     def _publish_markers_if_due(self, at_once: bool = False) -> None:
         """The scene, if someone listens and markers_hz allows (``at_once``: an episode
@@ -781,14 +914,33 @@ class SimNode(Node):
             "reading": self.reading.words if self.reading else "",
         }
         if not running:
-            return OK, ("waiting for instruction" if self.state == rc.WAITING
-                        else "episode over; waiting for instruction"), values
+            return (
+                OK,
+                (
+                    "waiting for instruction"
+                    if self.state == rc.WAITING
+                    else "episode over; waiting for instruction"
+                ),
+                values,
+            )
         if stall > 10 * limit and stall > 30.0:
-            return ERROR, (f"stalled {stall:.0f} s: no step with every agent's action "
-                           "(is the policy running?)"), values
+            return (
+                ERROR,
+                (
+                    f"stalled {stall:.0f} s: no step with every agent's action "
+                    "(is the policy running?)"
+                ),
+                values,
+            )
         if stall > limit:
-            return WARN, (f"stalled: {stall:.1f} s without a step every agent answered "
-                          f"(action_timeout {timeout:g} s), {rate:.1f} steps/s"), values
+            return (
+                WARN,
+                (
+                    f"stalled: {stall:.1f} s without a step every agent answered "
+                    f"(action_timeout {timeout:g} s), {rate:.1f} steps/s"
+                ),
+                values,
+            )
         return OK, f"running {rate:.0f} steps/s: {values['reading']}", values
 
     def status(self) -> dict:

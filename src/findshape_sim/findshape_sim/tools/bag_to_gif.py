@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 
-def bag_frames(bag: str | Path, topic: str | None = None, every: int = 1,
-               limit: int = 2000) -> list[np.ndarray]:
+def bag_frames(
+    bag: str | Path, topic: str | None = None, every: int = 1, limit: int = 2000
+) -> list[np.ndarray]:
     from rosbags.rosbag2 import Reader
 
     from ..bag import read_bag
@@ -24,8 +25,9 @@ def bag_frames(bag: str | Path, topic: str | None = None, every: int = 1,
 
     if topic is None:
         with Reader(bag) as reader:
-            images = sorted({c.topic for c in reader.connections
-                             if c.msgtype == "sensor_msgs/msg/Image"})
+            images = sorted(
+                {c.topic for c in reader.connections if c.msgtype == "sensor_msgs/msg/Image"}
+            )
         if not images:
             raise ValueError(f"{bag} holds no sensor_msgs/msg/Image topic")
         topic = images[0]
@@ -39,9 +41,11 @@ def bag_frames(bag: str | Path, topic: str | None = None, every: int = 1,
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m findshape_sim.tools.bag_to_gif",
-                                     description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m findshape_sim.tools.bag_to_gif",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("bag")
     parser.add_argument("gif")
     parser.add_argument("--topic", default=None)

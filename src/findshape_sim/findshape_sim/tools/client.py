@@ -45,11 +45,19 @@ class FleetClient(Node):
         for i in range(num_agents):
             if watch_actions:
                 self.actions[i] = deque(maxlen=history)
-                self.create_subscription(String, rc.action_topic(i),
-                                         lambda m, i=i: self._on_action(i, m), rc.action_qos())
+                self.create_subscription(
+                    String,
+                    rc.action_topic(i),
+                    lambda m, i=i: self._on_action(i, m),
+                    rc.action_qos(),
+                )
             if watch_observations:
-                self.create_subscription(UInt8MultiArray, rc.observation_topic(i),
-                                         lambda m, i=i: self._on_obs(i, m), rc.observation_qos())
+                self.create_subscription(
+                    UInt8MultiArray,
+                    rc.observation_topic(i),
+                    lambda m, i=i: self._on_obs(i, m),
+                    rc.observation_qos(),
+                )
 
     # ------------------------------------------------------------------ callbacks
     def _on_status(self, msg: String) -> None:
@@ -59,8 +67,10 @@ class FleetClient(Node):
             status = rc.parse_status(msg.data)
         except rc.StatusError as e:
             self.bad_statuses += 1
-            self.rlog.warn("status", f"malformed status on "
-                           f"{self.resolve_topic_name(rc.STATUS_TOPIC)} ignored: {e}")
+            self.rlog.warn(
+                "status",
+                f"malformed status on {self.resolve_topic_name(rc.STATUS_TOPIC)} ignored: {e}",
+            )
             return
         self.status = status
         self.statuses.append(status)
@@ -107,5 +117,8 @@ class FleetClient(Node):
 
     def wait_for_subscribers(self, count: int = 1, timeout: float = 10.0, executor=None) -> bool:
         """Wait until ``count`` subscriptions matched this client's instruction publisher."""
-        return bool(self.wait_for(
-            lambda: self.instruction_pub.get_subscription_count() >= count, timeout, executor))
+        return bool(
+            self.wait_for(
+                lambda: self.instruction_pub.get_subscription_count() >= count, timeout, executor
+            )
+        )

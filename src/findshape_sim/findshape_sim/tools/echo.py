@@ -30,20 +30,31 @@ class EchoNode:
         if what == "status":
             node.create_subscription(String, rc.STATUS_TOPIC, self.status, rc.status_sub_qos())
         elif what == "instruction":
-            node.create_subscription(String, rc.INSTRUCTION_TOPIC,
-                                     lambda m: self.show(f"instruction {m.data!r}"),
-                                     rc.instruction_qos())
+            node.create_subscription(
+                String,
+                rc.INSTRUCTION_TOPIC,
+                lambda m: self.show(f"instruction {m.data!r}"),
+                rc.instruction_qos(),
+            )
         elif what == "gating":
-            node.create_subscription(Float32MultiArray, rc.GATING_TOPIC, self.gating,
-                                     rc.gating_qos())
+            node.create_subscription(
+                Float32MultiArray, rc.GATING_TOPIC, self.gating, rc.gating_qos()
+            )
         for i in range(num_agents):
             if what == "actions":
-                node.create_subscription(String, rc.action_topic(i),
-                                         lambda m, i=i: self.show(f"agent_{i} {m.data}"),
-                                         rc.action_qos())
+                node.create_subscription(
+                    String,
+                    rc.action_topic(i),
+                    lambda m, i=i: self.show(f"agent_{i} {m.data}"),
+                    rc.action_qos(),
+                )
             elif what == "observations":
-                node.create_subscription(UInt8MultiArray, rc.observation_topic(i),
-                                         lambda m, i=i: self.obs(i, m), rc.observation_qos())
+                node.create_subscription(
+                    UInt8MultiArray,
+                    rc.observation_topic(i),
+                    lambda m, i=i: self.obs(i, m),
+                    rc.observation_qos(),
+                )
 
     def show(self, line: str) -> None:
         if self.done:
@@ -62,9 +73,11 @@ class EchoNode:
             self.show(f"malformed status: {e}")
             return
         err = f"  error: {s['error']}" if s.get("error") else ""
-        self.show(f"[{s['state']}] ep {s['episode']} step {s['step']}/{s['max_steps']} "
-                  f"collected {s['collected']} left {s['targets_left']} "
-                  f"{s['message']!r}{err}")
+        self.show(
+            f"[{s['state']}] ep {s['episode']} step {s['step']}/{s['max_steps']} "
+            f"collected {s['collected']} left {s['targets_left']} "
+            f"{s['message']!r}{err}"
+        )
 
     def obs(self, agent: int, msg) -> None:
         try:
@@ -78,14 +91,18 @@ class EchoNode:
 
     def gating(self, msg) -> None:
         arr, labels, stamp = rc.msg_to_gating(msg)
-        self.show(f"gating {dict(zip(labels, arr.shape, strict=True))} instruction_id={stamp} "
-                  f"mean {float(arr.mean()) if arr.size else 0:.3f}")
+        self.show(
+            f"gating {dict(zip(labels, arr.shape, strict=True))} instruction_id={stamp} "
+            f"mean {float(arr.mean()) if arr.size else 0:.3f}"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m findshape_sim.tools.echo",
-                                     description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m findshape_sim.tools.echo",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("what", choices=WHAT)
     parser.add_argument("--namespace", default=rc.DEFAULT_NAMESPACE)
     parser.add_argument("--num-agents", type=int, default=3)
@@ -109,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
 
 if __name__ == "__main__":
     rc.init_node_process(main)

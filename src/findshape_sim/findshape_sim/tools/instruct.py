@@ -19,15 +19,22 @@ from .. import ros_common as rc
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m findshape_sim.tools.instruct",
-                                     description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m findshape_sim.tools.instruct",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("instruction")
     parser.add_argument("--namespace", default=rc.DEFAULT_NAMESPACE)
-    parser.add_argument("--wait", type=float, default=10.0,
-                        help="seconds to wait for a subscriber, then for the status")
-    parser.add_argument("--no-confirm", action="store_true",
-                        help="publish and exit without waiting for the status")
+    parser.add_argument(
+        "--wait",
+        type=float,
+        default=10.0,
+        help="seconds to wait for a subscriber, then for the status",
+    )
+    parser.add_argument(
+        "--no-confirm", action="store_true", help="publish and exit without waiting for the status"
+    )
     args = parser.parse_args(rc.node_args() if argv is None else argv)
 
     import rclpy
@@ -39,8 +46,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         topic = client.resolve_topic_name(rc.INSTRUCTION_TOPIC)
         if not client.wait_for_subscribers(1, args.wait):
-            print(f"no subscriber on {topic} after {args.wait:g} s; is the suite running "
-                  f"under {args.namespace}?", file=sys.stderr)
+            print(
+                f"no subscriber on {topic} after {args.wait:g} s; is the suite running "
+                f"under {args.namespace}?",
+                file=sys.stderr,
+            )
             return 2
         before = client.status_count
         errors_before = (client.status or {}).get("error_count", 0)
@@ -62,8 +72,9 @@ def main(argv: list[str] | None = None) -> int:
                 return "ok"
             if client.status_count == before:
                 return None
-            if (s.get("error_count", 0) > errors_before
-                    and rc.clip_text(args.instruction, 30)[:30] in (s.get("error") or "")):
+            if s.get("error_count", 0) > errors_before and rc.clip_text(args.instruction, 30)[
+                :30
+            ] in (s.get("error") or ""):
                 return "error"
             return None
 
