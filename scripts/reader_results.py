@@ -28,8 +28,11 @@ SEEN = {
     },
     "operator_b/negation": "blind until scored once (80.4% exact, 12.5% misread); then seen",
     "operator_b/mixed": "blind until scored once (82.1% exact, 3.8% misread); then seen",
-    "operator_c/negation": "blind: scored once, by this command",
-    "operator_c/mixed": "blind: scored once, by this command",
+    "operator_c/negation": "blind until scored once (85.1% exact, 6.0% misread); then seen",
+    "operator_c/mixed": "blind until scored once (94.3% exact, 0.0% misread); then seen",
+    "operator_d/negation": "blind: scored once, by this command",
+    "operator_d/mixed": "blind: scored once, by this command",
+    "operator_d/lists": "blind: scored once, by this command",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 

@@ -29,6 +29,7 @@ def _compose(tagged: str):
 
 
 BALLS = {(c, "ball") for c in ("red", "blue", "green", "yellow")}
+BOXES = {(c, "box") for c in ("red", "blue", "green", "yellow")}
 
 
 @pytest.mark.parametrize("tagged, kinds", [
@@ -41,15 +42,54 @@ BALLS = {(c, "ball") for c in ("red", "blue", "green", "yellow")}
     ("the/O red/RED boxes/BOX and/AND the/O blue/BLUE ones/ONES",
      {("red", "box"), ("blue", "box")}),
     ("red/RED balls/BALL and/AND blue/BLUE", {("red", "ball"), ("blue", "ball")}),
-    ("everything/THING except/NEG the/O green/GREEN balls/BALL",
+    ("everything/THING except/EXC the/O green/GREEN balls/BALL",
      set(KINDS) - {("green", "ball")}),
     ("not/NEG the/O red/RED ones/ONES", {k for k in KINDS if k[0] != "red"}),
-    ("anything/THING but/NEG yellow/YELLOW", {k for k in KINDS if k[0] != "yellow"}),
+    ("anything/THING but/EXC yellow/YELLOW", {k for k in KINDS if k[0] != "yellow"}),
     ("ignore/NEG the/O boxes/BOX and/AND collect/POS the/O red/RED balls/BALL",
      {("red", "ball")}),
-    ("all/O balls/BALL which/REL aren't/NEG yellow/YELLOW", BALLS - {("yellow", "ball")}),
+    ("all/O balls/BALL which/REL aren't/EXC yellow/YELLOW", BALLS - {("yellow", "ball")}),
     ("everything/THING red/RED ,/AND and/AND the/O blue/BLUE boxes/BOX",
      {("red", "ball"), ("red", "box"), ("blue", "box")}),
+    # exclusions take from the phrase before them, not from the whole sentence
+    ("all/O balls/BALL except/EXC green/GREEN and/AND all/O boxes/BOX except/EXC blue/BLUE",
+     set(KINDS) - {("green", "ball"), ("blue", "box")}),
+    ("all/O balls/BALL but/EXC not/EXC the/O green/GREEN ones/ONES ,/AND plus/PLUS "
+     "every/O blue/BLUE box/BOX", BALLS - {("green", "ball")} | {("blue", "box")}),
+    ("every/O box/BOX that/REL isn't/EXC red/RED ,/AND and/AND also/PLUS the/O red/RED "
+     "balls/BALL", BOXES - {("red", "box")} | {("red", "ball")}),
+    ("the/O red/RED balls/BALL ,/AND and/AND any/O green/GREEN thing/THING that/REL "
+     "isn't/EXC a/O ball/BALL", {("red", "ball"), ("green", "box")}),
+    ("all/O the/O boxes/BOX ,/AND and/AND every/O ball/BALL besides/EXC the/O green/GREEN "
+     "ones/ONES", set(KINDS) - {("green", "ball")}),
+    ("all/O balls/BALL and/AND boxes/BOX except/EXC the/O green/GREEN ones/ONES",
+     {k for k in KINDS if k[0] != "green"}),
+    ("everything/THING but/EXC the/O red/RED ones/ONES ,/AND and/AND ignore/NEG the/O "
+     "green/GREEN balls/BALL", {k for k in KINDS if k[0] != "red"} - {("green", "ball")}),
+    ("ignore/NEG all/O the/O balls/BALL except/EXC the/O red/RED ones/ONES",
+     BOXES | {("red", "ball")}),
+    ("everything/THING except/EXC the/O red/RED balls/BALL and/AND the/O blue/BLUE "
+     "boxes/BOX", set(KINDS) - {("red", "ball"), ("blue", "box")}),
+    # the rest of what this composer reads
+    ("grab/POS the/O non/NON -/O red/RED balls/BALL", BALLS - {("red", "ball")}),
+    ("don't/POS leave/POS any/O red/RED objects/THING behind/O", {("red", "ball"), ("red", "box")}),
+    ("no/NEG red/RED ,/AND no/NEG green/GREEN -/O collect/POS the/O rest/OTHER",
+     {k for k in KINDS if k[0] in ("blue", "yellow")}),
+    ("the/O balls/BALL which/REL are/REL red/RED or/AND blue/BLUE ,/AND and/AND the/O "
+     "boxes/BOX which/REL are/REL green/GREEN", {("red", "ball"), ("blue", "ball"),
+                                                 ("green", "box")}),
+    ("balls/BALL :/REL red/RED ,/AND blue/BLUE ./AND boxes/BOX :/REL yellow/YELLOW",
+     {("red", "ball"), ("blue", "ball"), ("yellow", "box")}),
+    ("team/O pick/POS up/POS the/O balls/BALL ./AND the/O red/RED ones/ONES ./O",
+     {("red", "ball")}),
+    ("not/NEG the/O yellow/YELLOW ones/ONES ,/AND not/EXC the/O green/GREEN ones/ONES",
+     {k for k in KINDS if k[0] in ("red", "blue")}),
+    ("all/O the/O balls/BALL plus/PLUS the/O green/GREEN boxes/BOX ,/AND but/EXC no/EXC "
+     "red/RED balls/BALL", BALLS - {("red", "ball")} | {("green", "box")}),
+    ("every/O object/THING that's/REL neither/EXC red/RED nor/AND a/O ball/BALL",
+     BOXES - {("red", "box")}),
+    ("red/RED ,/AND blue/BLUE and/AND green/GREEN balls/BALL",
+     {("red", "ball"), ("blue", "ball"), ("green", "ball")}),
 ])  # fmt: skip
 def test_composer_reads_structure(tagged, kinds):
     got = _compose(tagged)

@@ -17,6 +17,7 @@ setup(
             "data/instructions/operator/*.json",
             "data/instructions/operator_b/*.json",
             "data/instructions/operator_c/*.json",
+            "data/instructions/operator_d/*.json",
         ]
     },
     data_files=[

@@ -4,21 +4,32 @@ The trained tagger (``reader.py``) says what each word is (``lexicon.TAGS``); th
 says what the tagged sentence asks for. It is small set algebra, deterministic and shared
 by the reader and the corpus generator's self-check:
 
-- ``POS`` ("collect") opens what to collect, ``NEG`` ("except", "ignore", "not") what not
-  to; a verb straight after a negation ("don't pick up") stays negated.
-- Within each part, a colour binds to the next shape word ("red and blue balls": both
+- ``POS`` ("collect") opens a clause of what to collect, ``NEG`` ("ignore", "not", "don't
+  collect") one of what not to; a verb straight after a negation ("don't pick up") stays
+  negated. A sentence end ("." or "!") ends a clause: "Not the boxes. Just the yellow balls."
+- ``EXC`` ("except", "but not", "other than", "that isn't") right after a phrase excludes
+  from that phrase, not from the whole sentence: "all balls except green and all boxes
+  except blue", "all the balls but the green ones, plus every blue box". After a relative
+  ("every box that isn't red", "any green thing that isn't a ball") it excludes from the
+  phrase just before it; otherwise from the phrases since the last comma ("the boxes, and
+  every ball besides the green ones": the balls only; "all balls and boxes except the
+  green ones": both). An exclusion ends at a verb, a negation, a sentence end, ``PLUS``
+  ("plus", "as well as", "and also"), or an "and" whose next phrase has an exclusion of its
+  own.
+- ``NON`` negates the colour after it: "the non-red balls".
+- Within each clause, a colour binds to the next shape word ("red and blue balls": both
   colours to balls), or, after ``REL`` ("boxes that are red", "the boxes, they are red") or
-  at the end of a part ("anything red"), to the shape word before it. A trailing colour after
-  a phrase that already has one is an ellipsis ("red balls and blue" = blue balls too), as is
-  "ones" ("the red boxes and the blue ones"); after a phrase without one, "ones" narrows it
-  ("the boxes, the green ones").
-- A shape with no colour is every colour; a colour with no shape is every shape.
-- A sentence end ("." or "!") closes a negative part: "Not the boxes. Just the yellow
-  balls." A shape after ``REL`` names what an "any shape" phrase is: "everything that is a
-  box", "the blue ones that are boxes".
-- Only negative parts: everything except them ("not the red ones", "anything but yellow").
-- ``OTHER`` ("everything else", "the rest") is every kind the parts of the other polarity do
-  not name: "leave the yellow balls, take everything else"; "collect the red balls and
+  at the end of a part ("anything red"), to the shape word before it; "balls which are red
+  or blue" keeps both colours on the balls. A trailing colour after a phrase that already has
+  one is an ellipsis ("red balls and blue" = blue balls too), as is "ones" ("the red boxes
+  and the blue ones"); after a phrase without one, "ones" narrows it ("the boxes, the green
+  ones").
+- A shape with no colour is every colour; a colour with no shape is every shape. A shape
+  after ``REL`` names what an "any shape" phrase is: "everything that is a box", "the blue
+  ones that are boxes".
+- Only negative clauses: everything except them ("not the red ones", "no red, no green").
+- ``OTHER`` ("everything else", "the rest") is every kind the clauses of the other polarity
+  do not name: "leave the yellow balls, take everything else"; "collect the red balls and
   ignore the rest".
 No torch here.
 """
@@ -26,7 +37,7 @@ No torch here.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from findshape_sim.constants import COLORS, SHAPES
 from findshape_sim.reading import KINDS
@@ -34,6 +45,8 @@ from findshape_sim.reading import KINDS
 _COLOR_OF = {c.upper(): c for c in COLORS}
 _SHAPE_OF = {s.upper(): s for s in SHAPES}
 _SENTENCE_ENDS = (".", "!")
+_GROUP_BREAKS = (",", ";")
+_OBJECT_TAGS = (*_COLOR_OF, *_SHAPE_OF, "THING", "ONES")
 WORLD_COLORS = ", ".join(COLORS[:-1]) + " and " + COLORS[-1]
 
 
@@ -63,17 +76,24 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
     rel = fresh = False  # fresh: a REL that no colour has followed yet
     joined = False  # an AND came between the last phrase and the pending colours
     prev = ""
+    negated = False  # a NON before the next colour
     for i, tag in enumerate(tags):
         repeated, prev = tag == prev and not pending, tag
         if repeated and (tag in _SHAPE_OF or tag == "THING"):
             continue  # "all things", "boxes crates": one noun
+        if tag == "NON":
+            negated = True
+            continue
         if tag in _COLOR_OF:
+            named = [_COLOR_OF[tag]]
+            if negated:  # "non-red": every other colour
+                named, negated = [c for c in COLORS if c != _COLOR_OF[tag]], False
             last = phrases[-1] if phrases else None
             if rel and last is not None:
-                last.colors.append(_COLOR_OF[tag])
+                last.colors.extend(named)
                 fresh = False
             else:
-                pending.append(_COLOR_OF[tag])
+                pending.extend(named)
         elif (
             tag in _SHAPE_OF
             and rel
@@ -110,8 +130,13 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
             ):
                 last.colors.extend(pending)  # "everything red, and ..."
                 pending = []
+            if pending and i + 1 < len(tags) and tags[i + 1] in (*_SHAPE_OF, "THING"):
+                phrases.append(_Phrase(pending, None))  # "neither red nor a ball"
+                pending, rel, joined = [], False, False
+                continue
             joined = joined or not pending
-            rel = rel and fresh  # "balls which are either red or blue"
+            # "balls which are either red or blue": a colour list goes on the relative
+            rel = rel and (fresh or _colour_list_follows(tags, i))
     if pending:
         last = phrases[-1] if phrases else None
         if last is not None and not last.colors and not joined:
@@ -119,6 +144,18 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
         else:  # "red balls and blue" (ellipsis), or a colour alone ("collect red")
             phrases.append(_Phrase(pending, last.shape if last is not None else None))
     return phrases
+
+
+def _colour_list_follows(tags: Sequence[str], i: int) -> bool:
+    """After the AND at ``i``: colours follow that no shape word takes ("red or blue")."""
+    j = i + 1
+    if j >= len(tags) or tags[j] not in _COLOR_OF:
+        return False
+    while j < len(tags) and tags[j] in _COLOR_OF:
+        j += 1
+        if j + 1 < len(tags) and tags[j] == "AND" and tags[j + 1] in _COLOR_OF:
+            j += 1  # "red or blue or green"
+    return j >= len(tags) or tags[j] not in (*_SHAPE_OF, "THING", "ONES")
 
 
 def _names_shape_after(tags: Sequence[str], i: int) -> str | None:
@@ -175,35 +212,12 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
             refusal=f"I don't understand {_quoted(words, tags, 'UNK')} here: "
             "I can only collect balls and boxes by colour"
         )
-    parts: list[tuple[bool, list[str]]] = [(True, [])]
-    prev = "O"
-    for word, tag in zip(words, tags, strict=True):
-        if word in _SENTENCE_ENDS and not parts[-1][0] and parts[-1][1]:
-            parts.append((True, []))  # "Not the boxes. Just the yellow balls."
-            prev = "O"
-            continue
-        if tag == "NEG" and (parts[-1][0] or parts[-1][1]):
-            parts.append((False, []))
-        elif tag == "POS" and prev != "NEG" and not parts[-1][0]:
-            parts.append((True, []))
-        elif tag not in ("O", "NEG", "POS"):
-            parts[-1][1].append(tag)
-        if tag == "POS" and prev == "NEG":
-            continue  # "don't pick up": every word of a negated verb stays negated
-        if tag != "O":
-            prev = tag
+    parts = _clauses(words, tags)
     named: dict[bool, set[tuple[str, str]]] = {True: set(), False: set()}
     other = {True: False, False: False}
-    for positive, part in parts:
-        other[positive] |= "OTHER" in part
-        # "everything else": the noun belongs to the OTHER
-        rest = [
-            t
-            for i, t in enumerate(part)
-            if t != "OTHER" and not (t == "THING" and i + 1 < len(part) and part[i + 1] == "OTHER")
-        ]
-        if any(t != "AND" for t in rest):
-            named[positive].update(_kinds(_bind(rest)))
+    for part in parts:
+        other[part.positive] |= any(t == "OTHER" for seg in part.segments for _, t in seg.pairs)
+        named[part.positive] |= part.kinds()
     wanted, unwanted = set(named[True]), set(named[False])
     if other[True]:
         wanted = set(KINDS)
@@ -215,3 +229,207 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     if not kinds:
         return Composition(refusal="that leaves nothing to collect")
     return Composition(kinds=frozenset(kinds))
+
+
+Pair = tuple[str, str]  # (word, tag)
+
+
+@dataclass
+class _Segment:
+    """Phrases of a clause, and what an exclusion after them takes away."""
+
+    pairs: list[Pair] = field(default_factory=list)
+    exclusion: list[Pair] | None = None
+    relative: bool = False  # the exclusion follows a relative: it takes from the last phrase
+
+    def kinds(self) -> tuple[set[tuple[str, str]], set[tuple[str, str]]]:
+        """(what the segment names, what its exclusion takes from the rest of the clause)."""
+        tags = ["AND" if t == "PLUS" else t for _, t in self.pairs]
+        if self.exclusion is None:
+            return _phrase_kinds(tags), set()
+        taken = _phrase_kinds([t for _, t in self.exclusion])
+        if self.relative:  # from the last noun and its colours on
+            k = _last_phrase_start(self.pairs)
+            rest, scope = _phrase_kinds(tags[:k]), _phrase_kinds(tags[k:])
+        else:
+            b = _last_group_break(self.pairs)
+            rest, scope = _phrase_kinds(tags[: max(b, 0)]), _phrase_kinds(tags[b + 1 :])
+        if scope & taken:
+            return rest | (scope - taken), set()
+        # an exclusion takes something: from the whole segment, else from the whole clause
+        # ("all the balls plus the green boxes, but no red balls")
+        whole = rest | scope
+        return (whole - taken, set()) if whole & taken else (whole, taken)
+
+
+def _phrase_kinds(tags: list[str]) -> set[tuple[str, str]]:
+    tags = _without_other(tags)
+    return _kinds(_bind(tags)) if any(t != "AND" for t in tags) else set()
+
+
+@dataclass
+class _Clause:
+    positive: bool
+    segments: list[_Segment] = field(default_factory=lambda: [_Segment()])
+
+    def empty(self) -> bool:
+        return all(not s.pairs and s.exclusion is None for s in self.segments)
+
+    def kinds(self) -> set[tuple[str, str]]:
+        out: set[tuple[str, str]] = set()
+        unplaced: set[tuple[str, str]] = set()
+        for seg in self.segments:
+            named, taken = seg.kinds()
+            out |= named
+            unplaced |= taken
+        return out - unplaced
+
+
+def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
+    """Split the tagged words into clauses of what (not) to collect, with exclusions."""
+    parts = [_Clause(True)]
+    pairs = list(zip(words, tags, strict=True))
+    prev = "O"
+    for i, (word, tag) in enumerate(pairs):
+        part = parts[-1]
+        seg = part.segments[-1]
+        if word in _SENTENCE_ENDS and (not part.positive or seg.exclusion is not None):
+            if not part.empty():  # "Not the boxes. Just the yellow balls."
+                parts.append(_Clause(True))
+            prev = "O"
+            continue
+        if tag == "NEG":
+            if part.positive or not part.empty():
+                parts.append(_Clause(False))
+        elif tag == "EXC":
+            if prev == "EXC" or seg.exclusion is not None:
+                pass  # "but not", "except for"
+            elif not part.positive and prev == "AND":
+                parts.append(_Clause(False))  # "not the yellow ones, not the green ones"
+            elif any(t in _OBJECT_TAGS for _, t in seg.pairs):
+                while seg.pairs and seg.pairs[-1][1] == "REL":
+                    seg.pairs.pop()  # "every box that isn't red"
+                    seg.relative = True
+                seg.exclusion = []
+            elif part.positive or not part.empty():
+                parts.append(_Clause(False))  # nothing before it to exclude from
+        elif tag == "POS" and prev != "NEG":
+            if not part.positive:
+                parts.append(_Clause(True))
+            elif seg.pairs:  # a verb ends the phrases before it: "red and grab blue balls"
+                part.segments.append(_Segment())
+        elif seg.exclusion is not None and (
+            tag == "PLUS" or (tag == "AND" and _excluding_phrase_follows(pairs, i))
+        ):
+            part.segments.append(_Segment())  # the exclusion ends here
+        elif tag not in ("O", "NEG", "POS", "EXC"):
+            target = seg.exclusion if seg.exclusion is not None else seg.pairs
+            target.append((word, tag))
+        if tag == "POS" and prev == "NEG":
+            continue  # "don't pick up": every word of a negated verb stays negated
+        if tag != "O":
+            prev = tag
+    return parts
+
+
+def _excluding_phrase_follows(pairs: Sequence[Pair], i: int) -> bool:
+    """After the AND at ``i``: a phrase with an exclusion of its own ("... and all boxes
+    except blue"), before any other joiner, verb, negation or sentence end."""
+    seen = noun = False
+    rest = [p for p in pairs[i + 1 :] if p[1] != "O" or p[0] in _SENTENCE_ENDS]
+    tags = [t for _, t in rest]
+    before = next((t for _, t in reversed(pairs[:i]) if t != "O"), "")
+    if before in _COLOR_OF and tags and tags[0] in _COLOR_OF:
+        return False  # "except red / green ...": still the colours excluded
+    for k, (word, tag) in enumerate(rest):
+        if tag == "EXC":
+            return seen
+        # an AND inside a colour list: "yellow, red balls except ...", "balls that are red
+        # or blue except ...", but not "everything blue and the yellow items"
+        in_colour_list = (
+            tag == "AND"
+            and 0 < k < len(tags) - 1
+            and tags[k - 1] in _COLOR_OF
+            and tags[k + 1] in _COLOR_OF
+            and (not noun or _colour_list_follows(tags, k))
+        )
+        if (tag in ("AND", "PLUS") and not in_colour_list) or tag in ("POS", "NEG"):
+            return False
+        if word in _SENTENCE_ENDS:
+            return False
+        seen = seen or tag in _OBJECT_TAGS
+        noun = noun or tag in (*_SHAPE_OF, "THING", "ONES")
+    return False
+
+
+def _last_group_break(pairs: Sequence[Pair]) -> int:
+    """Index in ``pairs`` of the last comma or semicolon that separates two phrases (not a
+    colour list: "red, blue and green balls"), or -1."""
+    tags = [t for _, t in pairs]
+    for b in range(len(pairs) - 1, 0, -1):
+        word, tag = pairs[b]
+        if tag != "PLUS" and (tag != "AND" or word not in _GROUP_BREAKS):
+            continue
+        noun_after = any(t in (*_SHAPE_OF, "THING", "ONES") for t in tags[b + 1 :])
+        if noun_after and _phrase_ends_at(tags, b):
+            return b
+    return -1
+
+
+def _last_phrase_start(pairs: Sequence[Pair]) -> int:
+    """Where the last noun phrase starts: its colours (back to a comma), its noun, and the
+    any-shape noun a relative names ("the green ones that are balls", "all objects")."""
+    tags = [t for _, t in pairs]
+    nouns = (*_SHAPE_OF, "THING", "ONES")
+    k = max((i for i, t in enumerate(tags) if t in nouns), default=0)
+    while True:
+        while k > 0 and tags[k - 1] == tags[k]:
+            k -= 1  # "all objects": one noun
+        k = _colour_run_start(tags, k, [w for w, _ in pairs])
+        r = k
+        while r > 0 and tags[r - 1] == "REL":
+            r -= 1
+        if r < k and r > 0 and tags[k] in _SHAPE_OF and tags[r - 1] in ("THING", "ONES"):
+            k = r - 1  # "... ones that are balls"
+            continue
+        break
+    while k < len(tags) and tags[k] == "AND":
+        k += 1
+    return k
+
+
+def _colour_run_start(tags: Sequence[str], k: int, words: Sequence[str] = ()) -> int:
+    """Back from ``k`` over the colour list just before it ("red, blue and non-green"); with
+    ``words``, not over a comma."""
+    while k > 0:
+        t = tags[k - 1]
+        joins = t == "AND" and k > 1 and tags[k - 2] in _COLOR_OF and tags[k] in (*_COLOR_OF, "NON")
+        if words and joins and words[k - 1] in _GROUP_BREAKS:
+            break
+        if not (t in _COLOR_OF or t == "NON" or joins):
+            break
+        k -= 1
+    return k
+
+
+def _phrase_ends_at(tags: Sequence[str], b: int) -> bool:
+    """A phrase ends before ``b``: a noun, or colours after a noun ("anything greenish,"),
+    not colours waiting for theirs ("red, blue and green balls")."""
+    k = b - 1
+    while k >= 0 and tags[k] in ("AND", "PLUS"):
+        k -= 1
+    if k < 0:
+        return False
+    if tags[k] not in _COLOR_OF:
+        return tags[k] in _OBJECT_TAGS
+    k = _colour_run_start(tags, k + 1)
+    return k > 0 and tags[k - 1] in (*_SHAPE_OF, "THING", "ONES", "REL")
+
+
+def _without_other(tags: list[str]) -> list[str]:
+    """Tags without OTHER and the noun of "everything else" (it belongs to the OTHER)."""
+    return [
+        t
+        for i, t in enumerate(tags)
+        if t != "OTHER" and not (t == "THING" and i + 1 < len(tags) and tags[i + 1] == "OTHER")
+    ]

@@ -53,8 +53,12 @@ SUFFIXES = (
     "", "", "", "", "", "please", "thanks", "asap", "now", "for me", "thank you!",
     "quickly", "as fast as you can", "on the map", "in the grid", "you can find", "too",
     "only", "please and thank you", ", thanks", "!", "!!!", ".", "?", "right now",
-    "when you can", "if you see them", "on the field",
+    "when you can", "if you see them", "on the field", "in whatever order", "in any order",
+    "one by one", "in any order you like", "when you're ready", ", in whatever order",
 )  # fmt: skip
+PARTICIPLES = ("collected", "picked up", "gathered", "grabbed", "fetched", "retrieved",
+               "brought back", "rounded up", "cleared", "brought in")  # fmt: skip
+PRONOUNS = ("it", "them", "those", "all of them", "these", "em")
 TRAIN_VERBS = (
     *(v for v in lx.VERB_PHRASES if v not in ("want", "need", "like", "pick")),
     "get me", "bring me", "fetch me", "find me", "grab me", "collect for me", "bring us",
@@ -65,11 +69,24 @@ DETERMINERS = (
 )  # fmt: skip
 JOINERS = (
     "and", "and", "and", ",", ", and", "or", "plus", "as well as", "&", "along with", ";",
-    "and also", "and then", "+", "/", "together with", ", also", "then",
+    "and also", "and then", "+", "/", "together with", ", also", "then", ".",
 )  # fmt: skip
+AND_ONLY = ("and", "and", "or", "&", "and", "or")  # inside an exclusion: no joiner that ends it
+PLUS_JOINERS = ("plus", ", plus", "as well as", ", as well as", "and also", ", and also",
+                "along with", "together with", ", also")  # fmt: skip
+
+
+def joiner_tag(joiner: str) -> str:
+    """PLUS for joiners that add a phrase and end an exclusion, AND for the others."""
+    return "PLUS" if any(w in ("plus", "also", "well", "along", "together", "+")
+                         for w in lx.words(joiner)) else "AND"  # fmt: skip
+
+
 RELATIVES = ("that are", "which are", "that is", "which is", "in", "colored", "coloured",
              "painted", "that look", "with a", "whose colour is", "with the colour",
-             "that's", "that are all")  # fmt: skip
+             "that's", "that are all", ":", ":", "that happen to be", "that happens to be",
+             "which happen to be", "which happens to be", "that are both",
+             "which are both")  # fmt: skip
 THINGS = ("objects", "things", "items", "stuff", "object", "thing", "shapes", "pieces")
 ALL_THINGS = ("everything", "anything", "all objects", "all the things", "every object",
               "all items", "all the stuff", "every item")  # fmt: skip
@@ -97,11 +114,18 @@ MODIFIERS = (
     "midnight",
     "lemon",
 )
-NEG_BEFORE = ("except", "except for", "but", "other than", "apart from", "aside from",
-              "excluding", "but not", "save for", "minus", "not including", "besides")  # fmt: skip
+EXC_BEFORE = ("except", "except for", "but", "other than", "apart from", "aside from",
+              "excluding", "but not", "save for", "minus", "not including", "besides",
+              "without", "barring", "excepting")  # fmt: skip
+REL_NEGATIONS = ("isn't", "aren't", "is not", "are not", "isnt", "arent")
+DOUBLE_NEGATIVES = ("don't forget", "don't forget about", "don't miss", "don't skip",
+                    "do not forget", "never skip", "don't ignore", "don't overlook",
+                    "do not miss", "don't leave out", "make sure not to miss",
+                    "do not skip", "dont forget")  # fmt: skip
 NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "never mind", "forget", "forget about",
               "stay away from", "do not collect", "don't pick up", "don't grab", "do not take",
-              "don't collect", "don't get", "never pick up")  # fmt: skip
+              "don't collect", "don't get", "never pick up", "don't bother with", "leave out",
+              "pass on", "exclude", "omit", "leave")  # fmt: skip
 
 
 def neg_chunks(phrase: str) -> list[Chunk]:
@@ -170,6 +194,8 @@ class _Gen:
                        for c in COLORS}  # fmt: skip
         self.verbs = TRAIN_VERBS + (HELDOUT_VERBS if self.held else ())
         self.framings = FRAMINGS + (HELDOUT_FRAMINGS if self.held else ())
+        self.plain = False  # no commas in colour lists (see phrase)
+        self.stops = False  # a sentence end may narrow a phrase ("the balls. the red ones.")
 
     def pick(self, seq):
         return self.r.choice(seq)
@@ -193,7 +219,12 @@ class _Gen:
         out: list[Chunk] = []
         for i, c in enumerate(cs):
             if i:
-                out.append((self.pick(("and", "or", ",", "&", "/", "and")), "AND"))
+                joiners = (
+                    ("and", "or", "&", "/", "and")
+                    if self.plain
+                    else ("and", "or", ",", "&", "/", "and")
+                )
+                out.append((self.pick(joiners), "AND"))
             mod = self.pick(MODIFIERS)
             if mod:
                 out.append((mod, "O"))
@@ -202,11 +233,21 @@ class _Gen:
 
     # ---------------------------------------------------------------- object phrases
     def phrase(
-        self, prev_shape: str | None, prev_colored: bool, last: bool = True
+        self, prev_shape: str | None, prev_colored: bool, last: bool = True, plain: bool = False
+    ) -> tuple[list[Chunk], set, str | None, bool]:
+        self.plain = plain
+        try:
+            return self._phrase(prev_shape, prev_colored, last, plain)
+        finally:
+            self.plain = False
+
+    def _phrase(
+        self, prev_shape: str | None, prev_colored: bool, last: bool, plain: bool
     ) -> tuple[list[Chunk], set, str | None, bool]:
         """An object phrase: (chunks, its kinds, its shape or None, has a colour). Colours
         after their noun are one colour unless the phrase is the last of its list ("boxes
-        that are red and blue balls" would be ambiguous)."""
+        that are red and blue balls" would be ambiguous). ``plain``: no comma inside (an
+        exclusion after it takes from all of it)."""
         r = self.r
         det = [(self.pick(DETERMINERS), "O")]
         ncol = 1 if r.random() < 0.8 else 2 + int(r.random() < 0.25)
@@ -228,6 +269,10 @@ class _Gen:
             )
         if last and prev_colored and prev_shape and form < 0.09:  # "red balls and blue"
             return self.colors_chunks(cs[:1]), {(cs[0], prev_shape)}, prev_shape, True
+        if form < 0.55 and ncol == 1 and r.random() < 0.08:  # the non-red boxes
+            dash = [("-", "O")] if r.random() < 0.6 else []
+            chunks = [*det, ("non", "NON"), *dash, (self.color_word(cs[0]), cs[0].upper()), noun]
+            return chunks, _product([c for c in COLORS if c != cs[0]], shapes), shape, True
         if form < 0.55:  # the red (and blue) boxes
             return det + self.colors_chunks(cs) + [noun], _product(cs, shapes), shape, True
         post = cs if last else cs[:1]
@@ -235,10 +280,11 @@ class _Gen:
             cs = post
             chunks = [*det, noun, (self.pick(RELATIVES), "REL"), *self.colors_chunks(cs)]
             return chunks, _product(cs, shapes), shape, True
-        if form < 0.72 and shape:  # the boxes, they are red
+        if form < 0.72 and shape and not plain:  # the boxes, they are red
             rel = self.pick(("they are", "they're", "those are", "the ones that are"))
             tag = "REL"
-            chunks = [*det, noun, (",", "AND"), (rel, tag), *self.colors_chunks(cs[:1])]
+            stop = (self.pick((",", ",", ";", *(".",) * self.stops)), "AND")
+            chunks = [*det, noun, stop, (rel, tag), *self.colors_chunks(cs[:1])]
             return chunks, _product(cs[:1], shapes), shape, True
         if form < 0.78:  # anything red / everything that is blue
             cs = post
@@ -257,8 +303,9 @@ class _Gen:
                 lead = [("the", "O"), *self.colors_chunks(cs[:1]), ("ones", "ONES")]
                 return lead + mid + [noun], _product(cs[:1], shapes), shape, True
             return lead + mid + [noun], _product(list(COLORS), shapes), shape, False
-        if form < 0.82 and shape:  # the boxes, the green ones
-            chunks = [*det, noun, (",", "AND"), ("the", "O"), *self.colors_chunks(cs[:1]),
+        if form < 0.82 and shape and not plain:  # the boxes, the green ones
+            stop = (self.pick((",", ",", ";", ":", *(".",) * self.stops)), "AND")
+            chunks = [*det, noun, stop, ("the", "O"), *self.colors_chunks(cs[:1]),
                       ("ones", "ONES")]  # fmt: skip
             return chunks, _product(cs[:1], shapes), shape, True
         if form < 0.93 and shape:  # every box (of any colour)
@@ -282,22 +329,26 @@ class _Gen:
             return [(self.pick(ALL_THINGS), "THING")], set(KINDS), None, False
         return det + self.colors_chunks(cs) + [noun], _product(cs, shapes), shape, True
 
-    def phrase_list(self, n: int) -> tuple[list[Chunk], set]:
+    def phrase_list(self, n: int, joiners: tuple[str, ...] = JOINERS) -> tuple[list[Chunk], set]:
+        """``n`` phrases joined by ``joiners`` (in a long list, mostly commas)."""
         chunks: list[Chunk] = []
         kinds: set = set()
         prev_shape, prev_colored = None, False
+        inner = tuple(j for j in (",", ",", "and", ";", "plus") if j in joiners) or joiners
         for i in range(n):
             if i:
                 last = i == n - 1
                 j = (
-                    self.pick((", and", "and", "and"))
+                    self.pick(tuple(j for j in (", and", "and", "and") if j in joiners) or joiners)
                     if last and n > 2 and self.r.random() < 0.5
-                    else self.pick(
-                        JOINERS if not (n > 2 and not last) else (",", ",", "and", ";", "plus")
-                    )
+                    else self.pick(joiners if not (n > 2 and not last) else inner)
                 )
-                chunks.append((j, "AND"))
-            c, k, prev_shape, prev_colored = self.phrase(prev_shape, prev_colored, i == n - 1)
+                chunks.append((j, joiner_tag(j)))
+                if j == ".":  # a new sentence: no ellipsis or "ones" across it
+                    prev_shape, prev_colored = None, False
+            c, k, prev_shape, prev_colored = self.phrase(
+                prev_shape, prev_colored, i == n - 1, plain=joiners is AND_ONLY
+            )
             chunks += c
             kinds |= k
         return chunks, kinds
@@ -312,20 +363,46 @@ class _Gen:
 
     # ---------------------------------------------------------------- sentences
     def request(self) -> tuple[list[Chunk], set, str]:
+        r = self.r
         n = self.pick((1, 1, 1, 2, 2, 2, 3, 3, 4, 5, 6))
+        self.stops = True  # only in requests: in a negation a sentence end ends it
         body, kinds = self.phrase_list(n)
-        if self.r.random() < 0.12:  # a bare noun phrase: "RED BALLS!!!"
+        self.stops = False
+        if r.random() < 0.12:  # a bare noun phrase: "RED BALLS!!!"
             return (
                 [*body, (self.pick((*SUFFIXES, "only", "only, please", "!!!")), "O")],
                 kinds,
                 "request",
             )
+        if r.random() < 0.1:  # "don't forget the blue boxes", "don't leave any ... behind"
+            verb = [(self.pick(DOUBLE_NEGATIVES), "POS")]
+            if r.random() < 0.3:
+                verb = [("don't leave", "POS")]
+                body = [*body, ("behind", "O")]
+            pre = [(self.pick(self.framings), "O")]
+            return [*pre, *verb, *body, (self.pick(SUFFIXES), "O")], kinds, "double_negative"
+        if r.random() < 0.05:  # "anything blue, collect it" / "i want the red balls collected"
+            pre = [(self.pick(self.framings), "O")]
+            if r.random() < 0.5:
+                tail = [(self.pick((",", " -", ":", ";")), "AND"), *self.verb(),
+                        (self.pick(PRONOUNS), "O")]  # fmt: skip
+            else:
+                pre = [(self.pick(("i want", "i need", "get", "have", "i'd like", "")), "O")]
+                tail = [(self.pick(PARTICIPLES), "POS")]
+            return [*pre, *body, *tail, (self.pick(SUFFIXES), "O")], kinds, "request"
+        if r.random() < 0.08:  # "collect the red balls, and don't forget the blue boxes"
+            more, extra = self.phrase_list(self.pick((1, 1, 2)))
+            sep = (self.pick((" and", ", and", ",", ";", ". ", " but")), "AND")
+            if r.random() < 0.3:  # "collect everything, don't skip anything"
+                more, extra = [(self.pick(("anything", "a thing")), "THING")], set(KINDS)
+            tail = [sep, (self.pick(DOUBLE_NEGATIVES), "POS"), *more]
+            return self.frame(body + tail), kinds | extra, "double_negative"
         return self.frame(body), kinds, "request"
 
     def everything_else(self) -> tuple[list[Chunk], set, str]:
         """ "leave X, take everything else" / "collect X and ignore the rest"."""
         r = self.r
-        items, named = self.phrase_list(self.pick((1, 1, 2)))
+        items, named = self.phrase_list(self.pick((1, 1, 2)), JOINERS[:-1])
         rest = self.pick((("everything", "else"), ("anything", "else"), ("the", "rest"),
                           ("all the", "rest"), ("the", "others"), ("all", "others"),
                           ("whatever is", "left"), ("all the", "remainder")))  # fmt: skip
@@ -334,23 +411,144 @@ class _Gen:
         sep = (self.pick((" and", ",", ";", ". ", " but", " and then")), "AND")
         frame = (self.pick(self.framings), "O")
         if r.random() < 0.5:  # not these: all the others
-            chunks = [frame, *neg_chunks(self.pick(NEG_IGNORE)), *items, sep, *self.verb(), *other]
+            verb = self.pick(NEG_IGNORE)
+            if r.random() < 0.25:  # "no red, no green - collect the rest"
+                items, named = [], set()
+                for i in range(self.pick((1, 2, 2, 3))):
+                    if i:
+                        items.append((self.pick((",", ", and", ";", "and")), "AND"))
+                    phrase, kinds, *_ = self.phrase(None, False)
+                    items += [("no", "NEG"), *[c for c in phrase if c[0] not in DETERMINERS]]
+                    named |= kinds
+                lead: list[Chunk] = []
+            else:
+                lead = neg_chunks(verb)
+                if verb == "leave" and r.random() < 0.5:
+                    items = [*items, ("alone", "O")]
+            sep = (self.pick((" and", ",", ";", ". ", " but", " and then", " -")), "AND")
+            chunks = [frame, *lead, *items, sep, *self.verb(), *other]
             return [*chunks, (self.pick(SUFFIXES), "O")], set(KINDS) - named, "exclusion"
         chunks = [frame, *self.verb(), *items, sep, *neg_chunks(self.pick(NEG_IGNORE)), *other]
         return [*chunks, (self.pick(SUFFIXES), "O")], named, "exclusion"
+
+    def plain_phrase(self, last: bool = True) -> tuple[list[Chunk], set]:
+        """A phrase without a comma in it (an exclusion after it takes from all of it)."""
+        chunks, kinds, *_ = self.phrase(None, False, last, plain=True)
+        return chunks, kinds
+
+    def excluded(self) -> tuple[list[Chunk], set, bool]:
+        """What an exclusion takes away: (chunks from its EXC word on, kinds, relative)."""
+        r = self.r
+        form = r.random()
+        if form < 0.25:  # "... that isn't red", "... which aren't balls", "... that's neither"
+            lead = (self.pick(("that", "which", "that", "which")), "REL")
+            if r.random() < 0.15:
+                cs = r.sample(COLORS, 2)
+                lead = (self.pick(("that's", "that is", "which are")), "REL")
+                first = [
+                    ("neither", "EXC"),
+                    (self.color_word(cs[0]), cs[0].upper()),
+                    ("nor", "AND"),
+                ]
+                if r.random() < 0.4:  # "neither red nor a ball"
+                    shape = self.pick(SHAPES)
+                    chunks = [
+                        lead,
+                        *first,
+                        ("a", "O"),
+                        (self.shape_word(shape, False), shape.upper()),
+                    ]
+                    return (
+                        chunks,
+                        _product(cs[:1], list(SHAPES)) | _product(list(COLORS), [shape]),
+                        True,
+                    )
+                chunks = [lead, *first, (self.color_word(cs[1]), cs[1].upper())]
+                return chunks, _product(cs, list(SHAPES)), True
+            neg = (self.pick(REL_NEGATIONS), "EXC")
+            if r.random() < 0.6:
+                cs = r.sample(COLORS, 1 + int(r.random() < 0.25))
+                return [lead, neg, *self.colors_chunks(cs)], _product(cs, list(SHAPES)), True
+            shape = self.pick(SHAPES)
+            plural = r.random() < 0.5
+            noun = (self.shape_word(shape, plural), shape.upper())
+            art = [] if plural else [("a", "O")]
+            return [lead, neg, *art, noun], _product(list(COLORS), [shape]), True
+        word = (self.pick(EXC_BEFORE), "EXC")
+        if form < 0.5:  # "... except the green ones": that colour, any shape
+            cs = r.sample(COLORS, 1 + int(r.random() < 0.2))
+            the = [("the", "O")] if r.random() < 0.7 else []
+            ones = [("ones", "ONES")] if the or r.random() < 0.5 else []
+            return [word, *the, *self.colors_chunks(cs), *ones], _product(cs, list(SHAPES)), False
+        chunks, kinds = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
+        return [word, *chunks], kinds, False
+
+    def scoped(self) -> tuple[list[Chunk], set, str]:
+        """Exclusions that take from one phrase of a list: "all balls except green and all
+        boxes except blue", "the boxes that aren't red, plus the red balls"."""
+        r = self.r
+        if r.random() < 0.15:  # inside a negation: "ignore all the balls except the red ones"
+            phrase, kinds = self.plain_phrase()
+            excl, taken, _ = self.excluded()
+            while not kinds - taken:
+                excl, taken, _ = self.excluded()
+            chunks = [(self.pick(self.framings), "O"), *neg_chunks(self.pick(NEG_IGNORE)),
+                      *phrase, *excl, (self.pick(SUFFIXES), "O")]  # fmt: skip
+            return chunks, set(KINDS) - (kinds - taken), "scoped_exclusion"
+        n = self.pick((1, 2, 2, 2, 3))
+        with_exclusion = [r.random() < 0.7 for _ in range(n)]
+        with_exclusion[-1] = with_exclusion[-1] or not any(with_exclusion)
+        body: list[Chunk] = []
+        kinds: set = set()
+        for i, has_exclusion in enumerate(with_exclusion):
+            last = i == n - 1
+            phrase, named = self.plain_phrase(last)
+            if i:
+                prev_exclusion = with_exclusion[i - 1]
+                ends = next(t for _, t in reversed(body) if t != "O") in lx.COLOR_TAGS
+                starts = _first_tag(phrase) in lx.COLOR_TAGS
+                if prev_exclusion and (not has_exclusion or (ends and starts)):
+                    # the joiner must end the exclusion ("except red, plus green balls")
+                    j = self.pick((*PLUS_JOINERS, ". ", ", and then", "; then"))
+                    body.append((j, joiner_tag(j)))
+                    if j in (". ", ", and then", "; then") or r.random() < 0.3:
+                        body += self.verb()
+                else:  # a comma (or a PLUS) keeps the exclusion after it off this phrase
+                    j = self.pick((", and", ",", ";", ", plus", "plus", "as well as", ". "))
+                    if prev_exclusion:
+                        j = self.pick((j, "and", "and"))
+                    while (j == "and" and any(t == "AND" for _, t in phrase)) or (
+                        prev_exclusion and ends and _first_tag(phrase) in lx.COLOR_TAGS
+                    ):
+                        # "... and green & yellow boxes except ...": where the next phrase
+                        # starts would be a guess
+                        phrase, named = self.plain_phrase(last)
+                    body.append((j, joiner_tag(j)))
+                    if j == ". ":
+                        body += self.verb()
+            taken: set = set()
+            excl: list[Chunk] = []
+            while has_exclusion and not named & taken:  # an exclusion takes something
+                excl, taken, _ = self.excluded()
+            body += phrase + excl
+            kinds |= named - taken
+        return self.frame(body, verb=r.random() < 0.85), kinds, "scoped_exclusion"
 
     def exclusion(self) -> tuple[list[Chunk], set, str]:
         r = self.r
         if r.random() < 0.15:
             return self.everything_else()
+        if r.random() < 0.35:
+            return self.scoped()
         form = r.random()
-        neg, unwanted = self.phrase_list(self.pick((1, 1, 2, 2, 3)))
+        neg, unwanted = self.phrase_list(self.pick((1, 1, 2, 2, 3)), JOINERS[:-1])
         if form < 0.35:  # everything except X
             base = [(self.pick(ALL_THINGS), "THING")]
             wanted = set(KINDS)
             if r.random() < 0.4:
-                base, wanted, *_ = self.phrase(None, False)
-            body = [*base, (self.pick(NEG_BEFORE), "NEG"), *neg]
+                base, wanted = self.plain_phrase()
+            neg, unwanted = self.phrase_list(self.pick((1, 1, 2, 2, 3)), AND_ONLY)
+            body = [*base, (self.pick(EXC_BEFORE), "EXC"), *neg]
             chunks = self.frame(body, verb=r.random() < 0.7)
         elif form < 0.6:  # ignore X and collect Y
             pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
@@ -374,9 +572,16 @@ class _Gen:
                     *neg,
                 ]
         elif form < 0.75:  # collect Y but not X
-            pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
+            pos, wanted = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
+            neg, unwanted = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
             mid = self.pick(("but not", ", not", "and not", "but no", ", but not", "not"))
-            chunks = self.frame([*pos, (mid, "NEG"), *neg])
+            if mid == "and not":
+                words = [("and", "AND"), ("not", "NEG")]
+            elif mid.startswith(","):
+                words = [(",", "AND"), (mid[2:], "EXC")]
+            else:
+                words = [(mid, "EXC")]
+            chunks = self.frame([*pos, *words, *neg])
         elif form < 0.87:  # not X (alone): everything else
             lead = self.pick(
                 (
@@ -395,11 +600,12 @@ class _Gen:
                 chunks = [(self.pick(self.framings), "O"), (lead, "NEG"), *neg]
             else:
                 first, rest = lead.split(" ", 1)
+                neg, unwanted = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
                 chunks = [
                     (self.pick(self.framings), "O"),
                     *(self.verb() if r.random() < 0.5 else []),
                     (first, "THING"),
-                    (rest, "NEG"),
+                    (rest, "EXC"),
                     *neg,
                 ]
             wanted = set(KINDS)
@@ -423,7 +629,7 @@ class _Gen:
                 )
                 cs = r.sample(COLORS, 1 + int(r.random() < 0.3))
                 chunks = self.frame(
-                    [(thing, "THING"), (lead, "O"), (negation, "NEG"), *self.colors_chunks(cs)]
+                    [(thing, "THING"), (lead, "REL"), (negation, "EXC"), *self.colors_chunks(cs)]
                 )
                 unwanted = _product(cs, list(SHAPES))
                 wanted = set(KINDS)
@@ -486,12 +692,16 @@ class _Gen:
         return [(self.pick(self.framings), "O"), *neg_chunks(lead), (obj, tag)], "nothing_left"
 
 
+def _first_tag(chunks: list[Chunk]) -> str:
+    return next((t for text, t in chunks if t != "O" and lx.words(text)), "")
+
+
 def _product(cs, shapes) -> set[tuple[str, str]]:
     return {(c, s) for c in cs for s in shapes}
 
 
 # ---------------------------------------------------------------- noise
-_TYPO_TAGS = (*lx.COLOR_TAGS, *lx.SHAPE_TAGS, "THING", "NEG", "POS")
+_TYPO_TAGS = (*lx.COLOR_TAGS, *lx.SHAPE_TAGS, "THING", "NEG", "EXC", "POS")
 
 
 def _typo(word: str, r: random.Random) -> str:
@@ -568,7 +778,7 @@ def generate(
             chunks, category = g.refusal()
             kinds = None
         else:
-            chunks, kinds, category = g.exclusion() if u < refuse_share + 0.2 else g.request()
+            chunks, kinds, category = g.exclusion() if u < refuse_share + 0.25 else g.request()
             if not kinds:
                 kinds, category = None, "nothing_left"
         text, ws, tags = _render(chunks, r)
@@ -581,7 +791,7 @@ def generate(
         if got.refused != want_refused or (not want_refused and got.kinds != kinds):
             raise AssertionError(
                 f"corpus and composer disagree on {text!r}: {ws} {tags} -> "
-                f"{got}, generated {sorted(kinds or [])}"
+                f"{got}, generated {sorted(kinds or [])} ({category}) from {chunks}"
             )
         seen.add(text)
         out.append(

@@ -164,7 +164,8 @@ class TextEncoder:
     Hugging Face id found in the local cache (downloaded only when not offline).
     Instructions longer than ``max_tokens`` tokens (or ``MAX_CHARS`` characters) are refused
     with InstructionTextError rather than silently truncated: a cut-off instruction could drop
-    its second target.
+    its second target. ``layers``: keep only the first ``layers`` transformer blocks (None:
+    all); the reader uses the lower blocks of MiniLM, a third of its cost.
     """
 
     def __init__(
@@ -177,6 +178,7 @@ class TextEncoder:
         features: str = "contextual",
         model: nn.Module | None = None,
         tokenizer: Any = None,
+        layers: int | None = None,
     ) -> None:
         if (model is None) != (tokenizer is None):
             raise ValueError("pass both model and tokenizer, or neither")
@@ -189,6 +191,12 @@ class TextEncoder:
         else:
             source = name_or_path or type(model).__name__
         config = model.config
+        stack = transformer_layers(model)
+        if layers is not None:
+            if not 1 <= layers <= len(stack):
+                raise ValueError(f"layers must be in [1, {len(stack)}], got {layers}")
+            del stack[layers:]
+        self.layers = len(stack)
         positions = int(getattr(config, "max_position_embeddings", 512))
         if not 3 <= max_tokens <= positions:
             raise ValueError(f"max_tokens must be in [3, {positions}], got {max_tokens}")

@@ -22,18 +22,24 @@ from findshape_sim.constants import COLORS, SHAPES
 #   THING      any shape ("objects", "things", "everything", "anything")
 #   ONES       "one(s)": the shape of the phrase before, or any shape
 #   OTHER      "else", "the rest", "the others": every kind the other part does not name
-#   AND        joins phrases ("and", "or", ",", "plus", "&")
+#   AND        joins phrases ("and", "or", ",", "&", "/")
+#   PLUS       adds a phrase and ends an exclusion ("plus", "as well as", "and also")
 #   REL        introduces a colour after its noun ("that are", "which is", "they are", "in")
-#   NEG        starts what not to collect ("except", "but", "not", "ignore", "don't")
-#   POS        starts what to collect ("collect", "pick up", "find", "go to", "but" after "not")
+#   NEG        starts a clause of what not to collect ("ignore", "skip", "don't collect",
+#              "not the boxes", "no red")
+#   EXC        excludes from the phrase before it ("except", "but not", "other than",
+#              "apart from", "that isn't", "neither")
+#   NON        negates the colour after it ("non-red balls")
+#   POS        starts what to collect ("collect", "pick up", "find", "go to", "but" after "not",
+#              "don't forget", "don't leave ... behind")
 #   Q          a question ("how many", "where", "is there")
 #   UNK_COLOR  a colour this world does not have;  UNK_SHAPE: an object it does not have
 #   UNK        any other word that asks for something this world cannot do or has not got
 COLOR_TAGS = tuple(c.upper() for c in COLORS)
 SHAPE_TAGS = tuple(s.upper() for s in SHAPES)
 TAGS = (
-    "O", *COLOR_TAGS, *SHAPE_TAGS, "THING", "ONES", "OTHER", "AND", "REL", "NEG", "POS", "Q",
-    "UNK_COLOR", "UNK_SHAPE", "UNK",
+    "O", *COLOR_TAGS, *SHAPE_TAGS, "THING", "ONES", "OTHER", "AND", "PLUS", "REL", "NEG", "EXC",
+    "NON", "POS", "Q", "UNK_COLOR", "UNK_SHAPE", "UNK",
 )  # fmt: skip
 TAG_INDEX = {t: i for i, t in enumerate(TAGS)}
 
@@ -82,13 +88,26 @@ VERB_PHRASES = (
     "nab", "snag", "acquire", "track down", "navigate to", "drive to", "approach",
     "pick out", "clear", "clean up", "sweep up", "capture", "harvest", "secure",
     "bring back", "go for", "head over to", "head towards", "go and find", "grab hold of",
-    "want", "need", "like", "going after", "go after",
+    "want", "need", "like", "going after", "go after", "collected", "picked up", "gathered",
+    "grabbed", "fetched", "retrieved", "brought back", "rounded up", "brought in",
 )  # fmt: skip
 NEG_PHRASES = (
-    "except", "except for", "excluding", "exclude", "but", "not", "no", "ignore", "skip",
-    "avoid", "leave", "without", "other than", "apart from", "aside from", "save for",
-    "don't", "dont", "do not", "never", "instead of", "minus", "omit", "bar", "barring",
-    "besides", "isn't", "aren't", "is not", "are not", "nothing but",
+    "not", "no", "ignore", "skip", "avoid", "leave", "exclude", "omit", "don't", "dont",
+    "do not", "never", "forget", "forget about", "never mind", "stay away from", "leave out",
+    "pass on", "don't bother with", "do not bother with", "instead of",
+)  # fmt: skip
+EXC_PHRASES = (
+    "except", "except for", "excepting", "excluding", "but", "but not", "without", "other than",
+    "apart from", "aside from", "save for", "minus", "bar", "barring", "besides", "isn't",
+    "aren't", "is not", "are not", "not including", "neither", "but no", "other then",
+)  # fmt: skip
+NON_WORDS = ("non",)
+# A negated negative verb asks to collect: "don't forget the blue boxes".
+DOUBLE_NEGATIVES = (
+    *(f"{n} {v}" for n in ("don't", "dont", "do not", "never")
+      for v in ("forget", "forget about", "miss", "skip", "leave", "ignore", "overlook",
+                "pass up", "neglect", "leave out")),
+    "leave no", "skip nothing", "miss nothing", "make sure to get", "nothing but",
 )  # fmt: skip
 UNKNOWN_ACTIONS = (
     "paint", "kick", "push", "throw", "drop", "stack", "open", "close", "destroy", "break",
@@ -96,9 +115,10 @@ UNKNOWN_ACTIONS = (
     "rotate", "spin", "jump", "draw", "hide", "burn", "wash", "arrange", "swap", "count",
     "sandwich", "coffee", "window", "table", "chair", "pizza", "music", "lights", "report",
 )  # fmt: skip
-AND_PHRASES = (
-    "and", "or", ",", ";", "&", "+", "/", "plus", "as well as", "along with", "together with",
-    "also", "then", "and then", "as well", "in addition to", "nor", "n", "'n'",
+AND_PHRASES = ("and", "or", ",", ";", "&", "/", "then", "and then", "nor", "n", "'n'")
+PLUS_PHRASES = (
+    "plus", "+", "as well as", "along with", "together with", "also", "and also", ", also",
+    "as well", "in addition to", "and additionally", "additionally", "on top of that",
 )  # fmt: skip
 REL_PHRASES = (
     "that are", "which are", "that is", "which is", "they are", "they're", "theyre",
@@ -131,7 +151,7 @@ FILLER_WORDS = (
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
 
-_TYPO_CLASSES = (*COLOR_TAGS, *SHAPE_TAGS, "THING", "OTHER", "NEG", "POS", "UNK_COLOR",
+_TYPO_CLASSES = (*COLOR_TAGS, *SHAPE_TAGS, "THING", "OTHER", "NEG", "EXC", "POS", "UNK_COLOR",
                  "UNK_SHAPE", "FILLER")  # fmt: skip
 
 
@@ -147,8 +167,12 @@ def _entries() -> dict[tuple[str, ...], str]:
     add(QUESTION_PHRASES, "Q")
     add(REL_PHRASES, "REL")
     add(AND_PHRASES, "AND")
+    add(PLUS_PHRASES, "PLUS")
     add(VERB_PHRASES, "POS")
     add(NEG_PHRASES, "NEG")
+    add(EXC_PHRASES, "EXC")
+    add(NON_WORDS, "NON")
+    add(DOUBLE_NEGATIVES, "POS")
     add(UNKNOWN_ACTIONS, "UNK")
     add(ONES_WORDS, "ONES")
     add(OTHER_WORDS, "OTHER")

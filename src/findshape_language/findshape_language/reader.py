@@ -136,6 +136,13 @@ def decide(
             # shape" is a guess that would widen the task to both shapes
             return Composition(refusal=f"I don't know '{words[w]}': this world has balls "
                                "and boxes"), confidence  # fmt: skip
+        sure = probs[w, order[w, 0]] >= 0.9
+        if unlisted[w] and tags[w] in (*lx.COLOR_TAGS, *lx.SHAPE_TAGS) and not sure:
+            # a word the lexicon does not list, read as a colour or a shape without much
+            # confidence ("collected" once read as BOX): a guess that would change the task
+            return Composition(refusal=f"I don't know '{words[w]}' here: this world's "
+                               "objects are red, blue, green and yellow balls and boxes"
+                               ), confidence  # fmt: skip
         if unlisted[w] and tags[w] == "O" and words[w].isalpha():
             after = tags[w + 1] if w + 1 < len(tags) else ""
             before = next((t for t in reversed(tags[:w]) if t != "O"), "")
@@ -202,7 +209,8 @@ class Reader:
         if encoder is None:
             name = cfg["encoder"]["name_or_path"]
             encoder = TextEncoder(None if name == "default" else name,
-                                  max_tokens=cfg["encoder"]["max_tokens"])  # fmt: skip
+                                  max_tokens=cfg["encoder"]["max_tokens"],
+                                  layers=cfg["encoder"].get("layers"))  # fmt: skip
         kwargs.setdefault("ambiguity", cfg.get("ambiguity", 0.2))
         return cls(encoder, tagger, **kwargs)
 
@@ -256,7 +264,8 @@ class Reader:
                        confidence=confidence)  # fmt: skip
 
     def config_dict(self) -> dict:
-        return {"encoder": self.encoder.config_dict(), "tagger": self.tagger.config_dict(),
+        return {"encoder": {**self.encoder.config_dict(), "layers": self.encoder.layers},
+                "tagger": self.tagger.config_dict(),
                 "ambiguity": self.ambiguity}  # fmt: skip
 
 

@@ -42,6 +42,7 @@ class ReaderTrainConfig:
     ambiguity: float = 0.2
     hint_dropout: float = 0.2  # share of listed words whose lexicon hint is hidden in training
     encoder: str = "default"
+    encoder_layers: int = 2  # the lower blocks of the encoder: a third of its cost
     max_tokens: int = 256
     threads: int = 2
 
@@ -139,7 +140,7 @@ def train(cfg: ReaderTrainConfig, out: Path) -> dict:
     print(f"[corpus] {', '.join(f'{k} {len(v)}' for k, v in splits.items())} sentences "
           f"({time.perf_counter() - t0:.1f} s)", flush=True)  # fmt: skip
     encoder = TextEncoder(None if cfg.encoder == "default" else cfg.encoder,
-                          max_tokens=cfg.max_tokens)  # fmt: skip
+                          max_tokens=cfg.max_tokens, layers=cfg.encoder_layers)  # fmt: skip
     t1 = time.perf_counter()
     data = {k: tensors(v, encode(encoder, v)) for k, v in splits.items()}
     n_words = sum(len(e.words) for v in splits.values() for e in v)
@@ -190,7 +191,7 @@ def train(cfg: ReaderTrainConfig, out: Path) -> dict:
     save_file({k: v.contiguous() for k, v in tagger.state_dict().items()},
               str(out / "tagger.safetensors"))  # fmt: skip
     config = {"encoder": {"name_or_path": cfg.encoder, "max_tokens": cfg.max_tokens,
-                          "dim": encoder.dim},
+                          "dim": encoder.dim, "layers": encoder.layers},
               "tagger": tagger.config_dict(), "ambiguity": cfg.ambiguity,
               "train_config": asdict(cfg)}  # fmt: skip
     (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
