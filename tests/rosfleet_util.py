@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import uuid
 from collections.abc import Callable
@@ -100,6 +101,90 @@ def start_language(namespace: str, **params) -> NodeProcess:
     return NodeProcess("findshape_language.language_node", namespace, base)
 
 
+class LocalLanguage:
+    """The language node (the real ``LanguageNode``) in the test process, spun on a thread of
+    its own, with the shipped reader loaded once per test session: the MiniLM encoder costs
+    7-12 s of CPU per node process, which tests of the sim paid again and again. For tests
+    whose subject is not the language node; ``test_language_node`` and the end-to-end tests
+    run it as a process. Handle like a ``NodeProcess``: ``alive``, ``output``, ``stop``."""
+
+    started: ClassVar[list[LocalLanguage]] = []  # ros_context stops what a module left
+    _reader = None
+    _reader_lock = threading.Lock()
+
+    def __init__(self, namespace: str, params: dict | None = None) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+
+        from findshape_language import reader as reader_module
+        from findshape_language.language_node import LanguageNode
+
+        with LocalLanguage._reader_lock:
+            if LocalLanguage._reader is None:
+                LocalLanguage._reader = reader_module.load_reader(None, None, threads=1)
+            shared = LocalLanguage._reader
+            load = reader_module.load_reader
+            reader_module.load_reader = lambda *a, **k: shared  # LanguageNode calls it
+            try:
+                values = {"log_period": 0.2, **(params or {})}
+                self.node = LanguageNode(
+                    namespace=namespace,
+                    parameter_overrides=[Parameter(k, value=v) for k, v in values.items()],
+                )
+            finally:
+                reader_module.load_reader = load
+        self.errors: list[str] = []
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self.node)
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._spin, name=f"language{namespace}")
+        self._thread.start()
+        LocalLanguage.started.append(self)
+
+    def _spin(self) -> None:
+        import traceback
+
+        try:
+            while not self._stopping.is_set() and rclpy.ok():
+                self._executor.spin_once(timeout_sec=0.05)
+        except Exception:
+            self.errors.append(traceback.format_exc())
+
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def output(self) -> str:
+        n = self.node
+        return (
+            f"in-process language node: received {n.received}, served {n.served}, refused "
+            f"{n.refused}, current {n.current.words if n.current else None!r}\n"
+            + "".join(self.errors)
+        )
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> tuple[int, str]:
+        """Stops the spin thread and the node (``sig`` is ignored: no process to signal);
+        returns (0, ...) when everything stopped without an error, like a clean exit."""
+        if self not in LocalLanguage.started:
+            return 0, self.output()
+        LocalLanguage.started.remove(self)
+        self._stopping.set()
+        self._thread.join(timeout)
+        code = 0 if not self._thread.is_alive() and not self.errors else 1
+        self.node.close()
+        if self.node._worker.is_alive():
+            code = 1
+        out = self.output()
+        self._executor.remove_node(self.node)
+        self.node.destroy_node()
+        self._executor.shutdown()
+        return code, out
+
+
+def local_language(namespace: str, **params) -> LocalLanguage:
+    """The language node with the shipped reader, in this process (see LocalLanguage)."""
+    return LocalLanguage(namespace, params)
+
+
 def assert_clean_exit(code: int, out: str) -> None:
     assert code == 0, out[-3000:]
     assert "Traceback" not in out, out[-3000:]
@@ -168,4 +253,6 @@ def ros_context():
     try:
         yield
     finally:
+        for lang in list(LocalLanguage.started):  # a test that failed before stopping it
+            lang.stop()
         rclpy.try_shutdown()

@@ -1,5 +1,6 @@
-"""The simulator node, in its own process with a language node (the only reader of
-instruction text), against an rclpy node in the test.
+"""The simulator node, in its own process, with a language node (the only reader of
+instruction text; in the test process here, ``rosfleet_util.LocalLanguage``, so the encoder
+loads once per session) against an rclpy node in the test.
 
 Covers: waiting before an instruction, lockstep stepping on stamped actions, refusals and the
 bad-input corpus on every subscribed topic (the node stays up and serves the next good input),
@@ -20,9 +21,9 @@ from rosfleet_util import (
     ScriptedPolicy,
     assert_clean_exit,
     fresh_namespace,
+    local_language,
     ros_context,
     spin_until,
-    start_language,
     start_sim,
 )
 from std_msgs.msg import String
@@ -36,12 +37,284 @@ def _ros():
     yield from ros_context()
 
 
+def test_policy_restart_and_sim_restart():
+    """A policy restarted mid-episode resumes acting; a sim restarted under a running policy
+    starts a new episode that the policy acts in (so the nodes start in any order)."""
+    ns = fresh_namespace("restart")
+    policy = ScriptedPolicy(2, ns, lambda a, s: "left", name="policy_a")  # before the sim
+    lang = local_language(ns)
+    sim = start_sim(
+        ns, num_agents=2, instruction="collect the boxes", action_timeout=5.0, republish_period=0.3
+    )
+    client = FleetClient(2, namespace=ns, node_name="client")
+    assert spin_until([client, policy], lambda: (client.status or {}).get("step", 0) >= 5, 90), (
+        sim.output()
+    )
+    run_id = client.status["run_id"]
+    policy.destroy_node()
+    spin_until([client], lambda: False, 0.3)
+    step = client.status["step"]
+    assert spin_until([client], lambda: False, 0.5) is False
+    assert client.status["step"] == step  # lockstep waits for the missing answers
+    policy = ScriptedPolicy(2, ns, lambda a, s: "right", name="policy_b")
+    assert spin_until([client, policy], lambda: client.status["step"] >= step + 5, 10)
+    assert_clean_exit(*sim.stop(signal.SIGTERM))
+    seen = len(policy.seen)
+    sim = start_sim(ns, num_agents=2, instruction="collect the balls")
+    assert spin_until(
+        [client, policy],
+        lambda: client.status["run_id"] != run_id and client.status["step"] >= 3,
+        90,
+    ), sim.output()
+    assert client.status["episode"] == 0 and client.status["instruction"] == "collect the balls"
+    # the new sim's first observation reached the policy (status comes at most 10/s, so by
+    # now the sim may be many steps further)
+    assert any(s.episode == 0 and s.step == 0 for _, s in policy.seen[seen:])
+    policy.destroy_node()
+    client.destroy_node()
+    assert_clean_exit(*sim.stop(signal.SIGINT))
+    assert_clean_exit(*lang.stop(signal.SIGINT))
+
+
+def test_rate_mode_keep_and_timeout():
+    """rate: steps at rate_hz with the latest commands (silent agents stay still);
+    on_instruction:=keep changes the task without a reset."""
+    ns = fresh_namespace("rate")
+    lang = local_language(ns)
+    sim = start_sim(
+        ns,
+        num_agents=2,
+        step_mode="rate",
+        rate_hz=40.0,
+        on_instruction="keep",
+        instruction="collect the red objects",
+        max_steps=10_000,
+    )
+    client = FleetClient(2, namespace=ns, node_name="client")
+    assert spin_until([client], lambda: (client.status or {}).get("step", 0) >= 5, 90), sim.output()
+    t0, s0 = time.monotonic(), client.status["step"]
+    spin_until([client], lambda: False, 1.0)
+    rate = (client.status["step"] - s0) / (time.monotonic() - t0)
+    assert 15 < rate < 60, rate
+    episode, step = client.status["episode"], client.status["step"]
+    text = "collect the blue objects"
+    assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
+    assert client.status["episode"] == episode and client.status["step"] >= step
+    assert client.status["task"] == [{"shape": "na", "color": "blue"}]
+    client.destroy_node()
+    assert_clean_exit(*sim.stop(signal.SIGINT))
+    assert_clean_exit(*lang.stop(signal.SIGINT))
+
+
+def test_lockstep_timeout_moves_on_without_a_policy():
+    ns = fresh_namespace("timeout")
+    lang = local_language(ns)
+    sim = start_sim(
+        ns,
+        num_agents=1,
+        action_timeout=0.1,
+        max_steps=5,
+        auto_reset=True,
+        instruction="collect the balls",
+    )
+    client = FleetClient(1, namespace=ns, node_name="client")
+    ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1, 90)
+    assert ok, sim.output()
+    # Discovery can take long enough for a few 0.5 s episodes to pass before the first status
+    # arrives: every one of them must have run its 5 steps on timeouts alone.
+    last = client.status["last_episode"]
+    assert last["steps"] == 5 and last["success"] is False
+    assert last["episode"] == client.status["episodes_done"] - 1
+    assert client.status["recent_episodes"][-1] == last  # oldest first
+    assert all(e["steps"] == 5 and e["success"] is False for e in client.status["recent_episodes"])
+    client.destroy_node()
+    assert_clean_exit(*sim.stop(signal.SIGINT))
+    assert_clean_exit(*lang.stop(signal.SIGINT))
+
+
+def test_bad_parameters_exit_with_one_line():
+    sim = start_sim(fresh_namespace("bad"), step_mode="sideways")
+    sim.proc.wait(20)
+    code, out = sim.stop()
+    assert code == 2, out
+    assert "step_mode='sideways'" in out and "Traceback" not in out
+
+
+# Writable sim parameters; the sim reads each where it is used, so a new value takes effect
+# at once (test_parameters_set_at_runtime... shows it for max_step_hz).
+SIM_WRITABLE = {"max_step_hz", "action_timeout", "republish_period", "auto_reset", "render_tile"}
+
+
+def test_parameter_types_are_enforced_in_process():
+    from rclpy.parameter import Parameter
+
+    from findshape_sim.sim_node import SimNode
+
+    ns = fresh_namespace("ptypes")
+    sim = SimNode(
+        namespace=ns,
+        parameter_overrides=[  # integers for doubles: converted
+            Parameter("rate_hz", value=20),
+            Parameter("max_step_hz", value=50),
+            Parameter("render", value=False),
+        ],
+    )
+    try:
+        for name in ("rate_hz", "max_step_hz"):
+            value = sim.get_parameter(name).value
+            assert isinstance(value, float) and value in (20.0, 50.0), (name, value)
+        names = sim.list_parameters([], 0).names
+        writable = {
+            n
+            for n, d in zip(names, sim.describe_parameters(names), strict=True)
+            if not d.read_only and n != "use_sim_time"
+        }
+        assert writable == SIM_WRITABLE
+        cases = [
+            ("max_step_hz", 5000, "0..1000"),  # an integer out of range passed before
+            ("max_step_hz", 5000.0, "1000"),
+            ("max_step_hz", -1, "0..1000"),
+            ("action_timeout", "fast", "double"),  # a string for a double was stored raw
+            ("action_timeout", True, "double"),
+            ("action_timeout", float("nan"), "3600"),
+            ("republish_period", [1.0, 2.0], "double"),
+            ("render_tile", 8.5, "INTEGER"),
+            ("render_tile", 1000, "64"),
+            ("auto_reset", 1, "BOOL"),
+            ("size", 30, "read-only"),
+            ("step_mode", "rate", "read-only"),
+        ]
+        for name, value, words in cases:
+            before = sim.get_parameter(name).value
+            result = sim.set_parameters([Parameter(name, value=value)])[0]
+            assert not result.successful, (name, value)
+            assert words in result.reason, (name, value, result.reason)
+            assert sim.get_parameter(name).value == before
+        result = sim.set_parameters([Parameter("max_step_hz", Parameter.Type.NOT_SET)])[0]
+        assert not result.successful and sim.has_parameter("max_step_hz")
+        for name, value in [
+            ("max_step_hz", 500),
+            ("action_timeout", 0),
+            ("republish_period", 2),
+            ("auto_reset", False),
+            ("render_tile", 8),
+        ]:
+            result = sim.set_parameters([Parameter(name, value=value)])[0]
+            assert result.successful, (name, result.reason)
+            got = sim._param(name)
+            assert got == value and type(got) is type(sim.get_parameter(name).value), name
+        assert isinstance(sim._param("max_step_hz"), float)
+        # `ros2 param describe` still says double after an integer was set
+        assert sim.describe_parameter("max_step_hz").type == Parameter.Type.DOUBLE.value
+    finally:
+        sim.destroy_node()
+
+
+def test_parameters_set_at_runtime_are_typed_and_take_effect():
+    """`ros2 param set /fleet/sim max_step_hz 5000` used to pass (an integer: no range check)
+    and stop the sim with ~100 errors/s; `action_timeout fast` was stored raw."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    ns = fresh_namespace("params")
+    lang = local_language(ns)  # reads the sim's instruction parameter
+    sim = start_sim(ns, num_agents=1, instruction="collect the balls", max_steps=100_000)
+    client = FleetClient(1, namespace=ns, node_name="client")
+    policy = ScriptedPolicy(1, ns, lambda a, s: "left")
+    params = AsyncParameterClient(client, f"{ns}/sim")
+    nodes = [client, policy]
+    try:
+        assert spin_until(
+            nodes,
+            lambda: params.services_are_ready() and (client.status or {}).get("step", 0) >= 5,
+            90,
+        ), sim.output()
+
+        def set_param(name, value):
+            future = params.set_parameters([Parameter(name, value=value)])
+            assert spin_until(nodes, future.done, 10), name
+            return future.result().results[0]
+
+        errors = client.status["error_count"]
+        for name, value, words in [
+            ("max_step_hz", 5000, "0..1000"),
+            ("action_timeout", "fast", "double"),
+        ]:
+            result = set_param(name, value)
+            assert not result.successful and words in result.reason, result
+        result = set_param("max_step_hz", 20)  # an integer for a double: converted
+        assert result.successful, result.reason
+        future = params.get_parameters(["max_step_hz"])
+        assert spin_until(nodes, future.done, 10)
+        value = future.result().values[0]
+        assert value.type == Parameter.Type.DOUBLE.value and value.double_value == 20.0
+        spin_until(nodes, lambda: False, 0.3)
+        t0, s0 = time.monotonic(), client.status["step"]
+        spin_until(nodes, lambda: False, 2.0)
+        rate = (client.status["step"] - s0) / (time.monotonic() - t0)
+        assert 2 < rate < 30, rate  # stepping, at the new cap
+        assert client.status["error_count"] == errors, client.status["error"]
+    finally:
+        policy.destroy_node()
+        client.destroy_node()
+        assert_clean_exit(*sim.stop(signal.SIGINT))
+        assert_clean_exit(*lang.stop())
+
+
+def test_status_is_rate_limited_and_no_episode_end_is_missed():
+    """The sim published a status on every step (~300/s with a fast policy) into a depth-1
+    queue, so `ros2 topic echo` lost messages: now at most 10/s, plus one at once on each
+    episode end and each new episode, and every finished episode still reaches a reader."""
+    import json
+
+    ns = fresh_namespace("status_rate")
+    lang = local_language(ns)  # reads the sim's instruction parameter
+    sim = start_sim(ns, num_agents=1, instruction="collect the balls", max_steps=30)
+    received: list[dict] = []
+    watcher = Node("status_watcher", namespace=ns)
+    watcher.create_subscription(
+        String, rc.STATUS_TOPIC, lambda m: received.append(json.loads(m.data)), rc.status_sub_qos()
+    )
+    policy = ScriptedPolicy(1, ns, lambda a, s: "left")  # turning: episodes time out
+    nodes = [watcher, policy]
+    try:
+        assert spin_until(nodes, lambda: received and received[-1]["episodes_done"] >= 1, 90), (
+            sim.output()
+        )
+        start, t0 = len(received), time.monotonic()
+        spin_until(nodes, lambda: False, 3.0)
+        elapsed = time.monotonic() - t0
+        window = received[start:]
+        first, last = received[start - 1], received[-1]
+        episodes = last["episodes_done"] - first["episodes_done"]
+        steps = (last["episodes_done"] - first["episodes_done"]) * 30 + last["step"] - first["step"]
+        assert steps > 40, steps  # the policy kept the sim busy, or the count means nothing
+        assert len(window) <= 10 * (elapsed + 0.3) + 2 * episodes + 2, (
+            len(window),
+            steps,
+            episodes,
+            elapsed,
+        )
+        finished = {e["episode"] for s in received for e in s["recent_episodes"]}
+        assert set(range(last["episodes_done"])) <= finished, (last["episodes_done"], finished)
+        assert last["last_episode"]["episode"] == last["episodes_done"] - 1
+    finally:
+        policy.destroy_node()
+        watcher.destroy_node()
+        assert_clean_exit(*sim.stop(signal.SIGINT))
+        assert_clean_exit(*lang.stop())
+
+
+# The tests that share the module's ``suite`` come last: a module-scoped fixture lives
+# until the module ends, and an idle sim still costs a fifth of a core.
+
+
 @pytest.fixture(scope="module")
 def suite():
     """One sim (3 agents, lockstep, a long action timeout) shared by the corpus tests."""
     ns = fresh_namespace("sim")
     sim = start_sim(ns, num_agents=3, max_steps=500)
-    lang = start_language(ns)
+    lang = local_language(ns)
     client = FleetClient(3, watch_observations=True, namespace=ns, node_name="client")
     raw = Node("raw_publisher", namespace=ns)
     assert spin_until([client], lambda: client.status is not None, 20), sim.output()
@@ -228,269 +501,3 @@ def test_instruction_flood(suite):
     assert sim.alive()
     text = "collect the red boxes"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text, 10)
-
-
-def test_policy_restart_and_sim_restart():
-    """A policy restarted mid-episode resumes acting; a sim restarted under a running policy
-    starts a new episode that the policy acts in (so the nodes start in any order)."""
-    ns = fresh_namespace("restart")
-    policy = ScriptedPolicy(2, ns, lambda a, s: "left", name="policy_a")  # before the sim
-    lang = start_language(ns)
-    sim = start_sim(
-        ns, num_agents=2, instruction="collect the boxes", action_timeout=5.0, republish_period=0.3
-    )
-    client = FleetClient(2, namespace=ns, node_name="client")
-    assert spin_until([client, policy], lambda: (client.status or {}).get("step", 0) >= 5, 90), (
-        sim.output()
-    )
-    run_id = client.status["run_id"]
-    policy.destroy_node()
-    spin_until([client], lambda: False, 0.3)
-    step = client.status["step"]
-    assert spin_until([client], lambda: False, 0.5) is False
-    assert client.status["step"] == step  # lockstep waits for the missing answers
-    policy = ScriptedPolicy(2, ns, lambda a, s: "right", name="policy_b")
-    assert spin_until([client, policy], lambda: client.status["step"] >= step + 5, 10)
-    assert_clean_exit(*sim.stop(signal.SIGTERM))
-    seen = len(policy.seen)
-    sim = start_sim(ns, num_agents=2, instruction="collect the balls")
-    assert spin_until(
-        [client, policy],
-        lambda: client.status["run_id"] != run_id and client.status["step"] >= 3,
-        90,
-    ), sim.output()
-    assert client.status["episode"] == 0 and client.status["instruction"] == "collect the balls"
-    # the new sim's first observation reached the policy (status comes at most 10/s, so by
-    # now the sim may be many steps further)
-    assert any(s.episode == 0 and s.step == 0 for _, s in policy.seen[seen:])
-    policy.destroy_node()
-    client.destroy_node()
-    assert_clean_exit(*sim.stop(signal.SIGINT))
-    assert_clean_exit(*lang.stop(signal.SIGINT))
-
-
-def test_rate_mode_keep_and_timeout():
-    """rate: steps at rate_hz with the latest commands (silent agents stay still);
-    on_instruction:=keep changes the task without a reset."""
-    ns = fresh_namespace("rate")
-    lang = start_language(ns)
-    sim = start_sim(
-        ns,
-        num_agents=2,
-        step_mode="rate",
-        rate_hz=40.0,
-        on_instruction="keep",
-        instruction="collect the red objects",
-        max_steps=10_000,
-    )
-    client = FleetClient(2, namespace=ns, node_name="client")
-    assert spin_until([client], lambda: (client.status or {}).get("step", 0) >= 5, 90), sim.output()
-    t0, s0 = time.monotonic(), client.status["step"]
-    spin_until([client], lambda: False, 1.0)
-    rate = (client.status["step"] - s0) / (time.monotonic() - t0)
-    assert 15 < rate < 60, rate
-    episode, step = client.status["episode"], client.status["step"]
-    text = "collect the blue objects"
-    assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
-    assert client.status["episode"] == episode and client.status["step"] >= step
-    assert client.status["task"] == [{"shape": "na", "color": "blue"}]
-    client.destroy_node()
-    assert_clean_exit(*sim.stop(signal.SIGINT))
-    assert_clean_exit(*lang.stop(signal.SIGINT))
-
-
-def test_lockstep_timeout_moves_on_without_a_policy():
-    ns = fresh_namespace("timeout")
-    lang = start_language(ns)
-    sim = start_sim(
-        ns,
-        num_agents=1,
-        action_timeout=0.1,
-        max_steps=5,
-        auto_reset=True,
-        instruction="collect the balls",
-    )
-    client = FleetClient(1, namespace=ns, node_name="client")
-    ok = spin_until([client], lambda: (client.status or {}).get("episodes_done", 0) >= 1, 90)
-    assert ok, sim.output()
-    # Discovery can take long enough for a few 0.5 s episodes to pass before the first status
-    # arrives: every one of them must have run its 5 steps on timeouts alone.
-    last = client.status["last_episode"]
-    assert last["steps"] == 5 and last["success"] is False
-    assert last["episode"] == client.status["episodes_done"] - 1
-    assert client.status["recent_episodes"][-1] == last  # oldest first
-    assert all(e["steps"] == 5 and e["success"] is False for e in client.status["recent_episodes"])
-    client.destroy_node()
-    assert_clean_exit(*sim.stop(signal.SIGINT))
-    assert_clean_exit(*lang.stop(signal.SIGINT))
-
-
-def test_bad_parameters_exit_with_one_line():
-    sim = start_sim(fresh_namespace("bad"), step_mode="sideways")
-    sim.proc.wait(20)
-    code, out = sim.stop()
-    assert code == 2, out
-    assert "step_mode='sideways'" in out and "Traceback" not in out
-
-
-# Writable sim parameters; the sim reads each where it is used, so a new value takes effect
-# at once (test_parameters_set_at_runtime... shows it for max_step_hz).
-SIM_WRITABLE = {"max_step_hz", "action_timeout", "republish_period", "auto_reset", "render_tile"}
-
-
-def test_parameter_types_are_enforced_in_process():
-    from rclpy.parameter import Parameter
-
-    from findshape_sim.sim_node import SimNode
-
-    ns = fresh_namespace("ptypes")
-    sim = SimNode(
-        namespace=ns,
-        parameter_overrides=[  # integers for doubles: converted
-            Parameter("rate_hz", value=20),
-            Parameter("max_step_hz", value=50),
-            Parameter("render", value=False),
-        ],
-    )
-    try:
-        for name in ("rate_hz", "max_step_hz"):
-            value = sim.get_parameter(name).value
-            assert isinstance(value, float) and value in (20.0, 50.0), (name, value)
-        names = sim.list_parameters([], 0).names
-        writable = {
-            n
-            for n, d in zip(names, sim.describe_parameters(names), strict=True)
-            if not d.read_only and n != "use_sim_time"
-        }
-        assert writable == SIM_WRITABLE
-        cases = [
-            ("max_step_hz", 5000, "0..1000"),  # an integer out of range passed before
-            ("max_step_hz", 5000.0, "1000"),
-            ("max_step_hz", -1, "0..1000"),
-            ("action_timeout", "fast", "double"),  # a string for a double was stored raw
-            ("action_timeout", True, "double"),
-            ("action_timeout", float("nan"), "3600"),
-            ("republish_period", [1.0, 2.0], "double"),
-            ("render_tile", 8.5, "INTEGER"),
-            ("render_tile", 1000, "64"),
-            ("auto_reset", 1, "BOOL"),
-            ("size", 30, "read-only"),
-            ("step_mode", "rate", "read-only"),
-        ]
-        for name, value, words in cases:
-            before = sim.get_parameter(name).value
-            result = sim.set_parameters([Parameter(name, value=value)])[0]
-            assert not result.successful, (name, value)
-            assert words in result.reason, (name, value, result.reason)
-            assert sim.get_parameter(name).value == before
-        result = sim.set_parameters([Parameter("max_step_hz", Parameter.Type.NOT_SET)])[0]
-        assert not result.successful and sim.has_parameter("max_step_hz")
-        for name, value in [
-            ("max_step_hz", 500),
-            ("action_timeout", 0),
-            ("republish_period", 2),
-            ("auto_reset", False),
-            ("render_tile", 8),
-        ]:
-            result = sim.set_parameters([Parameter(name, value=value)])[0]
-            assert result.successful, (name, result.reason)
-            got = sim._param(name)
-            assert got == value and type(got) is type(sim.get_parameter(name).value), name
-        assert isinstance(sim._param("max_step_hz"), float)
-        # `ros2 param describe` still says double after an integer was set
-        assert sim.describe_parameter("max_step_hz").type == Parameter.Type.DOUBLE.value
-    finally:
-        sim.destroy_node()
-
-
-def test_parameters_set_at_runtime_are_typed_and_take_effect():
-    """`ros2 param set /fleet/sim max_step_hz 5000` used to pass (an integer: no range check)
-    and stop the sim with ~100 errors/s; `action_timeout fast` was stored raw."""
-    from rclpy.parameter import Parameter
-    from rclpy.parameter_client import AsyncParameterClient
-
-    ns = fresh_namespace("params")
-    start_language(ns)  # reads the sim's instruction parameter (killed with the module)
-    sim = start_sim(ns, num_agents=1, instruction="collect the balls", max_steps=100_000)
-    client = FleetClient(1, namespace=ns, node_name="client")
-    policy = ScriptedPolicy(1, ns, lambda a, s: "left")
-    params = AsyncParameterClient(client, f"{ns}/sim")
-    nodes = [client, policy]
-    try:
-        assert spin_until(
-            nodes,
-            lambda: params.services_are_ready() and (client.status or {}).get("step", 0) >= 5,
-            90,
-        ), sim.output()
-
-        def set_param(name, value):
-            future = params.set_parameters([Parameter(name, value=value)])
-            assert spin_until(nodes, future.done, 10), name
-            return future.result().results[0]
-
-        errors = client.status["error_count"]
-        for name, value, words in [
-            ("max_step_hz", 5000, "0..1000"),
-            ("action_timeout", "fast", "double"),
-        ]:
-            result = set_param(name, value)
-            assert not result.successful and words in result.reason, result
-        result = set_param("max_step_hz", 20)  # an integer for a double: converted
-        assert result.successful, result.reason
-        future = params.get_parameters(["max_step_hz"])
-        assert spin_until(nodes, future.done, 10)
-        value = future.result().values[0]
-        assert value.type == Parameter.Type.DOUBLE.value and value.double_value == 20.0
-        spin_until(nodes, lambda: False, 0.3)
-        t0, s0 = time.monotonic(), client.status["step"]
-        spin_until(nodes, lambda: False, 2.0)
-        rate = (client.status["step"] - s0) / (time.monotonic() - t0)
-        assert 2 < rate < 30, rate  # stepping, at the new cap
-        assert client.status["error_count"] == errors, client.status["error"]
-    finally:
-        policy.destroy_node()
-        client.destroy_node()
-        assert_clean_exit(*sim.stop(signal.SIGINT))
-
-
-def test_status_is_rate_limited_and_no_episode_end_is_missed():
-    """The sim published a status on every step (~300/s with a fast policy) into a depth-1
-    queue, so `ros2 topic echo` lost messages: now at most 10/s, plus one at once on each
-    episode end and each new episode, and every finished episode still reaches a reader."""
-    import json
-
-    ns = fresh_namespace("status_rate")
-    start_language(ns)  # reads the sim's instruction parameter (killed with the module)
-    sim = start_sim(ns, num_agents=1, instruction="collect the balls", max_steps=30)
-    received: list[dict] = []
-    watcher = Node("status_watcher", namespace=ns)
-    watcher.create_subscription(
-        String, rc.STATUS_TOPIC, lambda m: received.append(json.loads(m.data)), rc.status_sub_qos()
-    )
-    policy = ScriptedPolicy(1, ns, lambda a, s: "left")  # turning: episodes time out
-    nodes = [watcher, policy]
-    try:
-        assert spin_until(nodes, lambda: received and received[-1]["episodes_done"] >= 1, 90), (
-            sim.output()
-        )
-        start, t0 = len(received), time.monotonic()
-        spin_until(nodes, lambda: False, 3.0)
-        elapsed = time.monotonic() - t0
-        window = received[start:]
-        first, last = received[start - 1], received[-1]
-        episodes = last["episodes_done"] - first["episodes_done"]
-        steps = (last["episodes_done"] - first["episodes_done"]) * 30 + last["step"] - first["step"]
-        assert steps > 40, steps  # the policy kept the sim busy, or the count means nothing
-        assert len(window) <= 10 * (elapsed + 0.3) + 2 * episodes + 2, (
-            len(window),
-            steps,
-            episodes,
-            elapsed,
-        )
-        finished = {e["episode"] for s in received for e in s["recent_episodes"]}
-        assert set(range(last["episodes_done"])) <= finished, (last["episodes_done"], finished)
-        assert last["last_episode"]["episode"] == last["episodes_done"] - 1
-    finally:
-        policy.destroy_node()
-        watcher.destroy_node()
-        assert_clean_exit(*sim.stop(signal.SIGINT))
