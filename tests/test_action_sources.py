@@ -16,9 +16,9 @@ from rosfleet_util import (
     ScriptedPolicy,
     assert_clean_exit,
     fresh_namespace,
+    local_language,
     ros_context,
     spin_until,
-    start_language,
     start_sim,
 )
 from std_msgs.msg import String
@@ -58,7 +58,7 @@ def test_parse_allowed():
 
 def test_foreign_actions_move_nothing_and_are_reported_once_a_second():
     ns = fresh_namespace("acl")
-    start_language(ns)  # reads the sim's instruction parameter (killed with the module)
+    lang = local_language(ns)  # reads the sim's instruction parameter
     # action_timeout 0: lockstep waits for every agent, so only accepted actions step it
     sim = start_sim(
         ns,
@@ -134,6 +134,7 @@ def test_foreign_actions_move_nothing_and_are_reported_once_a_second():
         client.destroy_node()
         intruder.destroy_node()
         code, out = sim.stop(signal.SIGINT)
+        assert_clean_exit(*lang.stop())
     assert_clean_exit(code, out)
     stamps = _refused_lines(out, who)
     # refusing for >= 2 s: several lines, at most one a second (the dropped ones counted)

@@ -17,9 +17,9 @@ from rosfleet_util import (
     ScriptedPolicy,
     assert_clean_exit,
     fresh_namespace,
+    local_language,
     ros_context,
     spin_until,
-    start_language,
     start_sim,
 )
 
@@ -49,7 +49,7 @@ def sim():
         render_hz=20.0,
         render_tile=4,
     )
-    lang = start_language(ns)  # the reader of the instructions the tests send
+    lang = local_language(ns)  # the reader of the instructions (in this process)
     client = FleetClient(AGENTS, namespace=ns, node_name="client")
     assert spin_until([client], lambda: client.status is not None, 20), proc.output()
     yield ns, proc, client
