@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 PKGS := src/findshape_sim src/findshape_language src/findshape_policy
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
 
-.PHONY: setup demo test lint train reader reader-results evaluate evaluate-language ablation bench bench-setup colcon clean
+.PHONY: setup demo test stress-test lint train reader reader-results evaluate evaluate-language ablation bench bench-setup colcon clean
 
 setup: $(STAMP)
 
@@ -35,6 +35,24 @@ test: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(PY) -m pytest -q tests
+
+# The suite ROUNDS times in a row with two busy loops loading both cores (issue 12's bar);
+# the loops are killed at the end, on failure and on Ctrl-C. Prints pass/fail per round and
+# fails if any round failed.
+ROUNDS ?= 3
+TESTS ?= tests
+stress-test: setup
+	@set -u; hogs=""; trap 'kill $$hogs 2>/dev/null; wait $$hogs 2>/dev/null' EXIT INT TERM; \
+	yes > /dev/null & hogs="$$hogs $$!"; yes > /dev/null & hogs="$$hogs $$!"; \
+	failed=0; results=""; \
+	for i in $$(seq 1 $(ROUNDS)); do \
+		t0=$$(date +%s); \
+		if $(PY) -m pytest -q $(TESTS); then r=pass; else r=FAIL; failed=$$((failed + 1)); fi; \
+		line="round $$i/$(ROUNDS): $$r in $$(( $$(date +%s) - t0 )) s"; \
+		echo "stress-test: $$line"; results="$$results$$line\n"; \
+	done; \
+	printf "stress-test (2 busy loops):\n$$results"; \
+	test $$failed -eq 0
 
 lint: setup
 	$(VENV)/bin/ruff check .
