@@ -71,6 +71,12 @@ def test_resume_continues_from_the_checkpoint(tmp_path: Path) -> None:
 
 
 def test_bad_flags_exit_with_one_line() -> None:
+    from findshape_language.gating import GATING_KINDS
+    from findshape_policy import config, model
+
+    # the flags are checked against names kept where no torch is needed
+    assert config.GATING_KINDS == GATING_KINDS
+    assert (model.VARIANTS, model.GATE_STAGES) == (config.VARIANTS, config.GATE_STAGES)
     for args in (
         ["--variant", "huge"],
         ["--frames", "-3"],

@@ -55,7 +55,7 @@ def parse_train_args(argv: list[str] | None = None) -> TrainConfig:
 
 
 def validate(cfg: TrainConfig) -> list[str]:
-    from .model import GATE_STAGES, VARIANTS
+    from .config import GATE_STAGES, GATING_KINDS, VARIANTS
 
     out = []
     if cfg.variant not in VARIANTS:
@@ -64,8 +64,6 @@ def validate(cfg: TrainConfig) -> list[str]:
         out.append(
             f"--gate_stage {cfg.gate_stage!r} is unknown; accepted: {', '.join(GATE_STAGES)}"
         )
-    from findshape_language.gating import GATING_KINDS
-
     if cfg.gating not in GATING_KINDS:
         out.append(f"--gating {cfg.gating!r} is unknown; accepted: {', '.join(GATING_KINDS)}")
     elif cfg.gating == "binding" and (cfg.variant, cfg.gate_stage) != ("gated_attention", "table"):

@@ -6,6 +6,13 @@ from dataclasses import asdict, dataclass, fields, replace
 
 from findshape_sim.config import RewardConfig, WorldConfig
 
+# Names the flags accept, here so that checking the flags needs no torch (train.py with a bad
+# flag answered in 5 s of CPU, most of it importing torch): model.py uses these, and
+# GATING_KINDS is findshape_language.gating.GATING_KINDS (tests/test_training.py checks it).
+VARIANTS = ("gated_attention", "paper", "concat", "blind")
+GATE_STAGES = ("table", "cells", "features")
+GATING_KINDS = ("attention", "binding")
+
 # Training rewards. The paper's +100 for an object that matches only a target's color or
 # only its shape pays the fleet for wrong pickups, which works against "collect exactly what
 # you are told"; training therefore charges for wrong pickups instead, more at each curriculum

@@ -31,8 +31,7 @@ from torch.distributions import Categorical
 
 from findshape_sim.constants import BALL, BOX, COLOR_NAMES, NUM_ACTIONS, NUM_CHANNELS, STILL
 
-VARIANTS = ("gated_attention", "paper", "concat", "blind")
-GATE_STAGES = ("table", "cells", "features")
+from .config import GATE_STAGES, VARIANTS
 
 # Observation channels -> one-hot planes: type 0..5, color 0..4, agent_dir 0..4, self 0..1.
 # (Agent id and visibility are implied: ids do not matter to a shared policy, and unseen
