@@ -31,6 +31,8 @@ from torch.distributions import Categorical
 
 from findshape_sim.constants import BALL, BOX, COLOR_NAMES, NUM_ACTIONS, NUM_CHANNELS, STILL
 
+from .fast import code_tables, lstm_sequence, table_encoder
+
 VARIANTS = ("gated_attention", "paper", "concat", "blind")
 GATE_STAGES = ("table", "cells", "features")
 
@@ -128,7 +130,11 @@ def wanted_plane(planes: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
 class AgentEncoder(nn.Module):
     """One agent's view -> features, with the gate (if any) applied where ``gate_stage``
     says: ``forward(obs, gate)`` -> ((M, out_features), the wanted plane (M, V, V) of the
-    table gate, or None for the other layouts)."""
+    table gate, or None for the other layouts).
+
+    ``fast=True`` computes the "cells" layout (the table gate's, and concat's and blind's)
+    through the cell table (``fast.table_encoder``): the same function as the plain
+    convolutions on one-hot planes, which ``fast=False`` runs."""
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
@@ -146,10 +152,18 @@ class AgentEncoder(nn.Module):
             nn.Conv2d(first, c1, 3), nn.ReLU(), nn.Conv2d(c1, c2, 3), nn.ReLU()
         )
         self.out_features = c2 * (cfg.view_size - 4) ** 2
+        planes, slot = code_tables(_ONEHOT_OFFSETS, TABLE_SHAPES, TABLE_COLORS)
+        self.register_buffer("code_planes", planes, persistent=False)
+        self.register_buffer("code_slot", slot, persistent=False)
 
     def forward(
-        self, obs: torch.Tensor, gate: torch.Tensor | None = None
+        self, obs: torch.Tensor, gate: torch.Tensor | None = None, fast: bool = False
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        simple = self.stage == "cells" and (self.table or gate is None)  # no multiplier
+        if fast and simple and self.cells[0].weight.dtype == torch.float32:
+            conv = self.conv
+            tables = (self.code_planes, self.code_slot)
+            return table_encoder(obs, gate, self.cells[0], conv[0], conv[2], *tables)
         x = one_hot_cells(obs)
         wanted = None
         if self.table:  # the table gate enters as an input plane, not as a multiplier
@@ -177,9 +191,15 @@ class Memory(nn.Module):
 
 
 class FleetPolicy(nn.Module):
-    def __init__(self, cfg: ModelConfig) -> None:
+    """The policy network of one ``ModelConfig``. ``fast`` (default) runs the encoder through
+    the cell table and the rollout's LSTM through ``fast.lstm_sequence``; ``fast=False`` the
+    plain modules (nn.Conv2d on one-hot planes, the nn.LSTMCell loop), the reference the
+    tests hold the fast path to. The weights are the same either way."""
+
+    def __init__(self, cfg: ModelConfig, fast: bool = True) -> None:
         super().__init__()
         self.cfg = cfg
+        self.fast = fast
         h = cfg.hidden
         if cfg.variant == "paper":
             stacked = cfg.view_size**2 * cfg.num_channels * cfg.num_agents
@@ -233,7 +253,7 @@ class FleetPolicy(nn.Module):
         g = None
         if self.cfg.variant == "gated_attention":
             g = gate.repeat_interleave(a, dim=0) if gate.shape[0] == b else gate
-        feat, wanted = self.encoder(obs.reshape(b * a, *obs.shape[2:]), g)
+        feat, wanted = self.encoder(obs.reshape(b * a, *obs.shape[2:]), g, fast=self.fast)
         if self.cfg.variant == "concat":
             feat = torch.cat([feat, self.text_proj(gate).repeat_interleave(a, dim=0)], 1)
         return self.fc(feat), wanted
@@ -267,11 +287,16 @@ class FleetPolicy(nn.Module):
         g = None if gate is None else gate.reshape(t * b, *gate.shape[2:])
         x, wanted = self.features(obs.reshape(t * b, *obs.shape[2:]), g)
         x = x.view(t, memory.shape[0], -1)
-        outs = []
-        for step in range(t):
-            out, memory = self.memory(x[step], memory * keep[step][:, None])
-            outs.append(out)
-        logits, value = self.heads(torch.cat(outs), t * b, a)
+        if self.fast:
+            outs, memory = lstm_sequence(self.memory.cell, x, memory, keep)
+            outs = outs.flatten(0, 1)
+        else:
+            steps = []
+            for step in range(t):
+                out, memory = self.memory(x[step], memory * keep[step][:, None])
+                steps.append(out)
+            outs = torch.cat(steps)
+        logits, value = self.heads(outs, t * b, a)
         targets = None
         if self.cfg.target_head:
             v = self.cfg.view_size

@@ -1,0 +1,256 @@
+"""Fast paths for the per-agent model: the same functions as the plain modules, computed
+with fewer and cheaper operations. The plain modules (``nn.Conv2d`` on one-hot planes, the
+``nn.LSTMCell`` loop) stay the reference; tests check outputs and gradients against them.
+
+**The cell table.** A cell of a view is one of 300 codes (type x colour x agent direction x
+self). On one-hot planes the 1x1 convolution of a cell is the sum of 4 weight columns, so
+``ReLU(1x1 conv)`` takes one value per code, and the first 3x3 convolution is a sum, over the
+9 cells of a neighbourhood, of ``W[:, :, dy, dx] @ ReLU(1x1)[code]``. So the encoder builds,
+once per call, a table ``taps[key, tap] = W_tap @ ReLU(1x1[key])`` over the keys present (a
+few hundred rows) and gathers 9 rows per output position (``embedding_bag``, mode "sum"):
+at the default sizes about 40x fewer multiply-adds than the two dense convolutions.
+
+With the table gate, a ball or box cell also carries its instruction's "wanted" value (the
+gate's (shape, colour) entry) as a 19th plane, so a cell's key is (wanted value, code). The
+backward gives every cell its own gradient for its wanted value, so each row's gate gets
+exactly the plain path's gradient, whichever rows share a value.
+
+**The LSTM recurrence.** ``lstm_sequence`` runs T steps of ``nn.LSTMCell`` with the input
+projection of all steps done before the loop (one matmul), and a hand-written backward
+(``torch.autograd.Function``): per step one matmul and a few element-wise products, no
+autograd graph of T x 10 nodes.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional
+
+from findshape_sim.constants import COLOR_NAMES
+
+# Code of a cell: ((type * 5 + colour) * 5 + agent_dir) * 2 + self, from channels 0..3.
+CODE_SIZES = (6, len(COLOR_NAMES), 5, 2)
+NUM_CODES = 6 * len(COLOR_NAMES) * 5 * 2
+
+
+def code_tables(offsets: tuple[int, ...], shapes: tuple[int, ...], colors: tuple[int, ...]):
+    """Per code: its 4 one-hot plane indices (NUM_CODES, 4), and its slot in the flattened
+    (shapes, colors) table gate (NUM_CODES,), ``len(shapes) * len(colors)`` for cells the
+    gate never marks."""
+    t, c, d, s = torch.meshgrid(*(torch.arange(n) for n in CODE_SIZES), indexing="ij")
+    fields = torch.stack([t, c, d, s], -1).reshape(-1, 4)
+    planes = fields + torch.tensor(offsets)
+    none = len(shapes) * len(colors)
+    slot = torch.full((NUM_CODES,), none, dtype=torch.long)
+    for i, shape in enumerate(shapes):
+        for j, color in enumerate(colors):
+            hit = (fields[:, 0] == shape) & (fields[:, 1] == color)
+            slot[hit] = i * len(colors) + j
+    return planes, slot
+
+
+def cell_codes(obs: torch.Tensor) -> torch.Tensor:
+    """(M, V, V, C) uint8 observations -> (M, V, V) long cell codes."""
+    o = obs[..., :4].long()
+    return ((o[..., 0] * CODE_SIZES[1] + o[..., 1]) * CODE_SIZES[2] + o[..., 2]) * 2 + o[..., 3]
+
+
+class _CellConv(torch.autograd.Function):
+    """The first 3x3 convolution of ``ReLU(1x1 conv)`` over one-hot cell planes (and the
+    wanted plane), through the cell table. Inputs: cell codes (M, V, V), wanted values
+    (M, V, V) or None, the 1x1 weights (K, P [+1]) and bias, the 3x3 weights (c1, K, 3, 3)
+    and bias, the plane table (NUM_CODES, 4). Returns the convolution (M * (V-2)^2, c1),
+    before its ReLU, positions row-major.
+
+    A cell's key is (its wanted value's bits, its code): cells with equal keys have equal
+    1x1 outputs. The backward gives each weight the gradient summed over a key's cells, and
+    each cell its own gradient for its wanted value (a dot product per tap with a per-key
+    table), so the result is exact, whichever rows share a gate."""
+
+    @staticmethod
+    def forward(ctx, codes, wanted, w1, b1, w2, b2, planes, marked):  # type: ignore[override]
+        key = codes if wanted is None else wanted.view(torch.int32).long() * NUM_CODES + codes
+        keys, index = torch.unique(key, return_inverse=True)
+        code = keys % NUM_CODES
+        cols = planes[code]  # (U, 4) plane of each one-hot field
+        pre = w1.t().index_select(0, cols.flatten()).view(*cols.shape, -1).sum(1) + b1
+        value = None
+        if wanted is not None:  # the wanted value's bits are the key's high part
+            value = (keys // NUM_CODES).to(torch.int32).view(torch.float32)
+            pre = pre + value[:, None] * w1[:, -1]
+        hidden = torch.relu(pre)
+        c1, k = w2.shape[:2]
+        w_taps = w2.permute(1, 2, 3, 0).reshape(k, 9 * c1)  # (K, tap * c1 + out)
+        taps = (hidden @ w_taps).view(-1, c1)  # row key * 9 + tap
+        bags = _windows(index * 9).view(-1, 9) + torch.arange(9, device=codes.device)
+        out = functional.embedding_bag(bags, taps, mode="sum") + b2
+        ctx.save_for_backward(bags, cols, pre, value, w1, w_taps)
+        ctx.sizes = (c1, k)
+        ctx.marked = marked
+        return out
+
+    @staticmethod
+    def backward(ctx, d_out):  # type: ignore[override]
+        bags, cols, pre, value, w1, w_taps = ctx.saved_tensors
+        c1, k = ctx.sizes
+        u = pre.shape[0]
+        d_taps = d_out.new_zeros(u * 9, c1)
+        for tap in range(9):
+            d_taps.index_add_(0, bags[:, tap], d_out)
+        d_taps = d_taps.view(u, 9 * c1)
+        active = (pre > 0).to(pre.dtype)
+        d_pre = (d_taps @ w_taps.t()) * active
+        d_w_taps = torch.relu(pre).t() @ d_taps
+        d_w2 = d_w_taps.view(k, 3, 3, c1).permute(3, 0, 1, 2)
+        d_w1 = d_out.new_zeros(w1.shape[1], k)
+        d_w1.index_add_(0, cols.flatten(), d_pre.repeat_interleave(cols.shape[1], 0))
+        d_w1 = d_w1.t()
+        d_wanted = None
+        if value is not None:
+            d_w1[:, -1] = value @ d_pre
+            d_wanted = _wanted_grad(d_out, bags, active * w1[:, -1], w_taps, ctx.marked)
+        return None, d_wanted, d_w1, d_pre.sum(0), d_w2, d_out.sum(0), None, None
+
+
+def _windows(x: torch.Tensor) -> torch.Tensor:
+    """(M, V, V) -> (M, (V-2)^2 * 9): each position's 3x3 window, row-major, taps row-major
+    (a gather: cheaper than copying an unfolded view)."""
+    m, v = x.shape[:2]
+    n, tap = v - 2, torch.arange(9, device=x.device)
+    pos = torch.arange(n, device=x.device)
+    cells = (pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3
+    return x.view(m, v * v)[:, cells.flatten()]
+
+
+def _wanted_grad(
+    d_out: torch.Tensor,
+    bags: torch.Tensor,
+    direction: torch.Tensor,
+    w_taps: torch.Tensor,
+    marked: torch.Tensor,
+) -> torch.Tensor:
+    """The gradient of each marked cell's wanted value (zero at the other cells, whose value
+    is the constant 0): the sum over the 9 taps of <d_out at the position that sees the cell
+    through that tap, (W_tap @ direction)[the cell's key]>, ``direction`` (U, K) being
+    d pre / d wanted of each key."""
+    m, v = marked.shape[:2]
+    n = v - 2
+    per_tap = (direction @ w_taps).view(-1, d_out.shape[1])  # row key * 9 + tap
+    d_wanted = d_out.new_zeros(m * v * v)
+    cell = marked.reshape(-1).nonzero().squeeze(1)
+    tap = torch.arange(9, device=cell.device)
+    row, y, x = cell // (v * v), cell // v % v, cell % v
+    py, px = y[:, None] - tap // 3, x[:, None] - tap % 3  # (S, 9) output positions
+    valid = (py >= 0) & (py < n) & (px >= 0) & (px < n)
+    pos = (row[:, None] * n + py.clamp(0, n - 1)) * n + px.clamp(0, n - 1)
+    entry = bags.view(-1)[pos * 9 + tap]  # the cell's key * 9 + tap
+    dots = (d_out[pos] * per_tap[entry]).sum(-1)
+    d_wanted[cell] = (dots * valid.to(dots.dtype)).sum(1)
+    return d_wanted.view(m, v, v)
+
+
+def table_encoder(
+    obs: torch.Tensor,
+    gate: torch.Tensor | None,
+    cells: nn.Conv2d,
+    conv1: nn.Conv2d,
+    conv2: nn.Conv2d,
+    planes: torch.Tensor,
+    slot: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """``conv(ReLU(cells(planes ++ wanted)))`` flattened, for obs (M, V, V, C), computed
+    through the cell table; ``gate`` (M, shapes, colors) is the table gate (None: no wanted
+    plane). Returns (features (M, c2 * (V-4)^2) in the plain path's order, wanted (M, V, V)
+    or None)."""
+    m, v = obs.shape[0], obs.shape[1]
+    codes = cell_codes(obs)
+    wanted = marked = None
+    if gate is not None:  # the gate's entry at every ball and box, 0 elsewhere
+        padded = torch.cat([gate.reshape(m, -1), gate.new_zeros(m, 1)], 1)
+        cell_slot = slot[codes]
+        marked = cell_slot < padded.shape[1] - 1
+        wanted = padded.gather(1, cell_slot.view(m, -1)).view(m, v, v)
+    w1 = cells.weight.flatten(1)
+    x = _CellConv.apply(codes, wanted, w1, cells.bias, conv1.weight, conv1.bias, planes, marked)
+    # The second 3x3 convolution, on the channels-last output.
+    x = torch.relu(x).view(m, v - 2, v - 2, -1).permute(0, 3, 1, 2).contiguous()
+    return torch.relu(conv2(x)).flatten(1), wanted
+
+
+class _LSTMSequence(torch.autograd.Function):
+    """T steps of an LSTM cell (gate order i, f, g, o, as nn.LSTMCell) from the projected
+    inputs ``xw`` (T, M, 4H) = x W_ih^T + b_ih + b_hh; the state is multiplied by
+    ``keep[t]`` (T, M) before step t. Returns (h of every step (T, M, H), last c (M, H)).
+
+    The backward's per-step work is the recurrence alone (one matmul, six element-wise
+    products): every factor that does not depend on the incoming gradient is computed for
+    all steps at once at the end of the forward."""
+
+    @staticmethod
+    def forward(ctx, xw, h0, c0, keep, w_hh):  # type: ignore[override]
+        steps, rows, h4 = xw.shape
+        h = h4 // 4
+        acts = xw.new_empty(steps, rows, h4)  # sigmoid(i), sigmoid(f), tanh(g), sigmoid(o)
+        h_in = xw.new_empty(steps, rows, h)  # the state entering step t (after keep)
+        c_in = xw.new_empty(steps, rows, h)
+        cs = xw.new_empty(steps, rows, h)
+        hs = xw.new_empty(steps, rows, h)
+        w_t = w_hh.t()
+        hc, cc = h0, c0
+        for t in range(steps):
+            k = keep[t].unsqueeze(1)
+            hp = torch.mul(hc, k, out=h_in[t])
+            cp = torch.mul(cc, k, out=c_in[t])
+            a = torch.addmm(xw[t], hp, w_t, out=acts[t])
+            i, f, g, o = a.chunk(4, 1)
+            i.sigmoid_()
+            f.sigmoid_()
+            g.tanh_()
+            o.sigmoid_()
+            cc = torch.mul(f, cp, out=cs[t]).addcmul_(i, g)
+            hc = torch.mul(o, torch.tanh(cc), out=hs[t])
+        if any(ctx.needs_input_grad):
+            # d pre-activation = [dc, dc, dc, dh] * scale; dc += dh * dc_dh; dc_prev = dc * carry
+            i, f, g, o = acts.chunk(4, 2)
+            tanh_c = cs.tanh()
+            scale = torch.cat(
+                [g * i * (1 - i), c_in * f * (1 - f), i * (1 - g * g), tanh_c * o * (1 - o)], 2
+            )
+            dc_dh = o * (1 - tanh_c * tanh_c)
+            carry = f * keep.unsqueeze(2)
+            ctx.save_for_backward(scale, dc_dh, carry, h_in, keep, w_hh)
+        return hs, cc
+
+    @staticmethod
+    def backward(ctx, d_hs, d_c):  # type: ignore[override]
+        scale, dc_dh, carry, h_in, keep, w_hh = ctx.saved_tensors
+        steps, rows, h4 = scale.shape
+        h = h4 // 4
+        d_pre = torch.empty_like(scale)
+        dh = torch.zeros_like(h_in[0])
+        dc = torch.zeros_like(h_in[0]) if d_c is None else d_c
+        for t in reversed(range(steps)):
+            if d_hs is not None:
+                dh = dh + d_hs[t]
+            dc = torch.addcmul(dc, dh, dc_dh[t])
+            out, sc = d_pre[t].view(rows, 4, h), scale[t].view(rows, 4, h)
+            torch.mul(dc.unsqueeze(1), sc[:, :3], out=out[:, :3])
+            torch.mul(dh, sc[:, 3], out=out[:, 3])
+            dh = torch.mm(d_pre[t], w_hh).mul_(keep[t].unsqueeze(1))
+            dc = dc * carry[t]
+        d_w = d_pre.view(-1, h4).t() @ h_in.view(-1, h)
+        return d_pre, dh, dc, None, d_w
+
+
+def lstm_sequence(
+    cell: nn.LSTMCell, x: torch.Tensor, memory: torch.Tensor, keep: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``cell`` over x (T, M, I) from memory (M, 2H) = [h, c], zeroing rows where keep (T, M)
+    is 0 before each step -> (h of every step (T, M, H), the last memory (M, 2H))."""
+    h = cell.hidden_size
+    xw = torch.addmm(cell.bias_ih + cell.bias_hh, x.flatten(0, 1), cell.weight_ih.t())
+    hs, c = _LSTMSequence.apply(
+        xw.view(*x.shape[:2], 4 * h), memory[:, :h], memory[:, h:], keep, cell.weight_hh
+    )
+    return hs, torch.cat([hs[-1], c], 1)
