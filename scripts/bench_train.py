@@ -1,10 +1,29 @@
 #!/usr/bin/env python3
-"""Training throughput: agent-frames/s and peak memory per variant, in one run.
+"""Training throughput: agent-frames/s of the real trainer, fast path against the plain
+torch path in the same run, and at two world counts.
 
-    python scripts/bench_train.py [--updates 6] [--num_worlds 64] [--json OUT] [TRAIN FLAGS]
+    python scripts/bench_train.py [--updates 6] [--num_worlds 64] [--scale_worlds 256]
+        [--variants gated_attention ...] [--json OUT] [TRAIN FLAGS]
 
-Each variant runs the real trainer (collect + PPO update) on the full world for a few updates
-after one warm-up update; the ratios are against ``gated_attention`` in the same run.
+Each contender runs the real trainer (collect + PPO update) on the full world; one warm-up
+update, then ``--updates`` timed ones. The contenders take turns update by update, so a
+load that comes and goes on a shared machine falls on all of them alike:
+
+- ``fast``: the default variant (gated_attention) as it trains, through the fast path
+  (``findshape_policy/fast.py``), at ``--num_worlds``;
+- ``reference``: the same model, settings and seed through the plain torch modules
+  (nn.Conv2d on one-hot planes, the nn.LSTMCell loop), at ``--num_worlds``;
+- ``fast@<scale_worlds>``: the fast path at ``--scale_worlds`` worlds.
+
+``--variants`` adds other variants (fast path where they have one), timed the same way.
+``--overlap`` adds ``fast+overlap``: the fast path with the next rollout collected in a
+second thread, with a copy of the weights from before the update, while the update runs (a
+policy lag of one update, which the trainer does not have: a measurement of what the
+second core could give, not a training mode).
+The JSON has ``agent_frames_per_s`` (fast), ``reference_agent_frames_per_s`` and their
+``ratio`` (wall clock), the same per CPU-second (``cpu_ratio``: on a shared machine the load
+inflates CPU time less than wall time), the load average before and after, torch threads,
+and every contender's figures.
 """
 
 from __future__ import annotations
@@ -18,95 +37,175 @@ import time
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 
+class Contender:
+    """One trainer with its worlds, stepped one collect + update at a time."""
+
+    def __init__(self, train_args: list[str], fast: bool) -> None:
+        import torch
+
+        from findshape_policy.cli import parse_train_args
+        from findshape_policy.train import Trainer
+        from findshape_sim.core import BatchedWorld
+        from findshape_sim.coverage import Coverage
+
+        self.cfg = cfg = parse_train_args(train_args)
+        self.trainer = Trainer(cfg)
+        self.trainer.model.policy.fast = fast
+        tasks = self.trainer.instructions.tasks
+        self.world = BatchedWorld(cfg.num_worlds, cfg.world_config(), tasks, seed=0, parallel=False)
+        self.obs = self.world.reset()
+        self.coverage = Coverage(self.world)
+        self.coverage.start(self.obs, self.world)
+        self.memory = self.trainer.model.policy.initial_memory(cfg.num_worlds)
+        self.keep = torch.ones(self.memory.shape[0])
+        self.timings: list[tuple[float, float]] = []
+        self.cpu = 0.0  # CPU seconds (all threads) of the timed updates
+
+    def step(self, timed: bool) -> None:
+        tr = self.trainer
+        c0, t0 = time.process_time(), time.perf_counter()
+        rollout, self.obs, self.memory, self.keep = tr.collect(
+            self.world, self.obs, self.memory, self.keep, self.coverage
+        )
+        self.memory = self.memory.detach()
+        t1 = time.perf_counter()
+        tr.update(rollout)
+        t2 = time.perf_counter()
+        if timed:
+            self.timings.append((t1 - t0, t2 - t1))
+            self.cpu += time.process_time() - c0
+
+    def result(self) -> dict:
+        cfg = self.cfg
+        frames = cfg.train_every_n_iters * cfg.num_worlds * cfg.num_agents * len(self.timings)
+        collect = sum(t[0] for t in self.timings)
+        update = sum(t[1] for t in self.timings)
+        return {
+            "agent_frames_per_s": frames / (collect + update),
+            "agent_frames_per_cpu_s": frames / self.cpu,
+            "collect_share": collect / (collect + update),
+            "num_worlds": cfg.num_worlds,
+            "fast": self.trainer.model.policy.fast,
+            "parameters": sum(x.numel() for x in self.trainer.model.parameters()),
+        }
+
+
+class OverlappedContender(Contender):
+    """``Contender`` whose collection runs in a second thread, overlapped with the update;
+    a turn ends when both have finished, so it never runs into another contender's turn."""
+
+    def __init__(self, train_args: list[str]) -> None:
+        import copy
+        from concurrent.futures import ThreadPoolExecutor
+
+        super().__init__(train_args, fast=True)
+        self.acting = copy.copy(self.trainer)  # the trainer, acting with its own weights
+        self.acting.model = copy.deepcopy(self.trainer.model)
+        self.pool = ThreadPoolExecutor(1)
+        self.ready = None
+
+    def _collect(self):
+        rollout, self.obs, self.memory, self.keep = self.acting.collect(
+            self.world, self.obs, self.memory, self.keep, self.coverage
+        )
+        self.memory = self.memory.detach()
+        return rollout
+
+    def step(self, timed: bool) -> None:
+        c0, t0 = time.process_time(), time.perf_counter()
+        rollout = self.ready if self.ready is not None else self._collect()
+        self.acting.model.load_state_dict(self.trainer.model.state_dict())
+        pending = self.pool.submit(self._collect)
+        self.trainer.update(rollout)
+        self.ready = pending.result()
+        if timed:
+            self.timings.append((0.0, time.perf_counter() - t0))
+            self.cpu += time.process_time() - c0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--updates", type=int, default=6)
     p.add_argument("--num_worlds", type=int, default=64)
+    p.add_argument("--scale_worlds", type=int, default=256, help="0: skip")
     p.add_argument("--algo", default="ppo", choices=("ppo", "a2c"))
-    p.add_argument("--variants", nargs="+", default=["gated_attention", "paper", "concat", "blind"])
+    p.add_argument("--variants", nargs="*", default=[], help="other variants to time too")
+    p.add_argument("--overlap", action="store_true", help="also time fast+overlap")
     p.add_argument("--encoder", default="default")
     p.add_argument("--json", default=None)
     args, train_flags = p.parse_known_args(argv)  # anything else is a training flag
 
     import torch
 
-    from findshape_policy.cli import parse_train_args
-    from findshape_policy.train import Trainer, peak_rss_mb
-    from findshape_sim.core import BatchedWorld
-    from findshape_sim.coverage import Coverage
+    from findshape_policy.train import peak_rss_mb
 
-    results = {}
+    def train_args(variant: str, worlds: int) -> list[str]:
+        return [
+            *("--variant", variant, "--num_worlds", str(worlds), "--algo", args.algo),
+            *("--encoder", args.encoder, "--curriculum", "none", "--progress", "false"),
+            *("--out", "/tmp/bench_train", *train_flags),
+        ]
+
+    load_before = os.getloadavg()
+    contenders = {
+        "fast": Contender(train_args("gated_attention", args.num_worlds), fast=True),
+        "reference": Contender(train_args("gated_attention", args.num_worlds), fast=False),
+    }
+    if args.scale_worlds:
+        contenders[f"fast@{args.scale_worlds}"] = Contender(
+            train_args("gated_attention", args.scale_worlds), fast=True
+        )
+    if args.overlap:
+        contenders["fast+overlap"] = OverlappedContender(
+            train_args("gated_attention", args.num_worlds)
+        )
     for variant in args.variants:
-        cfg = parse_train_args(
-            [
-                "--variant",
-                variant,
-                "--num_worlds",
-                str(args.num_worlds),
-                "--algo",
-                args.algo,
-                "--encoder",
-                args.encoder,
-                "--curriculum",
-                "none",
-                "--progress",
-                "false",
-                "--out",
-                "/tmp/bench_train",
-                *train_flags,
-            ]
-        )
-        tr = Trainer(cfg)
-        world = BatchedWorld(
-            cfg.num_worlds, cfg.world_config(), tr.instructions.tasks, seed=0, parallel=False
-        )
-        obs = world.reset()
-        coverage = Coverage(world)
-        coverage.start(obs, world)
-        memory = tr.model.policy.initial_memory(cfg.num_worlds)
-        keep = torch.ones(memory.shape[0])
-        timings = []
-        for i in range(args.updates + 1):
-            t0 = time.perf_counter()
-            rollout, obs, memory, keep = tr.collect(world, obs, memory, keep, coverage)
-            t1 = time.perf_counter()
-            tr.update(rollout)
-            t2 = time.perf_counter()
-            if i:  # the first update warms up
-                timings.append((t1 - t0, t2 - t1))
-        frames = cfg.train_every_n_iters * cfg.num_worlds * cfg.num_agents * len(timings)
-        collect = sum(t[0] for t in timings)
-        update = sum(t[1] for t in timings)
-        results[variant] = {
-            "agent_frames_per_s": frames / (collect + update),
-            "collect_share": collect / (collect + update),
-            "parameters": sum(x.numel() for x in tr.model.parameters()),
-            "peak_rss_mb": peak_rss_mb(),
-        }
-        print(
-            f"{variant:16s} {results[variant]['agent_frames_per_s']:8.0f} agent-frames/s  "
-            f"(collect {100 * results[variant]['collect_share']:.0f}%, "
-            f"{results[variant]['parameters']:,} parameters, "
-            f"peak RSS {results[variant]['peak_rss_mb']:.0f} MB)",
-            flush=True,
-        )
-    base = results.get("gated_attention", {}).get("agent_frames_per_s")
-    if base:
-        for r in results.values():
-            r["ratio_vs_gated_attention"] = r["agent_frames_per_s"] / base
-        print(
-            "ratios vs gated_attention: "
-            + ", ".join(f"{v} {r['ratio_vs_gated_attention']:.2f}x" for v, r in results.items())
-        )
+        contenders[variant] = Contender(train_args(variant, args.num_worlds), fast=True)
+    for i in range(args.updates + 1):  # the first update warms up
+        for contender in contenders.values():
+            contender.step(timed=i > 0)
+    load_after = os.getloadavg()
+
+    results = {name: c.result() for name, c in contenders.items()}
+    fast, ref = results["fast"], results["reference"]
     doc = {
-        "algo": args.algo,
+        "agent_frames_per_s": fast["agent_frames_per_s"],
+        "reference_agent_frames_per_s": ref["agent_frames_per_s"],
+        "ratio": fast["agent_frames_per_s"] / ref["agent_frames_per_s"],
+        # CPU time is what a shared machine's load inflates least: the ratio that way too.
+        "cpu_ratio": fast["agent_frames_per_cpu_s"] / ref["agent_frames_per_cpu_s"],
         "num_worlds": args.num_worlds,
+        "scale_worlds": args.scale_worlds,
+        "algo": args.algo,
         "updates": args.updates,
         "train_flags": train_flags,
-        "load_average": os.getloadavg(),
+        "load_average_before": load_before,
+        "load_average_after": load_after,
         "torch_threads": torch.get_num_threads(),
-        "variants": results,
+        "peak_rss_mb": peak_rss_mb(),
+        "contenders": results,
     }
+    if args.scale_worlds:
+        scaled = results[f"fast@{args.scale_worlds}"]["agent_frames_per_s"]
+        doc["scale_ratio"] = scaled / fast["agent_frames_per_s"]
+    for name, r in results.items():
+        print(
+            f"{name:18s} {r['agent_frames_per_s']:8.0f} agent-frames/s "
+            f"({r['agent_frames_per_cpu_s']:6.0f} per CPU-second)  "
+            f"({r['num_worlds']} worlds, collect {100 * r['collect_share']:.0f}%, "
+            f"{r['parameters']:,} parameters)",
+            flush=True,
+        )
+    print(
+        f"fast / reference: {doc['ratio']:.2f}x (per CPU-second {doc['cpu_ratio']:.2f}x)"
+        + (
+            f"; {args.scale_worlds} / {args.num_worlds} worlds: {doc['scale_ratio']:.2f}x"
+            if args.scale_worlds
+            else ""
+        )
+        + f"; load average {load_before[0]:.2f} before, {load_after[0]:.2f} after; "
+        f"{doc['torch_threads']} torch thread(s); peak RSS {doc['peak_rss_mb']:.0f} MB"
+    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(doc, f, indent=2)

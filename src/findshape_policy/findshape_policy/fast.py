@@ -83,7 +83,8 @@ class _CellConv(torch.autograd.Function):
         c1, k = w2.shape[:2]
         w_taps = w2.permute(1, 2, 3, 0).reshape(k, 9 * c1)  # (K, tap * c1 + out)
         taps = (hidden @ w_taps).view(-1, c1)  # row key * 9 + tap
-        bags = _windows(index * 9).view(-1, 9) + torch.arange(9, device=codes.device)
+        tap = torch.arange(9, dtype=torch.int32, device=codes.device)
+        bags = ((_windows(index.int()) * 9).view(-1, 9) + tap).long()  # int64: index_add_
         out = functional.embedding_bag(bags, taps, mode="sum") + b2
         ctx.save_for_backward(bags, cols, pre, value, w1, w_taps)
         ctx.sizes = (c1, k)
@@ -120,7 +121,7 @@ def _windows(x: torch.Tensor) -> torch.Tensor:
     n, tap = v - 2, torch.arange(9, device=x.device)
     pos = torch.arange(n, device=x.device)
     cells = (pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3
-    return x.view(m, v * v)[:, cells.flatten()]
+    return x.view(m, v * v).index_select(1, cells.flatten())
 
 
 def _wanted_grad(
@@ -183,9 +184,9 @@ class _LSTMSequence(torch.autograd.Function):
     inputs ``xw`` (T, M, 4H) = x W_ih^T + b_ih + b_hh; the state is multiplied by
     ``keep[t]`` (T, M) before step t. Returns (h of every step (T, M, H), last c (M, H)).
 
-    The backward's per-step work is the recurrence alone (one matmul, six element-wise
-    products): every factor that does not depend on the incoming gradient is computed for
-    all steps at once at the end of the forward."""
+    Both directions write into buffers allocated once per call, a step at a time (a step's
+    tensors stay in cache); the backward's step is one matmul and a dozen element-wise
+    products, with no autograd graph."""
 
     @staticmethod
     def forward(ctx, xw, h0, c0, keep, w_hh):  # type: ignore[override]
@@ -194,7 +195,7 @@ class _LSTMSequence(torch.autograd.Function):
         acts = xw.new_empty(steps, rows, h4)  # sigmoid(i), sigmoid(f), tanh(g), sigmoid(o)
         h_in = xw.new_empty(steps, rows, h)  # the state entering step t (after keep)
         c_in = xw.new_empty(steps, rows, h)
-        cs = xw.new_empty(steps, rows, h)
+        tanh_c = xw.new_empty(steps, rows, h)
         hs = xw.new_empty(steps, rows, h)
         w_t = w_hh.t()
         hc, cc = h0, c0
@@ -208,37 +209,37 @@ class _LSTMSequence(torch.autograd.Function):
             f.sigmoid_()
             g.tanh_()
             o.sigmoid_()
-            cc = torch.mul(f, cp, out=cs[t]).addcmul_(i, g)
-            hc = torch.mul(o, torch.tanh(cc), out=hs[t])
-        if any(ctx.needs_input_grad):
-            # d pre-activation = [dc, dc, dc, dh] * scale; dc += dh * dc_dh; dc_prev = dc * carry
-            i, f, g, o = acts.chunk(4, 2)
-            tanh_c = cs.tanh()
-            scale = torch.cat(
-                [g * i * (1 - i), c_in * f * (1 - f), i * (1 - g * g), tanh_c * o * (1 - o)], 2
-            )
-            dc_dh = o * (1 - tanh_c * tanh_c)
-            carry = f * keep.unsqueeze(2)
-            ctx.save_for_backward(scale, dc_dh, carry, h_in, keep, w_hh)
+            cc = torch.addcmul(f * cp, i, g)
+            hc = torch.mul(o, torch.tanh(cc, out=tanh_c[t]), out=hs[t])
+        ctx.save_for_backward(acts, h_in, c_in, tanh_c, keep, w_hh)
         return hs, cc
 
     @staticmethod
     def backward(ctx, d_hs, d_c):  # type: ignore[override]
-        scale, dc_dh, carry, h_in, keep, w_hh = ctx.saved_tensors
-        steps, rows, h4 = scale.shape
+        acts, h_in, c_in, tanh_c, keep, w_hh = ctx.saved_tensors
+        steps, rows, h4 = acts.shape
         h = h4 // 4
-        d_pre = torch.empty_like(scale)
+        d_pre = torch.empty_like(acts)
+        left = acts.new_empty(rows, h4)  # what multiplies each gate's derivative
+        slope = acts.new_empty(rows, h4)  # each gate's derivative
         dh = torch.zeros_like(h_in[0])
         dc = torch.zeros_like(h_in[0]) if d_c is None else d_c
         for t in reversed(range(steps)):
+            a, tc = acts[t], tanh_c[t]
+            i, f, g, o = a.chunk(4, 1)
             if d_hs is not None:
                 dh = dh + d_hs[t]
-            dc = torch.addcmul(dc, dh, dc_dh[t])
-            out, sc = d_pre[t].view(rows, 4, h), scale[t].view(rows, 4, h)
-            torch.mul(dc.unsqueeze(1), sc[:, :3], out=out[:, :3])
-            torch.mul(dh, sc[:, 3], out=out[:, 3])
+            dc = torch.addcmul(dc, dh * o, 1 - tc * tc)
+            l_i, l_f, l_g, l_o = left.chunk(4, 1)
+            torch.mul(dc, g, out=l_i)
+            torch.mul(dc, c_in[t], out=l_f)
+            torch.mul(dc, i, out=l_g)
+            torch.mul(dh, tc, out=l_o)
+            torch.mul(a, 1 - a, out=slope)  # sigmoid' for i, f, o
+            torch.addcmul(torch.ones_like(g), g, g, value=-1, out=slope[:, 2 * h : 3 * h])
+            torch.mul(left, slope, out=d_pre[t])
             dh = torch.mm(d_pre[t], w_hh).mul_(keep[t].unsqueeze(1))
-            dc = dc * carry[t]
+            dc = dc * f * keep[t].unsqueeze(1)
         d_w = d_pre.view(-1, h4).t() @ h_in.view(-1, h)
         return d_pre, dh, dc, None, d_w
 
