@@ -10,6 +10,10 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
+  <!-- the collect node only (the action and the typed status) -->
+  <exec_depend>findshape_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

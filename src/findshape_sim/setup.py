@@ -30,6 +30,7 @@ setup(
     entry_points={
         "console_scripts": [
             "sim_node = findshape_sim.sim_node:main",
+            "collect_node = findshape_sim.collect_node:main",
             "instruct = findshape_sim.tools.instruct:main",
             "echo = findshape_sim.tools.echo:main",
             "bag_to_gif = findshape_sim.tools.bag_to_gif:main",
