@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
-"""Run the FindShape Fleet suite: simulator, language and policy nodes, as three processes.
+"""Run the FindShape Fleet suite: simulator, language, policy and collect nodes, as processes.
 
     python scripts/fleet.py --instruction "collect the red boxes and the blue balls" \\
         --episodes 3 --record out/run/bag --gif out/run/run.gif
 
-Starts ``findshape_sim.sim_node``, ``findshape_language.language_node`` and
-``findshape_policy.policy_node`` under ``--namespace`` (default /fleet), waits until they
-see each other, publishes ``--instruction`` (or waits for one on <namespace>/instruction),
+Starts ``findshape_sim.sim_node``, ``findshape_language.language_node``,
+``findshape_policy.policy_node`` and ``findshape_sim.collect_node`` (the ``collect`` action
+and ``status_typed``) under ``--namespace`` (default /fleet), waits until they see each
+other, publishes ``--instruction`` (or waits for one on <namespace>/instruction),
 prints one line per finished episode and stops after ``--episodes`` (0: until Ctrl-C).
 ``--record DIR`` writes every suite topic to a rosbag2 bag (MCAP, metadata version 9, the
 publishers' offered QoS), ``--gif PATH`` the rendered frames of the run. Ctrl-C or SIGTERM
@@ -44,7 +45,10 @@ MODULES = {
     "sim": "findshape_sim.sim_node",
     "language": "findshape_language.language_node",
     "policy": "findshape_policy.policy_node",
+    "collect": "findshape_sim.collect_node",
 }
+REQUIRES = {"collect": "findshape_interfaces"}  # a node's module needs this package too
+COLLECT_ACTION = "collect"  # findshape_sim.collect_node.ACTION_NAME (not imported here)
 OWN_NODES = {"fleet", "recorder"}
 
 
@@ -102,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--nodes",
-        default="sim,language,policy",
+        default=",".join(MODULES),
         help="which nodes to start (comma-separated); others may run elsewhere",
     )
     p.add_argument(
@@ -269,7 +273,7 @@ def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
         sim += ["-p", "render_hz:=0.0"]  # a frame per step, 480 px wide (render_tile auto)
     policy = ["-p", f"checkpoint:={args.checkpoint}", "-p", f"num_agents:={args.num_agents}"]
     language = ["-p", f"reader:={args.reader}"] if args.reader else []
-    extra = {"sim": sim, "language": language, "policy": policy}
+    extra = {"sim": sim, "language": language, "policy": policy, "collect": []}
     for item in args.node_arg:
         name, _, param = item.partition(":")
         if name not in extra or ":=" not in param:
@@ -379,11 +383,14 @@ class FleetRun:
             for n in names
             if importlib.util.find_spec(MODULES[n].rsplit(".", 1)[0]) is None
             or importlib.util.find_spec(MODULES[n]) is None
+            or (n in REQUIRES and importlib.util.find_spec(REQUIRES[n]) is None)
         ]
         if missing:
+            what = [
+                MODULES[n] + (f" (needs {REQUIRES[n]})" if n in REQUIRES else "") for n in missing
+            ]
             print(
-                f"error: node module(s) not installed: "
-                f"{', '.join(MODULES[n] for n in missing)} (run `make setup`)",
+                f"error: node module(s) not installed: {', '.join(what)} (run `make setup`)",
                 file=sys.stderr,
             )
             return 2
@@ -557,6 +564,10 @@ class FleetRun:
                         break
             if "language" in names and endpoints("pub", rc.GATING_TOPIC) < 1:
                 waiting.append("language")
+            if "collect" in names:
+                goal = node.resolve_topic_name(COLLECT_ACTION) + "/_action/send_goal"
+                if goal not in dict(node.get_service_names_and_types()):
+                    waiting.append("collect")
             if self.recorder is not None:
                 topics = [rc.STATUS_TOPIC] if "sim" in names else []
                 for i in range(args.num_agents):
