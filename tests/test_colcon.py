@@ -1,5 +1,10 @@
 """``colcon build`` of src/ (into a temporary build/install base) succeeds and installs each
-node where ``ros2 run <package> <node>`` looks for it. Runs in CI (``make test``): ~15 s."""
+node where ``ros2 run <package> <node>`` looks for it. Runs in CI (``make test``): ~15 s.
+
+The interface package (ament_cmake) is left out of this build: ``make setup`` builds it
+with the same CMakeLists.txt (scripts/build_interfaces.py), and compiling it again here
+would cost a minute or more of CI; ``make colcon`` builds all four. Here colcon only has to
+find it, with its build type and dependencies."""
 
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 COLCON = Path(sys.executable).parent / "colcon"
+INTERFACES = "findshape_interfaces"
 NODES = {
     "findshape_sim": "sim_node",
     "findshape_language": "language_node",
@@ -37,6 +43,8 @@ def install(tmp_path_factory) -> Path:
         str(base / "install"),
         "--event-handlers",
         "console_direct-",
+        "--packages-ignore",
+        INTERFACES,
     ]
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
@@ -75,3 +83,22 @@ def test_installed_sim_node_runs(install):
     # and the tools it ships with are installed too
     assert (site / "findshape_sim" / "tools" / "instruct.py").is_file()
     assert (site / "findshape_sim" / "bag.py").is_file()
+
+
+def test_colcon_finds_the_interface_package():
+    """colcon (and catkin_pkg's strict package.xml check) takes the interface package as an
+    ament_cmake package, ordered before findshape_sim, whose collect node needs it."""
+    if not COLCON.exists():
+        pytest.skip(f"{COLCON} not installed")
+
+    def colcon_list(*args: str) -> list[str]:
+        out = subprocess.run([str(COLCON), "--log-base", os.devnull, "list", "--base-paths",
+                              "src", *args], cwd=ROOT, capture_output=True, text=True,
+                             timeout=120)  # fmt: skip
+        assert out.returncode == 0, out.stderr
+        return out.stdout.splitlines()
+
+    types = dict(line.split("\t")[::2] for line in colcon_list())
+    assert types[INTERFACES] == "(ros.ament_cmake)", types
+    order = colcon_list("--topological-order", "--names-only")
+    assert order.index(INTERFACES) < order.index("findshape_sim"), order
