@@ -11,6 +11,9 @@ machine), and every wait polls a condition.
 
 from __future__ import annotations
 
+import signal
+import time
+
 import pytest
 
 Collect = pytest.importorskip(
@@ -82,8 +85,9 @@ class Operator(Node):
 def fleet():
     ns = fresh_namespace("collect")
     procs = {
-        # at most 40 steps/s: an episode lasts long enough to preempt or cancel it
-        "sim": start_sim(ns, num_agents=3, max_steps=200, max_step_hz=40.0, action_timeout=1.0),
+        # at most 20 steps/s: an episode of every object lasts long enough to preempt or
+        # cancel it
+        "sim": start_sim(ns, num_agents=3, max_steps=200, max_step_hz=20.0, action_timeout=1.0),
         "language": start_language(ns),
         "policy": NodeProcess(
             "findshape_policy.policy_node", ns, {"greedy": True, "log_period": 0.5}
@@ -207,9 +211,9 @@ def test_refused_instruction(fleet):
 
 def test_new_goal_preempts_the_old_one(fleet):
     op, _procs = fleet
-    _, first, feedback = op.send("collect the blue balls")
+    _, first, feedback = op.send("collect all the balls and boxes")  # 20 objects
     assert spin_until(op.nodes, lambda: feedback or first.done(), RESULT_S)
-    assert not first.done(), first.result().result  # 40 steps/s: it cannot be over yet
+    assert not first.done(), first.result().result  # 20 steps/s: it cannot be over yet
     _, second, feedback2 = op.send("collect the red balls")
     old = op.result(first, 60)
     assert old.result.reason == R.REASON_PREEMPTED, old.result
@@ -221,7 +225,7 @@ def test_new_goal_preempts_the_old_one(fleet):
 
 def test_cancel_stops_the_fleet(fleet):
     op, _ = fleet
-    handle, future, feedback = op.send("collect the boxes")
+    handle, future, feedback = op.send("collect all the balls and boxes")
     assert spin_until(op.nodes, lambda: feedback or future.done(), RESULT_S)
     assert not future.done(), future.result().result
     cancel = handle.cancel_goal_async()
@@ -232,3 +236,55 @@ def test_cancel_stops_the_fleet(fleet):
     # the fleet stopped: the sim waits, not running
     assert spin_until(op.nodes, lambda: op.client.status["state"] == rc.DONE, 30), op.client.status
     assert response.result.steps < 200
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signals_end_the_collect_node_quietly_in_any_state(sig):
+    """Exit 0 within 2 s, no traceback, 10 times per signal: idle, and with a goal under way
+    (one waiting for a sim that is not there, in the executor's worker thread)."""
+    ns = fresh_namespace("collect_sig")
+    op = Node("sig_operator", namespace=ns)
+    action = ActionClient(op, Collect, "collect")
+    try:
+        for i in range(10):
+            proc = NodeProcess("findshape_sim.collect_node", ns)
+            state = ("idle", "goal")[i % 2]
+            assert spin_until(
+                [op], lambda p=proc: "collect ready" in p.output() or not p.alive(), 60
+            ), proc.output()
+            if state == "goal":
+                assert spin_until([op], action.server_is_ready, 30)
+                sent = action.send_goal_async(Collect.Goal(instruction="collect the red boxes"))
+                assert spin_until([op], sent.done, 30) and sent.result().accepted
+                assert spin_until([op], lambda p=proc: "goal 'collect" in p.output(), 10)
+            t0 = time.monotonic()
+            code, out = proc.stop(sig, timeout=15)
+            took = time.monotonic() - t0
+            assert_clean_exit(code, out)
+            assert took < 2.0, (state, took, out[-1500:])
+    finally:
+        action.destroy()
+        op.destroy_node()
+
+
+def test_docs_list_the_collect_nodes_parameters_and_reasons():
+    """docs/ros.md's collect section names every parameter with its default and range, and
+    every result reason, as the code has them."""
+    import re
+    from pathlib import Path
+
+    from findshape_sim.collect_node import _parameters
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
+    section = text.split("## The collect action", 1)[1].split("### The interface package")[0]
+    rows = {
+        m[1]: (float(m[2]), m[3])
+        for m in re.finditer(r"^\| `(\w+)` \| ([\d.]+) \| ([\d.]+\.\.[\d.]+) \|", section, re.M)
+    }
+    params = _parameters()
+    assert set(rows) == set(params), (sorted(rows), sorted(params))
+    for name, (default, descriptor) in params.items():
+        r = descriptor.floating_point_range[0]
+        assert rows[name] == (default, f"{r.from_value:g}..{r.to_value:g}"), name
+    reasons = {v for k, v in vars(R).items() if k.startswith("REASON_")}
+    assert reasons == set(re.findall(r"^\| `([a-z ]+)` \| [A-Z]+ \|", section, re.M))

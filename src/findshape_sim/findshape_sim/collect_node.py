@@ -210,65 +210,38 @@ class _Goal:
     seq: int = 0  # answers (readings, refusals) numbered above this came after the goal
 
 
+def _parameters() -> dict:
+    """name -> (default, descriptor); all but log_period can be set while the node runs (each
+    is read where it is used)."""
+    f = rc.float_param
+    return {
+        "reading_timeout": (60.0, f("seconds a goal waits for the language node's reading or "
+                                    "refusal", 0.1, 3600.0)),
+        "start_timeout": (30.0, f("seconds a goal waits, after the reading, for the sim to start "
+                                  "its episode", 0.1, 3600.0)),
+        "status_timeout": (30.0, f("a goal is given up when the sim's status is silent this many "
+                                   "seconds", 0.1, 3600.0)),
+        "service_timeout": (10.0, f("seconds to wait for the sim's reset and stop services",
+                                    0.1, 600.0)),
+        "feedback_hz": (10.0, f("feedback messages per second at most (plus one at every "
+                                "pickup)", 0.1, 1000.0)),
+        "republish_period": (2.0, f("while waiting for the reading, publish the instruction "
+                                    "again every this many seconds (a repeat changes nothing; "
+                                    "it covers a language node that was not listening yet)",
+                                    0.1, 600.0)),
+        "log_period": (2.0, f("seconds between repeated log lines about bad input", 0.0,
+                              3600.0, read_only=True)),
+    }  # fmt: skip
+
+
 class CollectNode(Node):
     """Serves the ``collect`` action and ``status_typed`` (see the module doc)."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("collect", **kwargs)
-        p = self.declare_parameter
-        p(
-            "reading_timeout",
-            60.0,
-            rc.float_param(
-                "seconds a goal waits for the language node's reading or refusal", 0.1, 3600.0
-            ),
-        )
-        p(
-            "start_timeout",
-            30.0,
-            rc.float_param(
-                "seconds a goal waits, after the reading, for the sim to start its episode",
-                0.1,
-                3600.0,
-            ),
-        )
-        p(
-            "status_timeout",
-            30.0,
-            rc.float_param(
-                "a goal is given up when the sim's status is silent this many seconds", 0.1, 3600.0
-            ),
-        )
-        p(
-            "service_timeout",
-            10.0,
-            rc.float_param("seconds to wait for the sim's reset and stop services", 0.1, 600.0),
-        )
-        p(
-            "feedback_hz",
-            10.0,
-            rc.float_param(
-                "feedback messages per second at most (plus one at every pickup)", 0.1, 1000.0
-            ),
-        )
-        p(
-            "republish_period",
-            2.0,
-            rc.float_param(
-                "while waiting for the reading, publish the instruction again every this many "
-                "seconds (a repeat changes nothing; it covers a language node that was not "
-                "listening yet)",
-                0.1,
-                600.0,
-            ),
-        )
-        p(
-            "log_period",
-            2.0,
-            rc.float_param(
-                "seconds between repeated log lines about bad input", 0.0, 3600.0, read_only=True
-            ),
-        )
+        self.params = rc.TypedParameters(self)
+        for name, (default, descriptor) in _parameters().items():
+            self.params.declare(name, default, descriptor)
         self.rlog = rc.RateLimitedLog(self.get_logger(), self._param("log_period"))
 
         self._cv = threading.Condition()
@@ -637,7 +610,7 @@ class CollectNode(Node):
                 _text(s.get("instruction")), kinds=tuple(tuple(k) for k in s.get("kinds") or ())
             )
         self.get_logger().info(f"episode {goal.episode}: {reading.words}")
-        last_sent, last_key, seen = 0.0, None, -1
+        last_sent, last_key, last_step, seen = 0.0, None, None, -1
         while True:
             self._check(goal)
             with self._cv:
@@ -687,7 +660,9 @@ class CollectNode(Node):
             goal.snapshot = s
             key = (s.get("collected"), s.get("pickups"), s.get("targets_left"))
             now = time.monotonic()
-            if key != last_key or now - last_sent >= 1.0 / self._param("feedback_hz"):
+            fresh = key != last_key or s.get("step") != last_step  # not a heartbeat repeat
+            due = key != last_key or now - last_sent >= 1.0 / self._param("feedback_hz")
+            if fresh and due:
                 goal.handle.publish_feedback(
                     Collect.Feedback(
                         words=reading.words,
@@ -699,7 +674,7 @@ class CollectNode(Node):
                         pickups=_uint(s.get("pickups")),
                     )
                 )
-                last_sent, last_key = now, key
+                last_sent, last_key, last_step = now, key, s.get("step")
 
     def _result(self, goal: _Goal, reason: str, message: str):
         snap = goal.snapshot or {}
