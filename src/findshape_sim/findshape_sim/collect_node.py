@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -255,7 +255,8 @@ class CollectNode(Node):
         self._closing = False
         self.goals_done = 0
 
-        group = ReentrantCallbackGroup()
+        group = ReentrantCallbackGroup()  # goals, cancels, service responses: in parallel
+        inputs = MutuallyExclusiveCallbackGroup()  # status, readings: one at a time, in order
         self.instruction_pub = self.create_publisher(
             String, rc.INSTRUCTION_TOPIC, rc.instruction_qos()
         )
@@ -267,7 +268,7 @@ class CollectNode(Node):
             self._on_status_raw,
             rc.status_sub_qos(),
             raw=True,
-            callback_group=group,
+            callback_group=inputs,
         )
         self.create_subscription(
             String,
@@ -275,7 +276,7 @@ class CollectNode(Node):
             self._on_reading_raw,
             rc.reading_qos(),
             raw=True,
-            callback_group=group,
+            callback_group=inputs,
         )
         self.create_subscription(
             String,
@@ -283,7 +284,7 @@ class CollectNode(Node):
             self._on_reading_raw,
             rc.refused_qos(),
             raw=True,
-            callback_group=group,
+            callback_group=inputs,
         )
         self.reset_client = self.create_client(Trigger, "reset", callback_group=group)
         self.stop_client = self.create_client(Trigger, "stop", callback_group=group)
@@ -429,8 +430,10 @@ class CollectNode(Node):
     def _call(self, client, what: str) -> Trigger.Response | None:
         """Call a sim Trigger service; None if it is not there or does not answer."""
         timeout = self._param("service_timeout")
-        if not client.wait_for_service(timeout_sec=timeout):
-            return None
+        end = time.monotonic() + timeout
+        while not client.wait_for_service(timeout_sec=0.1):  # short waits: Ctrl-C is seen
+            if self._closing or time.monotonic() >= end:
+                return None
         future = client.call_async(Trigger.Request())
         end = time.monotonic() + timeout
         while not future.done() and time.monotonic() < end and not self._closing:
@@ -577,7 +580,7 @@ class CollectNode(Node):
                 )
         if answer.refused:
             goal.refusal = answer.refusal
-            raise _End(REFUSED, f"refused: {answer.refusal}")
+            raise _End(REFUSED, answer.refusal)
         goal.reading = answer
 
     def _follow(self, goal: _Goal):
