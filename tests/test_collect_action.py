@@ -240,8 +240,8 @@ def test_cancel_stops_the_fleet(fleet):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signals_end_the_collect_node_quietly_in_any_state(sig):
-    """Exit 0 within 2 s, no traceback, 10 times per signal: idle, and with a goal under way
-    (one waiting for a sim that is not there, in the executor's worker thread)."""
+    """Exit 0 within 2 s, no traceback, gone from the graph, 10 times per signal: idle, and
+    with a goal under way (one waiting for a sim that is not there, in a worker thread)."""
     ns = fresh_namespace("collect_sig")
     op = Node("sig_operator", namespace=ns)
     action = ActionClient(op, Collect, "collect")
@@ -254,14 +254,24 @@ def test_signals_end_the_collect_node_quietly_in_any_state(sig):
             ), proc.output()
             if state == "goal":
                 assert spin_until([op], action.server_is_ready, 30)
-                sent = action.send_goal_async(Collect.Goal(instruction="collect the red boxes"))
-                assert spin_until([op], sent.done, 30) and sent.result().accepted
+                # a server that just appeared may miss a request sent the moment it is seen
+                # (DDS matches the two directions of a service one at a time): ask again
+                for _ in range(6):
+                    sent = action.send_goal_async(Collect.Goal(instruction="collect the red "
+                                                               "boxes"))  # fmt: skip
+                    if spin_until([op], sent.done, 5):
+                        break
+                assert sent.done() and sent.result().accepted
                 assert spin_until([op], lambda p=proc: "goal 'collect" in p.output(), 10)
             t0 = time.monotonic()
             code, out = proc.stop(sig, timeout=15)
             took = time.monotonic() - t0
             assert_clean_exit(code, out)
             assert took < 2.0, (state, took, out[-1500:])
+            # and it left the graph (a participant not destroyed lingers for its 20 s lease)
+            gone = spin_until([op], lambda: ("collect", ns) not in
+                              op.get_node_names_and_namespaces(), 5)  # fmt: skip
+            assert gone, (state, "the stopped node is still in the graph")
     finally:
         action.destroy()
         op.destroy_node()
