@@ -60,6 +60,11 @@ class Operator(Node):
             FleetStatus, "status_typed", self.typed.append, rc.status_sub_qos()
         )
         self.client = FleetClient(0, namespace=namespace, node_name="operator_status")
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.diagnostics: list = []
+        self.create_subscription(DiagnosticArray, rc.DIAGNOSTICS_TOPIC,
+                                 lambda m: self.diagnostics.extend(m.status), 10)  # fmt: skip
 
     def send(self, text: str):
         """Send a goal; (goal handle, result future, feedback list) once accepted."""
@@ -196,6 +201,15 @@ def test_typed_status_mirrors_the_json_status(fleet):
     assert last.num_agents == 3 and last.max_steps == 200
     assert last.reading.words == status["reading"] and last.reading.id == status["instruction_id"]
     assert [[k.color, k.shape] for k in last.reading.kinds] == status["kinds"]
+
+
+def test_diagnostics_from_the_collect_node(fleet):
+    op, _ = fleet
+    name = f"{op.get_namespace()}/collect"
+    assert spin_until(op.nodes, lambda: any(d.name == name for d in op.diagnostics), 30)
+    last = next(d for d in reversed(op.diagnostics) if d.name == name)
+    assert last.level == b"\x00", (last.message, last.values)  # OK: the sim's status flows
+    assert {kv.key for kv in last.values} >= {"goal", "goals done", "status age s"}
 
 
 def test_refused_instruction(fleet):

@@ -52,6 +52,7 @@ from findshape_interfaces.msg import Episode, FleetStatus, Kind
 from findshape_interfaces.msg import Reading as ReadingMsg
 
 from . import ros_common as rc
+from .diagnostics import OK, WARN, Diagnostics
 from .reading import Reading
 from .tasks import instruction_id
 
@@ -254,6 +255,8 @@ class CollectNode(Node):
         self._goal: _Goal | None = None
         self._closing = False
         self.goals_done = 0
+        self.bad_inputs = 0  # malformed statuses and readings skipped
+        self._started = time.monotonic()
 
         group = ReentrantCallbackGroup()  # goals, cancels, service responses: in parallel
         inputs = MutuallyExclusiveCallbackGroup()  # status, readings: one at a time, in order
@@ -299,6 +302,7 @@ class CollectNode(Node):
             cancel_callback=lambda goal_handle: CancelResponse.ACCEPT,
         )
         self.create_timer(0.2, lambda: None)  # wakes the wait set: a signal is seen at once
+        self.diagnostics = Diagnostics(self, self._health)
         self.get_logger().info(
             f"collect ready: action {self.resolve_topic_name(ACTION_NAME)}, typed status on "
             f"{self.resolve_topic_name(TYPED_STATUS_TOPIC)}"
@@ -307,12 +311,28 @@ class CollectNode(Node):
     def _param(self, name: str):
         return self.get_parameter(name).value
 
+    def _health(self) -> tuple[int, str, dict]:
+        """/diagnostics: OK serving (or under way with a goal), WARN while the sim's status
+        is silent longer than ``status_timeout``."""
+        with self._cv:
+            goal, seen = self._goal, self._status_time
+        now = time.monotonic()
+        age = now - (seen or self._started)
+        values = {"goal": goal.text if goal else "", "goals done": self.goals_done,
+                  "status age s": round(age, 1) if seen else None,
+                  "bad inputs": self.bad_inputs}  # fmt: skip
+        if age > self._param("status_timeout"):
+            what = "no status from the sim" if not seen else f"no status for {age:.0f} s"
+            return WARN, f"{what}; goals cannot be carried out", values
+        return OK, "carrying out a goal" if goal else "ready for goals", values
+
     # ---------------------------------------------------------------- input
     def _on_status_raw(self, raw: bytes) -> None:
         try:
             status = rc.msg_to_status(deserialize_message(raw, String))
             typed = status_to_typed(status)
         except Exception as e:  # not a String, not JSON, not an object
+            self.bad_inputs += 1
             self.rlog.warn(
                 "status",
                 f"malformed status ({len(raw)} bytes) ignored: "
@@ -330,6 +350,7 @@ class CollectNode(Node):
         try:
             reading = Reading.from_json(deserialize_message(raw, String).data)
         except Exception as e:
+            self.bad_inputs += 1
             self.rlog.warn(
                 "reading",
                 f"malformed reading ({len(raw)} bytes) ignored: "
