@@ -39,6 +39,9 @@ from findshape_sim import ros_common as rc
 from findshape_sim.diagnostics import ERROR, OK, WARN, Diagnostics
 
 TABLE_LABELS = ("shape", "color")
+# Statuses kept while the reader loads (the sim sends at most 10/s while it steps, 1/s while
+# it waits): enough to find a dead sim's instruction after a restarted one's heartbeats.
+CATCH_UP_DEPTH = 200
 
 
 class LanguageNode(Node):
@@ -77,6 +80,19 @@ class LanguageNode(Node):
         self.max_chars = int(g("max_chars"))
         self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
 
+        self.current = None  # the last accepted Reading
+        self._lock = threading.Lock()
+        self._pending: str | None = None
+        self._pending_from_status = False  # _pending is the sim's instruction (catch-up)
+        self._wake = threading.Event()
+        self._busy = False
+        # A restarted language node catches up from the sim's status. Subscribed before the
+        # reader loads (10-40 s on a loaded machine), with a deep queue: DDS keeps the
+        # statuses that arrive meanwhile, so a sim that dies and restarts during the load
+        # (and so forgets its task) gets its predecessor's instruction back from here.
+        self.create_subscription(String, rc.STATUS_TOPIC, self._on_status_raw,
+                                 rc.status_sub_qos(CATCH_UP_DEPTH), raw=True)  # fmt: skip
+
         from findshape_language.reader import load_reader
 
         try:
@@ -91,7 +107,6 @@ class LanguageNode(Node):
         self.received = 0
         self.served = 0
         self.refused = 0
-        self.current = None  # the last accepted Reading
         self.served_at: float | None = None  # monotonic time of the last reading served
         self.refused_at: float | None = None  # ... and of the last refusal
 
@@ -102,15 +117,8 @@ class LanguageNode(Node):
         # raw: a message that does not decode must not raise inside the executor
         self.create_subscription(String, rc.INSTRUCTION_TOPIC, self._on_instruction_raw,
                                  rc.instruction_qos(), raw=True)  # fmt: skip
-        # a restarted language node catches up from the sim's status
-        self.create_subscription(String, rc.STATUS_TOPIC, self._on_status_raw,
-                                 rc.status_qos(), raw=True)  # fmt: skip
         # a timer wakes the executor's wait set, so a signal is noticed at once
         self.create_timer(0.2, lambda: None)
-        self._lock = threading.Lock()
-        self._pending: str | None = None
-        self._busy = False
-        self._wake = threading.Event()
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._work, name="language-reader", daemon=True)
         self._worker.start()
@@ -132,14 +140,17 @@ class LanguageNode(Node):
         with self._lock:
             self.received += 1
             self._pending = text
+            self._pending_from_status = False
             self._wake.set()
 
     def _on_status_raw(self, raw: bytes) -> None:
         """Until this node has served a reading, the sim's current instruction (if any) is
         read again and published, so a restarted language node restores the latched
-        reading and gate that died with its predecessor."""
-        if self.current is not None or self._pending is not None:
-            return
+        reading and gate that died with its predecessor. Of the statuses queued while the
+        reader loaded, the newest that names an instruction wins (a restarted sim's
+        "waiting" ones name none); an instruction on ``instruction`` wins over all of them."""
+        if self.current is not None or self._busy:
+            return  # served, or reading (the next status comes within a second)
         try:
             status = rc.msg_to_status(deserialize_message(raw, String))
             text = status.get("instruction") if isinstance(status, dict) else None
@@ -147,8 +158,9 @@ class LanguageNode(Node):
             return  # the sim's status is the sim's business; nothing to catch up from
         if isinstance(text, str) and text:
             with self._lock:
-                if self._pending is None:
+                if self._pending is None or self._pending_from_status:
                     self._pending = text
+                    self._pending_from_status = True
                     self._wake.set()
 
     def _work(self) -> None:

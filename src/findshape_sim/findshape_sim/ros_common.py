@@ -160,8 +160,9 @@ def status_qos():
     return _qos(True, True, 1)
 
 
-def status_sub_qos():
-    return _qos(True, True, 20)
+def status_sub_qos(depth: int = 20):
+    """Reliable, transient_local, keep last ``depth`` (20): a few statuses queue up."""
+    return _qos(True, True, depth)
 
 
 def render_qos():
