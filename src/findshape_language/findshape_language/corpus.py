@@ -84,9 +84,7 @@ def joiner_tag(joiner: str) -> str:
 
 RELATIVES = ("that are", "which are", "that is", "which is", "in", "colored", "coloured",
              "painted", "that look", "with a", "whose colour is", "with the colour",
-             "that's", "that are all", ":", ":", "that happen to be", "that happens to be",
-             "which happen to be", "which happens to be", "that are both",
-             "which are both")  # fmt: skip
+             "that's", "that are all", ":", ":")  # fmt: skip
 THINGS = ("objects", "things", "items", "stuff", "object", "thing", "shapes", "pieces")
 ALL_THINGS = ("everything", "anything", "all objects", "all the things", "every object",
               "all items", "all the stuff", "every item")  # fmt: skip
@@ -393,8 +391,6 @@ class _Gen:
         if r.random() < 0.08:  # "collect the red balls, and don't forget the blue boxes"
             more, extra = self.phrase_list(self.pick((1, 1, 2)))
             sep = (self.pick((" and", ", and", ",", ";", ". ", " but")), "AND")
-            if r.random() < 0.3:  # "collect everything, don't skip anything"
-                more, extra = [(self.pick(("anything", "a thing")), "THING")], set(KINDS)
             tail = [sep, (self.pick(DOUBLE_NEGATIVES), "POS"), *more]
             return self.frame(body + tail), kinds | extra, "double_negative"
         return self.frame(body), kinds, "request"

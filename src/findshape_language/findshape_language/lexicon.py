@@ -202,6 +202,11 @@ def lexicon() -> dict[tuple[str, ...], str]:
 
 
 @functools.cache
+def _longest_phrase() -> int:
+    return max(len(p) for p in lexicon())
+
+
+@functools.cache
 def _typo_targets() -> dict[str, str]:
     """Single words of the classes a typo match may suggest, longest first."""
     out = {p[0]: c for p, c in lexicon().items() if len(p) == 1 and c in _TYPO_CLASSES}
@@ -244,8 +249,13 @@ def typo_class(word: str) -> str | None:
 def hints(ws: Sequence[str]) -> list[tuple[str | None, str | None]]:
     """Per word: (the lexicon class of the longest listed phrase covering it, the class a
     one-edit typo match suggests)."""
+    return list(_hints(tuple(ws)))
+
+
+@functools.lru_cache(maxsize=4096)  # the reader asks twice per sentence (features, refusal)
+def _hints(ws: tuple[str, ...]) -> tuple[tuple[str | None, str | None], ...]:
     table = lexicon()
-    longest = max(len(p) for p in table)
+    longest = _longest_phrase()
     exact: list[str | None] = [None] * len(ws)
     i = 0
     while i < len(ws):
@@ -257,7 +267,9 @@ def hints(ws: Sequence[str]) -> list[tuple[str | None, str | None]]:
                 break
         else:
             i += 1
-    return [(e, None if e is not None else typo_class(w)) for e, w in zip(exact, ws, strict=True)]
+    return tuple(
+        (e, None if e is not None else typo_class(w)) for e, w in zip(exact, ws, strict=True)
+    )
 
 
 HINT_FEATURES = 2 * len(HINT_CLASSES) + 3

@@ -29,7 +29,7 @@ from .reader import SHIPPED_DIR, WordTagger, decide, pad, unlisted_words, word_s
 
 @dataclass
 class ReaderTrainConfig:
-    train_sentences: int = 12000
+    train_sentences: int = 16000
     val_sentences: int = 800
     heldout_sentences: int = 1200
     seed: int = 0
