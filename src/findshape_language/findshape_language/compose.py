@@ -46,7 +46,8 @@ _COLOR_OF = {c.upper(): c for c in COLORS}
 _SHAPE_OF = {s.upper(): s for s in SHAPES}
 _SENTENCE_ENDS = (".", "!")
 _GROUP_BREAKS = (",", ";")
-_OBJECT_TAGS = (*_COLOR_OF, *_SHAPE_OF, "THING", "ONES")
+_NOUN_TAGS = (*_SHAPE_OF, "THING", "ONES")
+_OBJECT_TAGS = (*_COLOR_OF, *_NOUN_TAGS)
 WORLD_COLORS = ", ".join(COLORS[:-1]) + " and " + COLORS[-1]
 
 
@@ -155,7 +156,7 @@ def _colour_list_follows(tags: Sequence[str], i: int) -> bool:
         j += 1
         if j + 1 < len(tags) and tags[j] == "AND" and tags[j + 1] in _COLOR_OF:
             j += 1  # "red or blue or green"
-    return j >= len(tags) or tags[j] not in (*_SHAPE_OF, "THING", "ONES")
+    return j >= len(tags) or tags[j] not in _NOUN_TAGS
 
 
 def _names_shape_after(tags: Sequence[str], i: int) -> str | None:
@@ -358,7 +359,7 @@ def _excluding_phrase_follows(pairs: Sequence[Pair], i: int) -> bool:
         if word in _SENTENCE_ENDS:
             return False
         seen = seen or tag in _OBJECT_TAGS
-        noun = noun or tag in (*_SHAPE_OF, "THING", "ONES")
+        noun = noun or tag in _NOUN_TAGS
     return False
 
 
@@ -370,7 +371,7 @@ def _last_group_break(pairs: Sequence[Pair]) -> int:
         word, tag = pairs[b]
         if tag != "PLUS" and (tag != "AND" or word not in _GROUP_BREAKS):
             continue
-        noun_after = any(t in (*_SHAPE_OF, "THING", "ONES") for t in tags[b + 1 :])
+        noun_after = any(t in _NOUN_TAGS for t in tags[b + 1 :])
         if noun_after and _phrase_ends_at(tags, b):
             return b
     return -1
@@ -380,8 +381,7 @@ def _last_phrase_start(pairs: Sequence[Pair]) -> int:
     """Where the last noun phrase starts: its colours (back to a comma), its noun, and the
     any-shape noun a relative names ("the green ones that are balls", "all objects")."""
     tags = [t for _, t in pairs]
-    nouns = (*_SHAPE_OF, "THING", "ONES")
-    k = max((i for i, t in enumerate(tags) if t in nouns), default=0)
+    k = max((i for i, t in enumerate(tags) if t in _NOUN_TAGS), default=0)
     while True:
         while k > 0 and tags[k - 1] == tags[k]:
             k -= 1  # "all objects": one noun
@@ -423,7 +423,7 @@ def _phrase_ends_at(tags: Sequence[str], b: int) -> bool:
     if tags[k] not in _COLOR_OF:
         return tags[k] in _OBJECT_TAGS
     k = _colour_run_start(tags, k + 1)
-    return k > 0 and tags[k - 1] in (*_SHAPE_OF, "THING", "ONES", "REL")
+    return k > 0 and tags[k - 1] in (*_NOUN_TAGS, "REL")
 
 
 def _without_other(tags: list[str]) -> list[str]:

@@ -77,9 +77,8 @@ PLUS_JOINERS = ("plus", ", plus", "as well as", ", as well as", "and also", ", a
 
 
 def joiner_tag(joiner: str) -> str:
-    """PLUS for joiners that add a phrase and end an exclusion, AND for the others."""
-    return "PLUS" if any(w in ("plus", "also", "well", "along", "together", "+")
-                         for w in lx.words(joiner)) else "AND"  # fmt: skip
+    """PLUS for joiners the lexicon lists as adding a phrase (they end an exclusion)."""
+    return "PLUS" if any(e == "PLUS" for e, _ in lx.hints(lx.words(joiner))) else "AND"
 
 
 RELATIVES = ("that are", "which are", "that is", "which is", "in", "colored", "coloured",
@@ -235,17 +234,17 @@ class _Gen:
     ) -> tuple[list[Chunk], set, str | None, bool]:
         self.plain = plain
         try:
-            return self._phrase(prev_shape, prev_colored, last, plain)
+            return self._phrase(prev_shape, prev_colored, last)
         finally:
             self.plain = False
 
     def _phrase(
-        self, prev_shape: str | None, prev_colored: bool, last: bool, plain: bool
+        self, prev_shape: str | None, prev_colored: bool, last: bool
     ) -> tuple[list[Chunk], set, str | None, bool]:
         """An object phrase: (chunks, its kinds, its shape or None, has a colour). Colours
         after their noun are one colour unless the phrase is the last of its list ("boxes
-        that are red and blue balls" would be ambiguous). ``plain``: no comma inside (an
-        exclusion after it takes from all of it)."""
+        that are red and blue balls" would be ambiguous). With ``self.plain`` (set by
+        ``phrase``): no comma inside (an exclusion after it takes from all of it)."""
         r = self.r
         det = [(self.pick(DETERMINERS), "O")]
         ncol = 1 if r.random() < 0.8 else 2 + int(r.random() < 0.25)
@@ -278,7 +277,7 @@ class _Gen:
             cs = post
             chunks = [*det, noun, (self.pick(RELATIVES), "REL"), *self.colors_chunks(cs)]
             return chunks, _product(cs, shapes), shape, True
-        if form < 0.72 and shape and not plain:  # the boxes, they are red
+        if form < 0.72 and shape and not self.plain:  # the boxes, they are red
             rel = self.pick(("they are", "they're", "those are", "the ones that are"))
             tag = "REL"
             stop = (self.pick((",", ",", ";", *(".",) * self.stops)), "AND")
@@ -301,7 +300,7 @@ class _Gen:
                 lead = [("the", "O"), *self.colors_chunks(cs[:1]), ("ones", "ONES")]
                 return lead + mid + [noun], _product(cs[:1], shapes), shape, True
             return lead + mid + [noun], _product(list(COLORS), shapes), shape, False
-        if form < 0.82 and shape and not plain:  # the boxes, the green ones
+        if form < 0.82 and shape and not self.plain:  # the boxes, the green ones
             stop = (self.pick((",", ",", ";", ":", *(".",) * self.stops)), "AND")
             chunks = [*det, noun, stop, ("the", "O"), *self.colors_chunks(cs[:1]),
                       ("ones", "ONES")]  # fmt: skip

@@ -265,30 +265,12 @@ class CollectNode(Node):
         )
         self.typed_pub = self.create_publisher(FleetStatus, TYPED_STATUS_TOPIC, rc.status_qos())
         # raw: a malformed message must not raise inside the executor
-        self.create_subscription(
-            String,
-            rc.STATUS_TOPIC,
-            self._on_status_raw,
-            rc.status_sub_qos(),
-            raw=True,
-            callback_group=inputs,
-        )
-        self.create_subscription(
-            String,
-            rc.READING_TOPIC,
-            self._on_reading_raw,
-            rc.reading_qos(),
-            raw=True,
-            callback_group=inputs,
-        )
-        self.create_subscription(
-            String,
-            rc.REFUSED_TOPIC,
-            self._on_reading_raw,
-            rc.refused_qos(),
-            raw=True,
-            callback_group=inputs,
-        )
+        for topic, callback, qos in (
+            (rc.STATUS_TOPIC, self._on_status_raw, rc.status_sub_qos()),
+            (rc.READING_TOPIC, self._on_reading_raw, rc.reading_qos()),
+            (rc.REFUSED_TOPIC, self._on_reading_raw, rc.refused_qos()),
+        ):
+            self.create_subscription(String, topic, callback, qos, raw=True, callback_group=inputs)
         self.reset_client = self.create_client(Trigger, "reset", callback_group=group)
         self.stop_client = self.create_client(Trigger, "stop", callback_group=group)
         self.server = ActionServer(
