@@ -104,3 +104,28 @@ def test_default_minilm_loads_offline():
     hidden, mask = enc.encode(["pick up the red box", "find every blue ball and the green box"])
     ids = enc.tokenizer(["pick up the red box"])["input_ids"][0]
     assert hidden.shape == (2, mask.shape[1], 384) and int(mask[0].sum()) == len(ids)
+
+
+def _hidden(enc, batch):
+    with torch.inference_mode():
+        return enc.model(**batch).last_hidden_state
+
+
+@pytest.mark.parametrize("kind", ["bert", "distilbert"])
+def test_frozen_forward_matches_the_model(kind):
+    enc = TextEncoder.tiny_random(seed=3, kind=kind)
+    batch = enc.tokenize(["collect the red balls", "blue boxes and every green ball, please"])
+    keep = batch["attention_mask"].bool()  # padded: the first row is shorter
+    got = enc.frozen_forward(batch)
+    assert torch.allclose(got[keep], _hidden(enc, batch)[keep], atol=1e-5)
+    assert (enc._frozen is not False) == (kind == "bert")  # distilbert: the model's own
+
+
+def test_frozen_forward_does_not_use_stale_weights_once_layers_train():
+    enc = TextEncoder.tiny_random(seed=3)
+    batch = enc.tokenize(["collect the red balls"])
+    enc.frozen_forward(batch)
+    enc.set_finetune_top_layers(1)
+    with torch.no_grad():
+        enc.model.encoder.layer[-1].output.dense.bias.add_(1.0)
+    assert torch.allclose(enc.frozen_forward(batch), _hidden(enc, batch), atol=1e-5)

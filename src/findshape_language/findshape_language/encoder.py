@@ -21,6 +21,7 @@ from torch import nn
 
 from findshape_sim.constants import COLORS, SHAPES
 
+from .frozen_bert import FrozenBert
 from .text import (
     MAX_CHARS,
     EncoderNotFoundError,
@@ -251,6 +252,7 @@ class TextEncoder:
         if not 0 <= k <= len(layers):
             raise ValueError(f"finetune_top_layers must be in [0, {len(layers)}], got {k}")
         self.model.requires_grad_(False)
+        self._frozen = None  # FrozenBert copies weights: rebuilt when next needed
         for layer in list(layers)[len(layers) - k :]:
             layer.requires_grad_(True)
         self.finetune_top_layers = k
@@ -303,6 +305,16 @@ class TextEncoder:
         self.calls += 1
         self.texts_encoded += len(batch["input_ids"])
         return hidden.float(), batch["attention_mask"].bool()
+
+    def frozen_forward(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Last hidden states without grad: ``FrozenBert``'s faster forward where the model is
+        a BERT and no layer trains, else the model's own (the same numbers either way)."""
+        if self._frozen is None and not self.trainable:
+            self._frozen = FrozenBert.of(self.model) or False
+        with torch.inference_mode():
+            if self._frozen and not self.trainable:
+                return self._frozen(**inputs)
+            return self.model(**inputs).last_hidden_state
 
     def word_vectors(self, words: Sequence[str]) -> torch.Tensor:
         """(K, D) standardised input embeddings of single-token words (as in the word half

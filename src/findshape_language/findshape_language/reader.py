@@ -79,8 +79,7 @@ def word_states(encoder: TextEncoder, sentences: Sequence[Sequence[str]]) -> lis
     inputs = {k: batch[k].to(encoder.device) for k in ("input_ids", "attention_mask")}
     if "token_type_ids" in batch and encoder._accepts_token_types:
         inputs["token_type_ids"] = batch["token_type_ids"].to(encoder.device)
-    with torch.inference_mode():
-        hidden = encoder.model(**inputs).last_hidden_state.float()
+    hidden = encoder.frozen_forward(inputs).float()
     out = []
     for i, s in enumerate(sentences):
         ids = batch.word_ids(i)
