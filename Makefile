@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-PKGS := src/findshape_sim src/findshape_language src/findshape_policy
+PKGS := src/findshape_sim src/findshape_language src/findshape_policy src/findshape_ros
 INTERFACES := src/findshape_interfaces
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py) scripts/build_interfaces.py \
 	$(INTERFACES)/package.xml $(INTERFACES)/CMakeLists.txt $(wildcard $(INTERFACES)/msg/*.msg) \

@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from findshape_language.corpus import generate
     from findshape_language.reader import load_reader, word_states
-    from findshape_sim import ros_common as rc
+    from findshape_ros import ros_common as rc
 
     t0 = time.perf_counter()
     reader = load_reader(threads=a.threads)

@@ -12,7 +12,7 @@ Measures, each with real processes talking over Fast DDS on localhost:
   ``pingpong_one_way_ms_median`` is half of it; ``pingpong_events_ms_median`` the round trip
   with EventsExecutor at both ends (what the policy node spins).
 * per fleet (3 agents on the paper's 20x20 world; 30 agents on 40x40 with 40 balls and
-  40 boxes): ``findshape_sim.sim_node`` in lockstep (no step cap), the language node and the
+  40 boxes): ``findshape_ros.sim_node`` in lockstep (no step cap), the language node and the
   policy node, started as processes the way ``scripts/fleet.py`` starts them, and one probe
   node in this process:
 
@@ -145,7 +145,7 @@ def spin_until(executor, predicate: Callable[[], object], timeout: float) -> obj
 def make_executor(kind: str):
     from rclpy.executors import SingleThreadedExecutor
 
-    from findshape_sim import ros_common as rc
+    from findshape_ros import ros_common as rc
 
     return rc.make_executor() if kind == "events" else SingleThreadedExecutor()
 
@@ -222,7 +222,7 @@ class Probe:
         import rclpy
         from std_msgs.msg import Float32MultiArray, String
 
-        from findshape_sim import ros_common as rc
+        from findshape_ros import ros_common as rc
 
         self.rc = rc
         self.node = rclpy.create_node("bench_probe", namespace=ns)
@@ -327,13 +327,13 @@ class Probe:
 def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) -> dict:
     from std_msgs.msg import String
 
-    from findshape_sim import ros_common as rc
+    from findshape_ros import ros_common as rc
 
     ns = f"/bench_{n}_{uuid.uuid4().hex[:6]}"
     world = FLEETS[n]
     out: dict = {"world": dict(world), "load_before": load()}
     sim = node_proc(
-        "findshape_sim.sim_node",
+        "findshape_ros.sim_node",
         ns,
         {
             **world,
@@ -345,9 +345,9 @@ def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) ->
         },
         "sim",
     )
-    lang = node_proc("findshape_language.language_node", ns, {"log_period": 5.0}, "language")
+    lang = node_proc("findshape_ros.language_node", ns, {"log_period": 5.0}, "language")
     pol = node_proc(
-        "findshape_policy.policy_node",
+        "findshape_ros.policy_node",
         ns,
         {"checkpoint": checkpoint, "num_agents": n, "log_period": 5.0},
         "policy",

@@ -6,7 +6,7 @@
 Runs scripts/fleet.py with the shipped policy checkpoint (``findshape_policy`` "default").
 Without one it says so and uses an untrained checkpoint, so the wiring still shows (the
 agents then wander). Writes out/demo/bag (rosbag2, MCAP) and out/demo/demo.gif; replay the
-bag's frames with ``python -m findshape_sim.tools.bag_to_gif out/demo/bag replay.gif``.
+bag's frames with ``python -m findshape_ros.tools.bag_to_gif out/demo/bag replay.gif``.
 Like fleet.py it keeps ROS traffic on this machine unless ``--network`` is passed on
 (docs/ros.md, "Security").
 """

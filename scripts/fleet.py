@@ -4,8 +4,8 @@
     python scripts/fleet.py --instruction "collect the red boxes and the blue balls" \\
         --episodes 3 --record out/run/bag --gif out/run/run.gif
 
-Starts ``findshape_sim.sim_node``, ``findshape_language.language_node``,
-``findshape_policy.policy_node`` and ``findshape_sim.collect_node`` (the ``collect`` action
+Starts ``findshape_ros.sim_node``, ``findshape_ros.language_node``,
+``findshape_ros.policy_node`` and ``findshape_ros.collect_node`` (the ``collect`` action
 and ``status_typed``) under ``--namespace`` (default /fleet), waits until they see each
 other, publishes ``--instruction`` (or waits for one on <namespace>/instruction),
 prints one line per finished episode and stops after ``--episodes`` (0: until Ctrl-C).
@@ -42,13 +42,13 @@ DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")  # what rcl accepts on Jazzy
 EXIT_NO_SECURITY = 3
 MODULES = {
-    "sim": "findshape_sim.sim_node",
-    "language": "findshape_language.language_node",
-    "policy": "findshape_policy.policy_node",
-    "collect": "findshape_sim.collect_node",
+    "sim": "findshape_ros.sim_node",
+    "language": "findshape_ros.language_node",
+    "policy": "findshape_ros.policy_node",
+    "collect": "findshape_ros.collect_node",
 }
 REQUIRES = {"collect": "findshape_interfaces"}  # a node's module needs this package too
-COLLECT_ACTION = "collect"  # findshape_sim.collect_node.ACTION_NAME (not imported here)
+COLLECT_ACTION = "collect"  # findshape_ros.collect_node.ACTION_NAME (not imported here)
 OWN_NODES = {"fleet", "recorder"}
 
 
@@ -167,7 +167,7 @@ def ros_environment(
 ) -> tuple[dict[str, str | None], str]:
     """The ROS variables fleet.py sets for itself and its nodes (None: remove), and the one
     line that says who can reach the fleet. ValueError on a value rcl would refuse."""
-    from findshape_sim.dds_security import LOOPBACK_PROFILE, PROFILE_VARIABLES, uses_fast_dds
+    from findshape_ros.dds_security import LOOPBACK_PROFILE, PROFILE_VARIABLES, uses_fast_dds
 
     env: dict[str, str | None] = {}
     user_range = environ.get(DISCOVERY, "").strip().upper()
@@ -245,7 +245,7 @@ def apply_environment(updates: dict[str, str | None]) -> None:
 
 
 def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
-    from findshape_sim.dds_security import enclave
+    from findshape_ros.dds_security import enclave
 
     py = sys.executable
     base = ["--ros-args", "-r", f"__ns:={args.namespace}", "--log-level", args.log_level]
@@ -400,8 +400,8 @@ class FleetRun:
                 file=sys.stderr,
             )
             return 2
-        from findshape_sim.action_sources import parse_allowed
-        from findshape_sim.dds_security import enclave, middleware_security, missing_enclaves
+        from findshape_ros.action_sources import parse_allowed
+        from findshape_ros.dds_security import enclave, middleware_security, missing_enclaves
 
         try:
             parse_allowed(args.accept_actions_from)
@@ -445,8 +445,8 @@ class FleetRun:
         from rclpy.logging import LoggingSeverity
         from rclpy.signals import SignalHandlerOptions
 
-        from findshape_sim import ros_common as rc
-        from findshape_sim.tools.client import FleetClient
+        from findshape_ros import ros_common as rc
+        from findshape_ros.tools.client import FleetClient
 
         self.rc = rc
         from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -468,7 +468,7 @@ class FleetRun:
         self.executor.add_node(self.client)
         self.recorder = None
         if args.record:
-            from findshape_sim.bag import BagRecorder, suite_topic_types
+            from findshape_ros.bag import BagRecorder, suite_topic_types
 
             Path(args.record).parent.mkdir(parents=True, exist_ok=True)
             self.recorder = BagRecorder(
@@ -499,7 +499,7 @@ class FleetRun:
             else:
                 print(
                     f"waiting for an instruction on {args.namespace}/instruction, e.g. "
-                    f"python -m findshape_sim.tools.instruct --namespace {args.namespace} "
+                    f"python -m findshape_ros.tools.instruct --namespace {args.namespace} "
                     '"collect the red boxes"',
                     flush=True,
                 )

@@ -22,7 +22,7 @@ import rclpy
 from rclpy.node import Node
 from std_msgs.msg import String, UInt8MultiArray
 
-from findshape_sim import ros_common as rc
+from findshape_ros import ros_common as rc
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -91,14 +91,14 @@ def _param(value) -> str:
 def start_sim(namespace: str, **params) -> NodeProcess:
     base = {"action_timeout": 5.0, "render": False, "log_period": 0.5}
     base.update(params)
-    return NodeProcess("findshape_sim.sim_node", namespace, base)
+    return NodeProcess("findshape_ros.sim_node", namespace, base)
 
 
 def start_language(namespace: str, **params) -> NodeProcess:
     """The language node with the shipped reader: the only reader of instruction text."""
     base = {"log_period": 0.2}
     base.update(params)
-    return NodeProcess("findshape_language.language_node", namespace, base)
+    return NodeProcess("findshape_ros.language_node", namespace, base)
 
 
 class LocalLanguage:
@@ -117,7 +117,7 @@ class LocalLanguage:
         from rclpy.parameter import Parameter
 
         from findshape_language import reader as reader_module
-        from findshape_language.language_node import LanguageNode
+        from findshape_ros.language_node import LanguageNode
 
         with LocalLanguage._reader_lock:
             if LocalLanguage._reader is None:

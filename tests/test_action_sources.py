@@ -1,6 +1,6 @@
 """The sim's ``accept_actions_from``: actions from any other node move nothing and are
 reported at most once per second, naming the publisher's node; the allowed node drives it.
-The publisher is told by its GID (``findshape_sim.action_sources``)."""
+The publisher is told by its GID (``findshape_ros.action_sources``)."""
 
 from __future__ import annotations
 
@@ -23,9 +23,9 @@ from rosfleet_util import (
 )
 from std_msgs.msg import String
 
-from findshape_sim import ros_common as rc
-from findshape_sim.action_sources import ActionSources, Source, parse_allowed
-from findshape_sim.tools.client import FleetClient
+from findshape_ros import ros_common as rc
+from findshape_ros.action_sources import ActionSources, Source, parse_allowed
+from findshape_ros.tools.client import FleetClient
 
 AGENTS = 2
 

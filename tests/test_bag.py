@@ -23,9 +23,9 @@ from rosfleet_util import (
     start_sim,
 )
 
-from findshape_sim import ros_common as rc
-from findshape_sim.bag import bag_info, read_bag, repair
-from findshape_sim.tools.client import FleetClient
+from findshape_ros import ros_common as rc
+from findshape_ros.bag import bag_info, read_bag, repair
+from findshape_ros.tools.client import FleetClient
 
 AGENTS = 2
 STEPS = 25
@@ -62,7 +62,7 @@ def _record_episode(sim, path: Path, instruction: str):
     """Start a recorder, run one instructed episode for STEPS steps, stop the policy."""
     ns, proc, client = sim
     recorder = NodeProcess(
-        "findshape_sim.bag",
+        "findshape_ros.bag",
         ns,
         args=["record", str(path), "--namespace", ns, "--num-agents", str(AGENTS)],
     )
@@ -171,7 +171,7 @@ def test_sigkill_loses_only_the_tail_and_repair_rebuilds(sim, tmp_path):
     obs = rc.qualify(sim[0], rc.observation_topic(0))
     assert counts[obs] == info[obs]["count"] >= STEPS
     out = subprocess.run(
-        [sys.executable, "-m", "findshape_sim.bag", "info", str(fixed)],
+        [sys.executable, "-m", "findshape_ros.bag", "info", str(fixed)],
         capture_output=True,
         text=True,
         timeout=60,

@@ -34,10 +34,10 @@ from rosfleet_util import (  # noqa: E402
 )
 
 from findshape_interfaces.msg import FleetStatus  # noqa: E402
-from findshape_sim import ros_common as rc  # noqa: E402
-from findshape_sim.collect_node import candidate_ids, status_to_typed  # noqa: E402
+from findshape_ros import ros_common as rc  # noqa: E402
+from findshape_ros.collect_node import candidate_ids, status_to_typed  # noqa: E402
+from findshape_ros.tools.client import FleetClient  # noqa: E402
 from findshape_sim.tasks import instruction_id  # noqa: E402
-from findshape_sim.tools.client import FleetClient  # noqa: E402
 
 R = Collect.Result
 UP_S = 180.0  # the language node and the policy load torch models: slow on a busy machine
@@ -94,10 +94,8 @@ def fleet():
         # cancel it
         "sim": start_sim(ns, num_agents=3, max_steps=200, max_step_hz=20.0, action_timeout=1.0),
         "language": start_language(ns),
-        "policy": NodeProcess(
-            "findshape_policy.policy_node", ns, {"greedy": True, "log_period": 0.5}
-        ),
-        "collect": NodeProcess("findshape_sim.collect_node", ns, {"log_period": 0.2}),
+        "policy": NodeProcess("findshape_ros.policy_node", ns, {"greedy": True, "log_period": 0.5}),
+        "collect": NodeProcess("findshape_ros.collect_node", ns, {"log_period": 0.2}),
     }
     op = Operator(ns)
     try:
@@ -261,7 +259,7 @@ def test_signals_end_the_collect_node_quietly_in_any_state(sig):
     action = ActionClient(op, Collect, "collect")
     try:
         for i in range(10):
-            proc = NodeProcess("findshape_sim.collect_node", ns)
+            proc = NodeProcess("findshape_ros.collect_node", ns)
             state = ("idle", "goal")[i % 2]
             assert spin_until(
                 [op], lambda p=proc: "collect ready" in p.output() or not p.alive(), 60
@@ -297,7 +295,7 @@ def test_docs_list_the_collect_nodes_parameters_and_reasons():
     import re
     from pathlib import Path
 
-    from findshape_sim.collect_node import _parameters
+    from findshape_ros.collect_node import _parameters
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
     section = text.split("## The collect action", 1)[1].split("### The interface package")[0]

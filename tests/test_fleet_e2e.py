@@ -28,9 +28,9 @@ from rosfleet_util import (
 )
 from std_msgs.msg import String
 
-from findshape_sim import ros_common as rc
-from findshape_sim.bag import bag_info, read_bag
-from findshape_sim.tools.client import FleetClient
+from findshape_ros import ros_common as rc
+from findshape_ros.bag import bag_info, read_bag
+from findshape_ros.tools.client import FleetClient
 
 AGENTS = 3
 FLEET = ROOT / "scripts" / "fleet.py"
@@ -48,7 +48,7 @@ def checkpoint(tmp_path_factory) -> Path:
         from findshape_policy.untrained import make_untrained_checkpoint
     except ImportError as e:
         pytest.skip(f"findshape_policy.untrained is not there yet: {e}")
-    for module in ("findshape_policy.policy_node", "findshape_language.language_node"):
+    for module in ("findshape_ros.policy_node", "findshape_ros.language_node"):
         import importlib.util
 
         if importlib.util.find_spec(module) is None:

@@ -35,7 +35,7 @@ import pytest
 from rclpy.node import Node
 from rosfleet_util import ROOT, fresh_namespace, ros_context, spin_until
 
-from findshape_sim.dds_security import LOOPBACK_PROFILE
+from findshape_ros.dds_security import LOOPBACK_PROFILE
 
 FLEET = ROOT / "scripts" / "fleet.py"
 PROBE = Path(__file__).with_name("discovery_probe.py")
@@ -243,7 +243,7 @@ def test_a_participant_on_another_address_sees_only_the_networked_fleet(fleets, 
 
 
 def test_secure_without_dds_security_says_so_and_starts_nothing(tmp_path):
-    from findshape_sim.dds_security import middleware_security
+    from findshape_ros.dds_security import middleware_security
 
     if middleware_security()[0] is not False:
         pytest.skip("this middleware may have DDS-Security: the refusal is not what it does")

@@ -27,7 +27,7 @@ from rosfleet_util import (
 from std_msgs.msg import Float32MultiArray, String
 
 from findshape_language.text import normalize_instruction
-from findshape_sim import ros_common as rc
+from findshape_ros import ros_common as rc
 from findshape_sim.reading import Reading
 
 GOOD = "Team, I need every red box picked up, and grab the blue balls too"
@@ -194,7 +194,7 @@ def test_restarted_node_catches_up_from_the_sim_status():
 
 
 def test_startup_errors(tmp_path):
-    proc = NodeProcess("findshape_language.language_node", fresh_namespace("bad"),
+    proc = NodeProcess("findshape_ros.language_node", fresh_namespace("bad"),
                        {"reader": str(tmp_path / "missing")})  # fmt: skip
     proc.proc.wait(60)
     code, out = proc.stop()

@@ -31,16 +31,16 @@ from rosfleet_util import (
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String, UInt8MultiArray
 
 from findshape_policy.checkpoint import CheckpointError
-from findshape_policy.policy_node import (
+from findshape_policy.runtime import PolicyBundle
+from findshape_policy.untrained import make_untrained_checkpoint
+from findshape_ros import ros_common as rc
+from findshape_ros.policy_node import (
     LeanPolicy,
     PolicyNode,
     action_cdr,
     parse_observation_cdr,
     plain_kernels,
 )
-from findshape_policy.runtime import PolicyBundle
-from findshape_policy.untrained import make_untrained_checkpoint
-from findshape_sim import ros_common as rc
 from findshape_sim.reading import Reading
 
 A = 3
@@ -446,7 +446,7 @@ def test_startup_errors_are_one_line(checkpoints, tmp_path):
     with pytest.raises(CheckpointError, match="trained for 3 agents"):
         _policy("/x", checkpoints["paper"], num_agents=5)
     proc = NodeProcess(
-        "findshape_policy.policy_node",
+        "findshape_ros.policy_node",
         fresh_namespace("bad"),
         {"checkpoint": str(tmp_path / "missing")},
     )
@@ -462,7 +462,7 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
     ns = fresh_namespace("restart")
     ck = str(checkpoints["gated_attention/cells"])
     params = {"checkpoint": ck, "num_agents": A, "log_period": 0.5}
-    policy = NodeProcess("findshape_policy.policy_node", ns, params)
+    policy = NodeProcess("findshape_ros.policy_node", ns, params)
     sim = start_sim(
         ns,
         num_agents=A,
@@ -495,7 +495,7 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
         frozen = status["step"]
         spin_until([test], lambda: False, 1.0)
         assert status["step"] == frozen  # no actions, no timeout: the sim waits
-        restarted = NodeProcess("findshape_policy.policy_node", ns, params)
+        restarted = NodeProcess("findshape_ros.policy_node", ns, params)
         assert spin_until([test], lambda: status.get("step", 0) >= frozen + 20, 40), (
             status,
             restarted.output()[-2000:],
@@ -515,7 +515,7 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
 def test_sigint_exits_cleanly_after_serving(checkpoints):
     ns = fresh_namespace("sigint")
     proc = NodeProcess(
-        "findshape_policy.policy_node",
+        "findshape_ros.policy_node",
         ns,
         {"checkpoint": str(checkpoints["blind"]), "num_agents": A},
     )
@@ -544,7 +544,7 @@ def test_a_signal_while_busy_stops_it_silently(checkpoints, sig):
     and rclpy's events executor logs what leaves one)."""
     ns = fresh_namespace("busy")
     proc = NodeProcess(
-        "findshape_policy.policy_node",
+        "findshape_ros.policy_node",
         ns,
         {"checkpoint": str(checkpoints["blind"]), "num_agents": A},
     )

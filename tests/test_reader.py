@@ -259,7 +259,7 @@ def test_read_cli_and_evaluate_language(tmp_path):
 
 
 def test_policy_table_from_status_kinds():
-    from findshape_policy.policy_node import table_from_kinds
+    from findshape_ros.policy_node import table_from_kinds
 
     r = Reading("x", kinds=(("green", "box"), ("yellow", "ball")))
     assert np.array_equal(table_from_kinds([list(k) for k in r.kinds]), r.table())

@@ -22,8 +22,8 @@ from rosfleet_util import (
     start_sim,
 )
 
+from findshape_ros.tools.client import FleetClient
 from findshape_sim.grammar import InstructionError, parse_instruction
-from findshape_sim.tools.client import FleetClient
 
 NATURAL = "Team, I need every red box picked up, and grab the blue balls too"
 RESUME_S = 45.0  # generous for a loaded CI machine; the fleet usually moves on in 1-3 s
@@ -58,7 +58,7 @@ def _ros():
 
 
 def _policy(ns: str) -> NodeProcess:
-    return NodeProcess("findshape_policy.policy_node", ns, {"log_period": 0.5, "greedy": True})
+    return NodeProcess("findshape_ros.policy_node", ns, {"log_period": 0.5, "greedy": True})
 
 
 def _gate_in_use(policy: NodeProcess) -> str | None:

@@ -16,7 +16,7 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
-from findshape_sim import ros_common as rc
+from findshape_ros import ros_common as rc
 from findshape_sim.constants import ACTION_NAMES, NUM_CHANNELS
 
 
@@ -232,7 +232,7 @@ def test_run_node_exits_cleanly_on_sigint_and_sigterm(tmp_path):
     script.write_text(
         textwrap.dedent("""
         from rclpy.node import Node
-        from findshape_sim.ros_common import init_node_process, run_node
+        from findshape_ros.ros_common import init_node_process, run_node
 
         class N(Node):
             def __init__(self):

@@ -28,8 +28,8 @@ from rosfleet_util import (
 )
 from std_msgs.msg import String
 
-from findshape_sim import ros_common as rc
-from findshape_sim.tools.client import FleetClient
+from findshape_ros import ros_common as rc
+from findshape_ros.tools.client import FleetClient
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -148,7 +148,7 @@ SIM_WRITABLE = {"max_step_hz", "action_timeout", "republish_period", "auto_reset
 def test_parameter_types_are_enforced_in_process():
     from rclpy.parameter import Parameter
 
-    from findshape_sim.sim_node import SimNode
+    from findshape_ros.sim_node import SimNode
 
     ns = fresh_namespace("ptypes")
     sim = SimNode(

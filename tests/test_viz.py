@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from test_render import small_world
 
-from findshape_sim import BatchedWorld, Target, Task, WorldConfig, viz
+from findshape_ros import viz
+from findshape_ros.diagnostics import OK, WARN, diagnostic_status, status_to_dict
+from findshape_sim import BatchedWorld, Target, Task, WorldConfig
 from findshape_sim.constants import BALL, BLUE, BOX, DOWN, LEFT, RED, RIGHT, UP, WALL
-from findshape_sim.diagnostics import OK, WARN, diagnostic_status, status_to_dict
 from findshape_sim.render import (
     AGENT_RGB,
     OBJECT_RGB,

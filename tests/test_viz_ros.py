@@ -28,10 +28,10 @@ from rosfleet_util import (
 )
 from std_msgs.msg import String
 
-from findshape_sim import ros_common as rc
-from findshape_sim.diagnostics import OK, WARN, status_to_dict
+from findshape_ros import ros_common as rc
+from findshape_ros.diagnostics import OK, WARN, status_to_dict
+from findshape_ros.tools.client import FleetClient
 from findshape_sim.reading import Reading
-from findshape_sim.tools.client import FleetClient
 
 AGENTS = 3
 ANSWERED = 6  # steps the scripted policy answers before it goes silent
@@ -197,7 +197,7 @@ def checkpoint(tmp_path_factory) -> Path:
 
 
 def test_a_bag_of_a_fleet_run_is_a_scene(checkpoint, tmp_path):
-    from findshape_sim.bag import read_bag
+    from findshape_ros.bag import read_bag
 
     ns = fresh_namespace("vizbag")
     bag, gif = tmp_path / "bag", tmp_path / "run.gif"

@@ -3,13 +3,11 @@
 <package format="3">
   <name>findshape_language</name>
   <version>0.1.0</version>
-  <description>Instruction grammar, text encoder and the gating module that conditions the FindShape policy; the language node.</description>
+  <description>The FindShape reader (instruction text -> a task or a refusal), its text encoder and the gating modules that condition the policy (no ROS: the language node is in findshape_ros).</description>
   <maintainer email="maintainers@findshape.invalid">FindShape Fleet maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>findshape_sim</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

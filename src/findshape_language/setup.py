@@ -7,7 +7,7 @@ setup(
     version="0.1.0",
     description=(
         "The FindShape reader (instruction text -> a task or a refusal), its text encoder, "
-        "the gating modules; the language node."
+        "the gating modules."
     ),
     packages=find_packages(exclude=["test"]),
     package_data={PACKAGE: ["data/*", "data/reader/*"]},
@@ -19,9 +19,4 @@ setup(
     python_requires=">=3.10",
     zip_safe=True,
     license="Apache-2.0",
-    entry_points={
-        "console_scripts": [
-            "language_node = findshape_language.language_node:main",
-        ],
-    },
 )

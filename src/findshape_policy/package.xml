@@ -3,14 +3,12 @@
 <package format="3">
   <name>findshape_policy</name>
   <version>0.1.0</version>
-  <description>Gated actor-critic policy with LSTM memory for the FindShape fleet: model, training, evaluation and the policy node.</description>
+  <description>Gated actor-critic policy with LSTM memory for the FindShape fleet: model, training and evaluation (no ROS: the policy node is in findshape_ros).</description>
   <maintainer email="maintainers@findshape.invalid">FindShape Fleet maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>findshape_sim</exec_depend>
   <exec_depend>findshape_language</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -7,7 +7,7 @@ setup(
     version="0.1.0",
     description=(
         "Gated actor-critic policy with LSTM memory for the FindShape fleet: model, train"
-        "ing, evaluation and the policy node."
+        "ing and evaluation."
     ),
     packages=find_packages(exclude=["test"]),
     package_data={PACKAGE: ["data/*", "data/default/*", "data/compositional/*"]},
@@ -27,9 +27,4 @@ setup(
     python_requires=">=3.10",
     zip_safe=True,
     license="Apache-2.0",
-    entry_points={
-        "console_scripts": [
-            "policy_node = findshape_policy.policy_node:main",
-        ],
-    },
 )

@@ -3,17 +3,9 @@
 <package format="3">
   <name>findshape_sim</name>
   <version>0.1.0</version>
-  <description>The FindShape grid world: batched core, Gymnasium and PettingZoo APIs, rendering, baselines and the simulator node.</description>
+  <description>The FindShape grid world: batched core, Gymnasium and PettingZoo APIs, rendering, baselines and evaluation (no ROS: the nodes are in findshape_ros).</description>
   <maintainer email="maintainers@findshape.invalid">FindShape Fleet maintainers</maintainer>
   <license>Apache-2.0</license>
-
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
-  <exec_depend>action_msgs</exec_depend>
-  <!-- the collect node only (the action and the typed status) -->
-  <exec_depend>findshape_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

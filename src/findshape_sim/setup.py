@@ -7,7 +7,7 @@ setup(
     version="0.1.0",
     description=(
         "The FindShape grid world: batched core, Gymnasium and PettingZoo APIs, rendering"
-        ", baselines and the simulator node."
+        ", baselines and evaluation."
     ),
     packages=find_packages(exclude=["test"]),
     package_data={
@@ -28,14 +28,4 @@ setup(
     python_requires=">=3.10",
     zip_safe=True,
     license="Apache-2.0",
-    entry_points={
-        "console_scripts": [
-            "sim_node = findshape_sim.sim_node:main",
-            "collect_node = findshape_sim.collect_node:main",
-            "instruct = findshape_sim.tools.instruct:main",
-            "echo = findshape_sim.tools.echo:main",
-            "bag_to_gif = findshape_sim.tools.bag_to_gif:main",
-            "bag = findshape_sim.bag:main",
-        ],
-    },
 )

@@ -1,4 +1,4 @@
-# The sim's status (`status`, std_msgs/String JSON; fields in findshape_sim.ros_common
+# The sim's status (`status`, std_msgs/String JSON; fields in findshape_ros.ros_common
 # STATUS_FIELDS), typed, so `ros2 topic echo --field` and plotting tools reach every field.
 # The collect node publishes it on `status_typed`.
 string STATE_WAITING="waiting"

@@ -5,9 +5,9 @@ and ``metadata.yaml`` (rosbag2 metadata version 9), one connection per topic car
 QoS its publishers offered. Messages are stored as received (CDR), stamped with the receive
 time, in zstd-compressed MCAP chunks (``--no-compress``: plain).
 
-    python -m findshape_sim.bag record out/bag --namespace /fleet     # until Ctrl-C
-    python -m findshape_sim.bag info out/bag
-    python -m findshape_sim.bag repair out/bag out/bag_fixed          # after a SIGKILL
+    python -m findshape_ros.bag record out/bag --namespace /fleet     # until Ctrl-C
+    python -m findshape_ros.bag info out/bag
+    python -m findshape_ros.bag repair out/bag out/bag_fixed          # after a SIGKILL
 
 In a program: add ``BagRecorder(path, topics)`` to an executor and call ``close()`` at the end.
 A recorder closed by Ctrl-C or SIGTERM leaves a complete bag. A SIGKILL leaves the
@@ -374,7 +374,7 @@ def _record_main(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     own = rc.node_args() if argv is None else list(argv)
     parser = argparse.ArgumentParser(
-        prog="python -m findshape_sim.bag",
+        prog="python -m findshape_ros.bag",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

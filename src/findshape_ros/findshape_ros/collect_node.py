@@ -1,6 +1,6 @@
 """The collect node: the fleet as a ROS 2 action, and its status as a typed message.
 
-    python -m findshape_sim.collect_node --ros-args -r __ns:=/fleet
+    python -m findshape_ros.collect_node --ros-args -r __ns:=/fleet
     ros2 action send_goal /fleet/collect findshape_interfaces/action/Collect \\
         "{instruction: 'collect the red boxes'}" --feedback
 
@@ -50,11 +50,11 @@ from std_srvs.srv import Trigger
 from findshape_interfaces.action import Collect
 from findshape_interfaces.msg import Episode, FleetStatus, Kind
 from findshape_interfaces.msg import Reading as ReadingMsg
+from findshape_sim.reading import Reading
+from findshape_sim.tasks import instruction_id
 
 from . import ros_common as rc
 from .diagnostics import OK, WARN, Diagnostics
-from .reading import Reading
-from .tasks import instruction_id
 
 ACTION_NAME = "collect"
 TYPED_STATUS_TOPIC = "status_typed"
@@ -721,7 +721,7 @@ def main(args=None) -> int:
 
 
 def run() -> None:
-    """``python -m findshape_sim.collect_node``: ``main`` under ``rc.init_node_process``, then
+    """``python -m findshape_ros.collect_node``: ``main`` under ``rc.init_node_process``, then
     the exit hooks (coverage's among them) and an immediate exit. The node is destroyed and
     rclpy shut down by then; what is skipped is Python's finalization, which for the modules
     ``findshape_sim`` imports (numba, llvmlite) costs about 0.4 s of CPU: 0.6-0.9 s from a

@@ -1,6 +1,6 @@
 """The language node: the one place where instruction text is read.
 
-    python -m findshape_language.language_node --ros-args -r __ns:=/fleet
+    python -m findshape_ros.language_node --ros-args -r __ns:=/fleet
 
 Subscribes ``instruction`` (std_msgs/String, what ``ros2 topic pub`` sends). For each new
 instruction the reader (``findshape_language.reader``) returns a reading, and the node
@@ -21,7 +21,7 @@ one reading at a time and the node ends up serving the last instruction. Bad inp
 UTF-8, empty, too long, other languages, nonsense) is a refusal with a reason, and the node
 serves the next instruction.
 
-Every second it publishes its health on ``/diagnostics`` (``findshape_sim.diagnostics``):
+Every second it publishes its health on ``/diagnostics`` (``findshape_ros.diagnostics``):
 instructions received, readings served and refused, the age of the current reading; WARN
 for 10 s after a refusal, ERROR if its reader thread died.
 """
@@ -35,8 +35,8 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float32MultiArray, String
 
-from findshape_sim import ros_common as rc
-from findshape_sim.diagnostics import ERROR, OK, WARN, Diagnostics
+from . import ros_common as rc
+from .diagnostics import ERROR, OK, WARN, Diagnostics
 
 TABLE_LABELS = ("shape", "color")
 # Statuses kept while the reader loads (the sim sends at most 10/s while it steps, 1/s while

@@ -1,12 +1,12 @@
 """The policy node: one action per agent per observation, from a trained checkpoint.
 
-    python -m findshape_policy.policy_node --ros-args -r __ns:=/fleet \\
+    python -m findshape_ros.policy_node --ros-args -r __ns:=/fleet \\
         -p checkpoint:=default -p num_agents:=3
 
 Subscribes ``gating`` (the language node's gate, transient_local), every
 ``agent_<i>/observation`` and ``status`` (optional, ``follow_status``); publishes
 ``agent_<i>/action`` as ``"<action>@<episode>/<step>"``, naming the observation it answers
-(formats: ``findshape_sim.ros_common``). Each agent keeps its LSTM memory (one memory for
+(formats: ``findshape_ros.ros_common``). Each agent keeps its LSTM memory (one memory for
 the centralized ``paper`` variant); it is zeroed when a new gate comes into use and, per
 agent, when an observation of a new episode arrives.
 
@@ -33,7 +33,7 @@ checkpoint's (``condition_labels`` and ``condition_shape``) and its values are f
 Bad input on any topic (undecodable bytes, wrong layout, wrong sizes, out-of-range cell
 codes, stale stamps) is dropped with a rate-limited log line; the node keeps serving.
 
-Every second it publishes its health on ``/diagnostics`` (``findshape_sim.diagnostics``):
+Every second it publishes its health on ``/diagnostics`` (``findshape_ros.diagnostics``):
 actions/s, the gate in use and its age, bad inputs; WARN while observations wait for a gate
 or bad input arrived in the last second.
 
@@ -61,20 +61,20 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 from torch.nn.functional import conv2d, linear, relu
 
-from findshape_sim import ros_common as rc
+from findshape_policy.model import _ONEHOT_OFFSETS, ONEHOT_PLANES, FleetPolicy, wanted_plane
+from findshape_policy.runtime import FleetRuntime
 from findshape_sim.constants import NUM_ACTIONS, STILL
-from findshape_sim.diagnostics import OK, WARN, Diagnostics, Rate
 from findshape_sim.reading import kinds_table
-from findshape_sim.ros_common import (
+
+from . import ros_common as rc
+from .diagnostics import OK, WARN, Diagnostics, Rate
+from .ros_common import (
     bool_param,
     float_param,
     int_param,
     set_torch_threads,
     str_param,
 )
-
-from .model import _ONEHOT_OFFSETS, ONEHOT_PLANES, FleetPolicy, wanted_plane
-from .runtime import FleetRuntime
 
 # Channels the one-hot encoder reads and how many codes each has (type, color, dir, self).
 _CELL_LIMITS = np.array([6, 5, 5, 2], dtype=np.uint8)
@@ -149,8 +149,8 @@ def condition_labels(variant: str, shape: Sequence[int]) -> tuple[str, ...]:
 def load_bundle(checkpoint: str):
     """``PolicyBundle.load`` with a start-up error (``ValueError``: one line, exit 2) when the
     shipped checkpoint is missing."""
-    from .checkpoint import DEFAULT_DIR, CheckpointError
-    from .runtime import PolicyBundle
+    from findshape_policy.checkpoint import DEFAULT_DIR, CheckpointError
+    from findshape_policy.runtime import PolicyBundle
 
     try:
         return PolicyBundle.load(checkpoint or "default")

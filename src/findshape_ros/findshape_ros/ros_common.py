@@ -20,7 +20,7 @@ in (the entry script uses ``/fleet``)::
 
 ``/clock`` and ``/diagnostics`` are absolute names (what ``use_sim_time`` and the
 diagnostic tools read), the same for every namespace. ``map``, ``markers`` and ``render``
-are in frame ``map`` (``findshape_sim.viz``).
+are in frame ``map`` (``findshape_ros.viz``).
 
 Observation: a ``UInt8MultiArray`` whose layout has four dims, outermost first::
 
@@ -60,8 +60,8 @@ from typing import Any
 
 import numpy as np
 
-from .constants import ACTION_CODES, ACTION_NAMES, CHANNEL_NAMES, NUM_ACTIONS
-from .tasks import instruction_id
+from findshape_sim.constants import ACTION_CODES, ACTION_NAMES, CHANNEL_NAMES, NUM_ACTIONS
+from findshape_sim.tasks import instruction_id
 
 # ----------------------------------------------------------------------------- topics
 INSTRUCTION_TOPIC = "instruction"
@@ -74,7 +74,7 @@ MAP_TOPIC = "map"
 MARKERS_TOPIC = "markers"
 CLOCK_TOPIC = "/clock"  # absolute: use_sim_time listens there, whatever the namespace
 DIAGNOSTICS_TOPIC = "/diagnostics"  # absolute: what the diagnostic tools read
-FRAME_ID = "map"  # the one frame of map, markers and render (findshape_sim.viz)
+FRAME_ID = "map"  # the one frame of map, markers and render (findshape_ros.viz)
 DEFAULT_NAMESPACE = "/fleet"
 
 # The longest instruction the nodes look at (the grammar's own limit); longer ones are refused

@@ -1,23 +1,23 @@
 """The simulator node: one FindShape world, driven over ROS 2 topics.
 
-    python -m findshape_sim.sim_node --ros-args -r __ns:=/fleet -p num_agents:=3
+    python -m findshape_ros.sim_node --ros-args -r __ns:=/fleet -p num_agents:=3
 
 Subscribes ``reading`` (the language node's reading of the current instruction: the sim
 never reads instruction text itself), ``refused`` and ``agent_<i>/action``; publishes
 ``agent_<i>/observation``, ``status``, ``render``, ``map`` (the walls, at each episode start)
 and ``markers`` (the scene, at most ``markers_hz``), all in frame ``map``
-(``findshape_sim.viz``), ``/clock`` (``sim_step_s`` per step, so other nodes can run with
+(``findshape_ros.viz``), ``/clock`` (``sim_step_s`` per step, so other nodes can run with
 ``use_sim_time:=true``; ``publish_clock:=false`` for every sim but one in a domain) and
 ``/diagnostics`` (1 Hz); serves ``reset`` (std_srvs/Trigger: start the current task over)
 and ``stop`` (std_srvs/Trigger: end the episode and wait).
-Formats and QoS are in ``findshape_sim.ros_common`` and
+Formats and QoS are in ``findshape_ros.ros_common`` and
 docs/ros.md. Until a reading arrives the world idles and ``status`` says "waiting for
 instruction". A reading with the id of the current one changes nothing. Bad input never
 stops the node: it is logged (rate-limited), named in ``status.error``, and the next good
 input is served. With
 ``accept_actions_from:=policy`` (what scripts/fleet.py sets) actions from any other node
 move nothing and are logged at most once per second, naming the publisher's node
-(``findshape_sim.action_sources``).
+(``findshape_ros.action_sources``).
 """
 
 from __future__ import annotations
@@ -33,14 +33,15 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String, UInt8MultiArray
 
+from findshape_sim.config import ConfigError, WorldConfig
+from findshape_sim.core import BatchedWorld
+from findshape_sim.reading import Reading
+from findshape_sim.tasks import Target, Task, instruction_id
+
 from . import ros_common as rc
 from . import viz
 from .action_sources import ActionSources, GidExecutor, gid_of, parse_allowed, want_publisher_gid
-from .config import ConfigError, WorldConfig
-from .core import BatchedWorld
 from .diagnostics import ERROR, OK, WARN, Diagnostics, Rate
-from .reading import Reading
-from .tasks import Target, Task, instruction_id
 
 STEP_MODES = ("lockstep", "rate")
 UNATTRIBUTED_WAIT = 1.0  # s an action may wait for the graph to name its publisher's node
@@ -56,7 +57,7 @@ ON_INSTRUCTION = ("reset", "keep")
 def _render(world: BatchedWorld, tile: int, **labels) -> np.ndarray:
     """``render.render_frame`` (header, wanted objects, views), else a flat picture."""
     try:
-        from .render import frame_tile, render_frame
+        from findshape_sim.render import frame_tile, render_frame
     except ImportError:  # the renderer module (Pillow) is optional for the node
         return _flat_render(world, max(4, tile))
     tile = frame_tile(world.config.size) if tile <= 0 else max(4, tile)
@@ -609,7 +610,7 @@ class SimNode(Node):
             self._refuse(
                 agent,
                 "a publisher this executor cannot name (no publisher GID; "
-                "run the sim as `python -m findshape_sim.sim_node`)",
+                "run the sim as `python -m findshape_ros.sim_node`)",
             )
             return False
         if any(p[3] == gid for p in self._unattributed):  # keep its actions in order

@@ -27,7 +27,8 @@ import math
 
 import numpy as np
 
-from .constants import BALL, BOX, DOWN, LEFT, RIGHT, UP, WALL
+from findshape_sim.constants import BALL, BOX, DOWN, LEFT, RIGHT, UP, WALL
+
 from .ros_common import FRAME_ID
 
 CELL = 1.0  # metres per cell
@@ -94,7 +95,7 @@ def scene_markers(world, n: int = 0, kinds=None, stamp=None, caption: str = ""):
     from geometry_msgs.msg import Point
     from visualization_msgs.msg import Marker, MarkerArray
 
-    from .render import AGENT_RGB, OBJECT_RGB, wanted_mask, window_boxes
+    from findshape_sim.render import AGENT_RGB, OBJECT_RGB, wanted_mask, window_boxes
 
     size = world.config.size
     out = MarkerArray()

@@ -1,6 +1,6 @@
 """Turn the ``render`` frames of a recorded bag into a GIF.
 
-    python -m findshape_sim.tools.bag_to_gif out/demo/bag out/demo/replay.gif --fps 8
+    python -m findshape_ros.tools.bag_to_gif out/demo/bag out/demo/replay.gif --fps 8
 
 Reads the bag with ``rosbags`` (no ROS needed). ``--topic`` picks the image topic (default:
 the only ``sensor_msgs/msg/Image`` topic in the bag); ``--every N`` keeps one frame in N.
@@ -42,7 +42,7 @@ def bag_frames(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m findshape_sim.tools.bag_to_gif",
+        prog="python -m findshape_ros.tools.bag_to_gif",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fps", type=float, default=8.0)
     parser.add_argument("--every", type=int, default=1)
     args = parser.parse_args(argv)
-    from ..render import write_gif
+    from findshape_sim.render import write_gif
 
     try:
         frames = bag_frames(args.bag, args.topic, max(1, args.every))

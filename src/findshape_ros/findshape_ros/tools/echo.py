@@ -1,9 +1,9 @@
 """Print a suite's traffic, decoded (``ros2 topic echo`` for FindShape's layouts).
 
-    python -m findshape_sim.tools.echo status                  # one line per status
-    python -m findshape_sim.tools.echo actions --num-agents 3  # agent, action, stamp
-    python -m findshape_sim.tools.echo observations --count 5  # stamp and a summary
-    python -m findshape_sim.tools.echo gating                  # shape, labels, instruction id
+    python -m findshape_ros.tools.echo status                  # one line per status
+    python -m findshape_ros.tools.echo actions --num-agents 3  # agent, action, stamp
+    python -m findshape_ros.tools.echo observations --count 5  # stamp and a summary
+    python -m findshape_ros.tools.echo gating                  # shape, labels, instruction id
 
 Ctrl-C stops it (exit 0); ``--count N`` stops after N messages.
 """
@@ -14,8 +14,9 @@ import argparse
 
 import numpy as np
 
+from findshape_sim.constants import CH_TYPE, OBJECT_NAMES
+
 from .. import ros_common as rc
-from ..constants import CH_TYPE, OBJECT_NAMES
 
 WHAT = ("status", "actions", "observations", "gating", "instruction")
 
@@ -99,7 +100,7 @@ class EchoNode:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m findshape_sim.tools.echo",
+        prog="python -m findshape_ros.tools.echo",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

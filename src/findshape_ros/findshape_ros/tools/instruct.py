@@ -1,7 +1,7 @@
 """Send one instruction to a running suite and show how it was read and played.
 
-    python -m findshape_sim.tools.instruct "collect the red boxes and the blue balls"
-    python -m findshape_sim.tools.instruct --namespace /fleet --no-confirm "balls"
+    python -m findshape_ros.tools.instruct "collect the red boxes and the blue balls"
+    python -m findshape_ros.tools.instruct --namespace /fleet --no-confirm "balls"
 
 Same as ``ros2 topic pub --once /fleet/instruction std_msgs/msg/String "{data: '...'}"``
 (reliable, volatile, depth 10), but waits for a subscriber first and then for the answer.
@@ -20,7 +20,7 @@ from .. import ros_common as rc
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m findshape_sim.tools.instruct",
+        prog="python -m findshape_ros.tools.instruct",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
