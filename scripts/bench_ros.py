@@ -52,6 +52,18 @@ import uuid
 from collections.abc import Callable
 from pathlib import Path
 
+from findshape_ros.runner import executor_named, make_executor
+from findshape_ros.topics import (
+    ACTION,
+    GATING,
+    INSTRUCTION,
+    OBSERVATION,
+    STATUS,
+    STATUS_QUEUE,
+    publisher,
+    subscription,
+)
+
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(101, 200)))
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -142,14 +154,6 @@ def spin_until(executor, predicate: Callable[[], object], timeout: float) -> obj
 
 
 # ----------------------------------------------------------------------------- ping-pong
-def make_executor(kind: str):
-    from rclpy.executors import SingleThreadedExecutor
-
-    from findshape_ros import ros_common as rc
-
-    return rc.make_executor() if kind == "events" else SingleThreadedExecutor()
-
-
 def pong_main(ns: str, kind: str) -> int:
     """The echo side: every String on ``ping`` goes back on ``pong``."""
     import rclpy
@@ -160,7 +164,7 @@ def pong_main(ns: str, kind: str) -> int:
     node = rclpy.create_node("pong", namespace=ns)
     pub = node.create_publisher(String, "pong", 10)
     node.create_subscription(String, "ping", pub.publish, 10)
-    exe = make_executor(kind)
+    exe = executor_named(kind)
     exe.add_node(node)
     try:
         while rclpy.ok():
@@ -188,7 +192,7 @@ def bench_pingpong(rounds: int, kind: str = "single") -> dict:
     got: list[str] = []
     pub = node.create_publisher(String, "ping", 10)
     node.create_subscription(String, "pong", lambda m: got.append(m.data), 10)
-    exe = make_executor(kind)
+    exe = executor_named(kind)
     exe.add_node(node)
     rtts: list[float] = []
     try:
@@ -220,26 +224,21 @@ class Probe:
 
     def __init__(self, ns: str, num_agents: int) -> None:
         import rclpy
-        from std_msgs.msg import Float32MultiArray, String
 
         from findshape_ros import ros_common as rc
 
         self.rc = rc
         self.node = rclpy.create_node("bench_probe", namespace=ns)
-        self.exe = rc.make_executor()  # the EventsExecutor: its own overhead hardly counts
+        self.exe = make_executor()  # the EventsExecutor: its own overhead hardly counts
         self.exe.add_node(self.node)
         self.num_agents = num_agents
-        self.instr = self.node.create_publisher(String, rc.INSTRUCTION_TOPIC, rc.instruction_qos())
+        self.instr = publisher(self.node, INSTRUCTION)
         self.status: dict | None = None
         self.steps_total = 0
         self._last: tuple[int, int] | None = None  # (episode, step) of the last status seen
-        self.node.create_subscription(
-            String, rc.STATUS_TOPIC, self._on_status, rc.status_sub_qos(), raw=True
-        )
+        subscription(self.node, STATUS, self._on_status, depth=STATUS_QUEUE, raw=True)
         self.gates: dict[str, float] = {}
-        self.node.create_subscription(
-            Float32MultiArray, rc.GATING_TOPIC, self._on_gate, rc.gating_qos()
-        )
+        subscription(self.node, GATING, self._on_gate)
         self.obs_seen: dict[tuple[int, bytes], float] = {}
         self.latencies: list[float] = []
         self._subs: list = []
@@ -268,28 +267,11 @@ class Probe:
             self.gates[stamp] = time.perf_counter()
 
     def watch_latency(self, agents: list[int]) -> None:
-        from std_msgs.msg import String, UInt8MultiArray
-
-        rc = self.rc
         for i in agents:
-            self._subs.append(
-                self.node.create_subscription(
-                    UInt8MultiArray,
-                    rc.observation_topic(i),
-                    lambda m, i=i: self._on_obs(i, m),
-                    rc.observation_qos(),
-                    raw=True,
-                )
-            )
-            self._subs.append(
-                self.node.create_subscription(
-                    String,
-                    rc.action_topic(i),
-                    lambda m, i=i: self._on_action(i, m),
-                    rc.action_qos(),
-                    raw=True,
-                )
-            )
+            on_obs = lambda m, i=i: self._on_obs(i, m)  # noqa: E731
+            on_action = lambda m, i=i: self._on_action(i, m)  # noqa: E731
+            self._subs.append(subscription(self.node, OBSERVATION, on_obs, i, raw=True))
+            self._subs.append(subscription(self.node, ACTION, on_action, i, raw=True))
 
     def unwatch(self) -> None:
         for sub in self._subs:

@@ -38,6 +38,17 @@ import time
 from collections import OrderedDict, deque
 from pathlib import Path
 
+from findshape_ros.runner import make_executor
+from findshape_ros.topics import (
+    COLLECT_ACTION,
+    INSTRUCTION,
+    READING,
+    REFUSED,
+    RENDER,
+    readiness,
+    subscription,
+)
+
 DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")  # what rcl accepts on Jazzy
 EXIT_NO_SECURITY = 3
@@ -48,7 +59,6 @@ MODULES = {
     "collect": "findshape_ros.collect_node",
 }
 REQUIRES = {"collect": "findshape_interfaces"}  # a node's module needs this package too
-COLLECT_ACTION = "collect"  # findshape_ros.collect_node.ACTION_NAME (not imported here)
 OWN_NODES = {"fleet", "recorder"}
 
 
@@ -463,7 +473,7 @@ class FleetRun:
             print(f"error: cannot start a ROS node: {str(e).splitlines()[0]}", file=sys.stderr)
             rclpy.try_shutdown()
             return EXIT_NO_SECURITY if secure is not None else 1
-        self.executor = rc.make_executor()
+        self.executor = make_executor()
         self.client.on_status = self._on_status
         self.executor.add_node(self.client)
         self.recorder = None
@@ -476,18 +486,11 @@ class FleetRun:
             )
             self.recorder.get_logger().set_level(LoggingSeverity.WARN)  # we say it ourselves
             self.executor.add_node(self.recorder)
-        from std_msgs.msg import String
-
         # did the language node read what we sent? (else it is sent again, see _loop)
-        for topic, qos in (
-            (rc.READING_TOPIC, rc.reading_qos()),
-            (rc.REFUSED_TOPIC, rc.refused_qos()),
-        ):
-            self.client.create_subscription(String, topic, self._on_reading, qos)
+        for topic in (READING, REFUSED):
+            subscription(self.client, topic, self._on_reading)
         if args.gif:
-            from sensor_msgs.msg import Image
-
-            self.client.create_subscription(Image, rc.RENDER_TOPIC, self._on_frame, rc.render_qos())
+            subscription(self.client, RENDER, self._on_frame)
         self.started = time.monotonic()
         try:
             commands = node_commands(args)
@@ -534,7 +537,7 @@ class FleetRun:
 
     # ------------------------------------------------------------------ discovery
     def _wait_ready(self, names: list[str]) -> None:
-        rc, node, args = self.rc, self.client, self.args
+        node, args = self.client, self.args
         t0 = time.monotonic()
         print(f"starting {', '.join(names)} under {args.namespace} ...", flush=True)
 
@@ -547,35 +550,23 @@ class FleetRun:
             )
             return sum(1 for i in infos if i.node_name not in OWN_NODES)
 
+        def seen(kind: str, topic: str) -> bool:
+            if kind == "sub" and topic == INSTRUCTION.name:
+                # matched with our publisher, so that the instruction we send is delivered
+                return node.instruction_pub.get_subscription_count() >= 1
+            return endpoints(kind, topic) >= 1
+
+        signs = readiness(names, args.num_agents)  # the topic table's ready endpoints
+
         def ready() -> list[str]:
-            waiting = []
-            if "sim" in names and endpoints("pub", rc.STATUS_TOPIC) < 1:
-                waiting.append("sim")
-            instruction_subs = int("language" in names)  # the only reader of instruction text
-            if node.instruction_pub.get_subscription_count() < instruction_subs:
-                waiting.append("instruction subscribers")
-            if "policy" in names:
-                for i in range(args.num_agents):
-                    if (
-                        endpoints("pub", rc.action_topic(i)) < 1
-                        or endpoints("sub", rc.observation_topic(i)) < 1
-                    ):
-                        waiting.append("policy")
-                        break
-            if "language" in names and endpoints("pub", rc.GATING_TOPIC) < 1:
-                waiting.append("language")
+            waiting = list(dict.fromkeys(n for n, kind, topic in signs if not seen(kind, topic)))
             if "collect" in names:
                 goal = node.resolve_topic_name(COLLECT_ACTION) + "/_action/send_goal"
                 if goal not in dict(node.get_service_names_and_types()):
                     waiting.append("collect")
             if self.recorder is not None:
-                topics = [rc.STATUS_TOPIC] if "sim" in names else []
-                for i in range(args.num_agents):
-                    topics += [rc.observation_topic(i)] if "sim" in names else []
-                    topics += [rc.action_topic(i)] if "policy" in names else []
-                if "language" in names:
-                    topics.append(rc.GATING_TOPIC)
-                if not all(self.recorder.matched(node.resolve_topic_name(t)) for t in topics):
+                published = [node.resolve_topic_name(t) for _, kind, t in signs if kind == "pub"]
+                if not all(self.recorder.matched(t) for t in published):
                     waiting.append("recorder")
             return waiting
 

@@ -23,6 +23,7 @@ from rclpy.node import Node
 from std_msgs.msg import String, UInt8MultiArray
 
 from findshape_ros import ros_common as rc
+from findshape_ros.topics import ACTION, OBSERVATION
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -206,15 +207,15 @@ class ScriptedPolicy(Node):
         self.seen: list[tuple[int, rc.Stamp]] = []
         self.answered: dict[int, rc.Stamp] = {}
         self.pubs = [
-            self.create_publisher(String, rc.action_topic(i), rc.action_qos())
+            self.create_publisher(String, ACTION.for_agent(i), ACTION.profile())
             for i in range(num_agents)
         ]
         for i in range(num_agents):
             self.create_subscription(
                 UInt8MultiArray,
-                rc.observation_topic(i),
+                OBSERVATION.for_agent(i),
                 lambda m, i=i: self._on_obs(i, m),
-                rc.observation_qos(),
+                OBSERVATION.profile(),
             )
 
     def _on_obs(self, agent: int, msg: UInt8MultiArray) -> None:

@@ -23,9 +23,9 @@ from rosfleet_util import (
 )
 from std_msgs.msg import String
 
-from findshape_ros import ros_common as rc
 from findshape_ros.action_sources import ActionSources, Source, parse_allowed
 from findshape_ros.tools.client import FleetClient
+from findshape_ros.topics import ACTION
 
 AGENTS = 2
 
@@ -71,7 +71,7 @@ def test_foreign_actions_move_nothing_and_are_reported_once_a_second():
     client = FleetClient(AGENTS, namespace=ns, node_name="client")
     intruder = Node("intruder", namespace=ns)
     pubs = [
-        intruder.create_publisher(String, rc.action_topic(i), rc.action_qos())
+        intruder.create_publisher(String, ACTION.for_agent(i), ACTION.profile())
         for i in range(AGENTS)
     ]
     try:

@@ -26,6 +26,7 @@ from rosfleet_util import (
 from findshape_ros import ros_common as rc
 from findshape_ros.bag import bag_info, read_bag, repair
 from findshape_ros.tools.client import FleetClient
+from findshape_ros.topics import ACTION, INSTRUCTION, OBSERVATION, RENDER, STATUS, qualify
 
 AGENTS = 2
 STEPS = 25
@@ -67,8 +68,8 @@ def _record_episode(sim, path: Path, instruction: str):
         args=["record", str(path), "--namespace", ns, "--num-agents", str(AGENTS)],
     )
     # the recorder logs each topic once its publisher is matched
-    wanted = [rc.qualify(ns, rc.observation_topic(i)) for i in range(AGENTS)]
-    wanted += [rc.qualify(ns, rc.STATUS_TOPIC), rc.qualify(ns, rc.RENDER_TOPIC)]
+    wanted = [qualify(ns, OBSERVATION.for_agent(i)) for i in range(AGENTS)]
+    wanted += [qualify(ns, STATUS.name), qualify(ns, RENDER.name)]
     assert spin_until(
         [client], lambda: all(f"recording {t} " in recorder.output() for t in wanted), 20
     ), recorder.output()
@@ -100,25 +101,25 @@ def test_bag_is_complete_after_signal(sim, tmp_path, sig):
     meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     info = bag_info(path)
-    topic = lambda rel: rc.qualify(ns, rel)  # noqa: E731
+    topic = lambda rel: qualify(ns, rel)  # noqa: E731
     expected_types = {
-        topic(rc.INSTRUCTION_TOPIC): "std_msgs/msg/String",
-        topic(rc.STATUS_TOPIC): "std_msgs/msg/String",
-        topic(rc.RENDER_TOPIC): "sensor_msgs/msg/Image",
+        topic(INSTRUCTION.name): "std_msgs/msg/String",
+        topic(STATUS.name): "std_msgs/msg/String",
+        topic(RENDER.name): "sensor_msgs/msg/Image",
     }
     for i in range(AGENTS):
-        expected_types[topic(rc.observation_topic(i))] = "std_msgs/msg/UInt8MultiArray"
-        expected_types[topic(rc.action_topic(i))] = "std_msgs/msg/String"
+        expected_types[topic(OBSERVATION.for_agent(i))] = "std_msgs/msg/UInt8MultiArray"
+        expected_types[topic(ACTION.for_agent(i))] = "std_msgs/msg/String"
     for name, msgtype in expected_types.items():
         assert name in info and info[name]["type"] == msgtype, (name, sorted(info))
     # the publishers' offered QoS, as ros2 bag record stores it
-    assert info[topic(rc.STATUS_TOPIC)]["offered_qos"] == [
+    assert info[topic(STATUS.name)]["offered_qos"] == [
         {"reliability": "reliable", "durability": "transient_local"}
     ]
-    assert info[topic(rc.RENDER_TOPIC)]["offered_qos"] == [
+    assert info[topic(RENDER.name)]["offered_qos"] == [
         {"reliability": "best_effort", "durability": "volatile"}
     ]
-    assert info[topic(rc.observation_topic(0))]["offered_qos"] == [
+    assert info[topic(OBSERVATION.for_agent(0))]["offered_qos"] == [
         {"reliability": "reliable", "durability": "volatile"}
     ]
 
@@ -135,13 +136,13 @@ def test_bag_is_complete_after_signal(sim, tmp_path, sig):
             action_stamps.setdefault(name, []).append(rc.parse_action(msg.data)[1])
         elif name.endswith("/render"):
             assert rc.image_to_rgb(msg).shape[2] == 3
-    assert counts[topic(rc.INSTRUCTION_TOPIC)] == 1
-    assert counts[topic(rc.RENDER_TOPIC)] >= 3
-    assert counts[topic(rc.STATUS_TOPIC)] >= 1
+    assert counts[topic(INSTRUCTION.name)] == 1
+    assert counts[topic(RENDER.name)] >= 3
+    assert counts[topic(STATUS.name)] >= 1
     for i in range(AGENTS):
-        stamps = [s for s in obs_stamps[topic(rc.observation_topic(i))] if s.episode == episode]
+        stamps = [s for s in obs_stamps[topic(OBSERVATION.for_agent(i))] if s.episode == episode]
         assert [s.step for s in stamps] == list(range(STEPS + 1)), stamps
-        answered = [s for s in action_stamps[topic(rc.action_topic(i))] if s.episode == episode]
+        answered = [s for s in action_stamps[topic(ACTION.for_agent(i))] if s.episode == episode]
         assert [s.step for s in answered] == list(range(STEPS))
     assert {k: v["count"] for k, v in info.items() if not k.startswith("_")} == dict(counts)
 
@@ -168,7 +169,7 @@ def test_sigkill_loses_only_the_tail_and_repair_rebuilds(sim, tmp_path):
     fixed = tmp_path / "fixed"
     counts = repair(path, fixed)
     info = bag_info(fixed)
-    obs = rc.qualify(sim[0], rc.observation_topic(0))
+    obs = qualify(sim[0], OBSERVATION.for_agent(0))
     assert counts[obs] == info[obs]["count"] >= STEPS
     out = subprocess.run(
         [sys.executable, "-m", "findshape_ros.bag", "info", str(fixed)],

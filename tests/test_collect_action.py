@@ -37,6 +37,7 @@ from findshape_interfaces.msg import FleetStatus  # noqa: E402
 from findshape_ros import ros_common as rc  # noqa: E402
 from findshape_ros.collect_node import candidate_ids, status_to_typed  # noqa: E402
 from findshape_ros.tools.client import FleetClient  # noqa: E402
+from findshape_ros.topics import DIAGNOSTICS, OBSERVATION, STATUS, STATUS_QUEUE  # noqa: E402
 from findshape_sim.tasks import instruction_id  # noqa: E402
 
 R = Collect.Result
@@ -57,13 +58,13 @@ class Operator(Node):
         self.action = ActionClient(self, Collect, "collect")
         self.typed: list[FleetStatus] = []
         self.create_subscription(
-            FleetStatus, "status_typed", self.typed.append, rc.status_sub_qos()
+            FleetStatus, "status_typed", self.typed.append, STATUS.profile(STATUS_QUEUE)
         )
         self.client = FleetClient(0, namespace=namespace, node_name="operator_status")
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.diagnostics: list = []
-        self.create_subscription(DiagnosticArray, rc.DIAGNOSTICS_TOPIC,
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS.name,
                                  lambda m: self.diagnostics.extend(m.status), 10)  # fmt: skip
 
     def send(self, text: str):
@@ -105,7 +106,7 @@ def fleet():
                 "collect": op.action.server_is_ready(),
                 "language": op.client.instruction_pub.get_subscription_count() >= 1,
                 "sim": op.client.status is not None,
-                "policy": op.count_subscribers(f"{ns}/{rc.observation_topic(2)}") >= 1,
+                "policy": op.count_subscribers(f"{ns}/{OBSERVATION.for_agent(2)}") >= 1,
             }
             return [name for name, ok in checks.items() if not ok]
 

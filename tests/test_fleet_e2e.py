@@ -31,6 +31,18 @@ from std_msgs.msg import String
 from findshape_ros import ros_common as rc
 from findshape_ros.bag import bag_info, read_bag
 from findshape_ros.tools.client import FleetClient
+from findshape_ros.topics import (
+    ACTION,
+    GATING,
+    INSTRUCTION,
+    MAP,
+    MARKERS,
+    OBSERVATION,
+    READING,
+    RENDER,
+    STATUS,
+    qualify,
+)
 
 AGENTS = 3
 FLEET = ROOT / "scripts" / "fleet.py"
@@ -104,7 +116,7 @@ def _per_episode_stamps(bag: Path, ns: str):
         elif rel.endswith("/action"):
             _, stamp = rc.parse_action(msg.data)
             act[int(rel.split("/")[0][6:])][stamp.episode].append(stamp.step)
-        elif rel == rc.STATUS_TOPIC:
+        elif rel == STATUS.name:
             statuses.append(rc.msg_to_status(msg))
     return obs, act, statuses, counts
 
@@ -158,12 +170,13 @@ def test_fleet_runs_episodes_and_records_them(checkpoint, tmp_path):
     assert gif.is_file() and gif.stat().st_size > 1000
 
     info = bag_info(bag)
-    names = {rc.qualify(ns, t) for t in rc.suite_topics(AGENTS)}
+    carried = (INSTRUCTION, READING, GATING, STATUS, RENDER, MAP, MARKERS, OBSERVATION, ACTION)
+    names = {qualify(ns, n) for t in carried for n in t.names(AGENTS)}
     assert names <= set(info), sorted(set(info) ^ names)
     obs, act, statuses, counts = _per_episode_stamps(bag, ns)
-    assert counts[rc.qualify(ns, rc.INSTRUCTION_TOPIC)] == 1
-    assert counts[rc.qualify(ns, rc.GATING_TOPIC)] >= 1
-    assert counts[rc.qualify(ns, rc.RENDER_TOPIC)] >= 10
+    assert counts[qualify(ns, INSTRUCTION.name)] == 1
+    assert counts[qualify(ns, GATING.name)] >= 1
+    assert counts[qualify(ns, RENDER.name)] >= 10
     finished = {e["episode"]: e["steps"] for s in statuses for e in s["recent_episodes"]}
     assert len(finished) >= 2, finished
     for episode, steps in finished.items():
@@ -203,7 +216,7 @@ def test_fleet_ctrl_c_mid_run_exits_clean_with_a_complete_bag(checkpoint, tmp_pa
     assert "SIGINT: stopping" in out and "Traceback" not in out, out
     assert not _children_of(ns)
     info = bag_info(bag)
-    obs0 = rc.qualify(ns, rc.observation_topic(0))
+    obs0 = qualify(ns, OBSERVATION.for_agent(0))
     assert info[obs0]["count"] > 0, info
     assert info["_version"] == 9
 
@@ -327,7 +340,7 @@ def test_client_drops_malformed_statuses_and_keeps_the_last_good_one():
     ns = fresh_namespace("badstatus")
     client = FleetClient(namespace=ns, node_name="client")
     pub_node = rclpy.create_node("status_faker", namespace=ns)
-    pub = pub_node.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+    pub = pub_node.create_publisher(String, STATUS.name, STATUS.profile())
     seen = []
 
     def handler(status):  # a watcher that breaks on one status must not end the spin
@@ -394,7 +407,7 @@ def test_fleet_survives_malformed_statuses():
         "info",
     )
     node = rclpy.create_node("status_faker", namespace=ns)
-    pub = node.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+    pub = node.create_publisher(String, STATUS.name, STATUS.profile())
     try:
         _wait_line(proc, "instruction: 'collect the balls'", 120)
         assert spin_until([node], lambda: pub.get_subscription_count() >= 1, 30)

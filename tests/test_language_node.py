@@ -28,6 +28,7 @@ from std_msgs.msg import Float32MultiArray, String
 
 from findshape_language.text import normalize_instruction
 from findshape_ros import ros_common as rc
+from findshape_ros.topics import GATING, INSTRUCTION, READING, REFUSED, STATUS
 from findshape_sim.reading import Reading
 
 GOOD = "Team, I need every red box picked up, and grab the blue balls too"
@@ -44,16 +45,16 @@ class Watcher(Node):
         self.gates: list[tuple[np.ndarray, tuple[str, ...], str | None]] = []
         self.readings: list[Reading] = []
         self.refused: list[dict] = []
-        self.create_subscription(Float32MultiArray, rc.GATING_TOPIC,
+        self.create_subscription(Float32MultiArray, GATING.name,
                                  lambda m: self.gates.append(rc.msg_to_gating(m)),
-                                 rc.gating_qos())  # fmt: skip
-        self.create_subscription(String, rc.READING_TOPIC,
+                                 GATING.profile())  # fmt: skip
+        self.create_subscription(String, READING.name,
                                  lambda m: self.readings.append(Reading.from_json(m.data)),
-                                 rc.reading_qos())  # fmt: skip
-        self.create_subscription(String, rc.REFUSED_TOPIC,
+                                 READING.profile())  # fmt: skip
+        self.create_subscription(String, REFUSED.name,
                                  lambda m: self.refused.append(json.loads(m.data)),
-                                 rc.refused_qos())  # fmt: skip
-        self.pub = self.create_publisher(String, rc.INSTRUCTION_TOPIC, rc.instruction_qos())
+                                 REFUSED.profile())  # fmt: skip
+        self.pub = self.create_publisher(String, INSTRUCTION.name, INSTRUCTION.profile())
 
     def last_id(self) -> str | None:
         return self.readings[-1].id if self.readings else None
@@ -177,7 +178,7 @@ def test_flood_ends_serving_the_last_instruction(suite):
 def test_restarted_node_catches_up_from_the_sim_status():
     ns = fresh_namespace("catchup")
     status = Node("fake_sim", namespace=ns)
-    pub = status.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+    pub = status.create_publisher(String, STATUS.name, STATUS.profile())
     pub.publish(
         rc.status_to_msg(rc.make_status(state="running", instruction="collect the blue boxes"))
     )

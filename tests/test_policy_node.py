@@ -31,16 +31,12 @@ from rosfleet_util import (
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String, UInt8MultiArray
 
 from findshape_policy.checkpoint import CheckpointError
+from findshape_policy.lean_policy import LeanPolicy, plain_kernels
 from findshape_policy.runtime import PolicyBundle
 from findshape_policy.untrained import make_untrained_checkpoint
 from findshape_ros import ros_common as rc
-from findshape_ros.policy_node import (
-    LeanPolicy,
-    PolicyNode,
-    action_cdr,
-    parse_observation_cdr,
-    plain_kernels,
-)
+from findshape_ros.policy_node import PolicyNode, action_cdr, parse_observation_cdr
+from findshape_ros.topics import ACTION, GATING, OBSERVATION, READING, STATUS, STATUS_QUEUE
 from findshape_sim.reading import Reading
 
 A = 3
@@ -128,19 +124,19 @@ class FakeSuite(Node):
 
     def __init__(self, namespace: str, num_agents: int = A) -> None:
         super().__init__("fake_suite", namespace=namespace)
-        self.gate_pub = self.create_publisher(Float32MultiArray, rc.GATING_TOPIC, rc.gating_qos())
-        self.status_pub = self.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+        self.gate_pub = self.create_publisher(Float32MultiArray, GATING.name, GATING.profile())
+        self.status_pub = self.create_publisher(String, STATUS.name, STATUS.profile())
         self.obs_pubs = [
-            self.create_publisher(UInt8MultiArray, rc.observation_topic(i), rc.observation_qos())
+            self.create_publisher(UInt8MultiArray, OBSERVATION.for_agent(i), OBSERVATION.profile())
             for i in range(num_agents)
         ]
         self.actions: list[tuple[int, str]] = []
         for i in range(num_agents):
             self.create_subscription(
                 String,
-                rc.action_topic(i),
+                ACTION.for_agent(i),
                 lambda m, i=i: self.actions.append((i, m.data)),
-                rc.action_qos(),
+                ACTION.profile(),
             )
 
     def send_obs(self, agent: int, stamp: rc.Stamp | None, obs: np.ndarray | None = None):
@@ -474,11 +470,14 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
     test = Node("restart_test", namespace=ns)
     status: dict = {}
     test.create_subscription(
-        String, rc.STATUS_TOPIC, lambda m: status.update(json.loads(m.data)), rc.status_sub_qos()
+        String,
+        STATUS.name,
+        lambda m: status.update(json.loads(m.data)),
+        STATUS.profile(STATUS_QUEUE),
     )
-    gate_pub = test.create_publisher(Float32MultiArray, rc.GATING_TOPIC, rc.gating_qos())
+    gate_pub = test.create_publisher(Float32MultiArray, GATING.name, GATING.profile())
     # what a language node would publish: the reading the sim plays (the test is the reader)
-    instr = test.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
+    instr = test.create_publisher(String, READING.name, READING.profile())
     restarted = None
     try:
         gate_pub.publish(rc.gating_to_msg(_gate(), ("feature",), instruction=TEXT))

@@ -259,10 +259,11 @@ def test_read_cli_and_evaluate_language(tmp_path):
 
 
 def test_policy_table_from_status_kinds():
-    from findshape_ros.policy_node import table_from_kinds
+    """The policy node takes a task's table from the status's kinds with ``kinds_table``."""
+    from findshape_sim.reading import kinds_table
 
     r = Reading("x", kinds=(("green", "box"), ("yellow", "ball")))
-    assert np.array_equal(table_from_kinds([list(k) for k in r.kinds]), r.table())
+    assert np.array_equal(kinds_table([list(k) for k in r.kinds]), r.table())
 
 
 def test_evaluate_plays_any_wording_and_skips_refusal_entries(tmp_path):

@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 import pytest
-from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
@@ -90,29 +89,6 @@ def test_actions_names_codes_and_stamps():
         assert len(str(err.value)) < 300
     with pytest.raises(rc.ActionMessageError, match="still, left, right, forward, pickup"):
         rc.parse_action("jump")
-
-
-def test_qos_table():
-    R, B = ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT
-    T, V = DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE
-    table = [
-        (rc.instruction_qos(), (R, V, 10)),
-        (rc.gating_qos(), (R, T, 1)),
-        (rc.observation_qos(), (R, V, 100)),
-        (rc.action_qos(), (R, V, 100)),
-        (rc.status_qos(), (R, T, 1)),
-        (rc.render_qos(), (B, V, 5)),
-        (rc.map_qos(), (R, T, 1)),
-        (rc.markers_qos(), (R, T, 1)),
-        (rc.clock_qos(), (R, V, 10)),
-        (rc.diagnostics_qos(), (R, V, 10)),
-    ]
-    for qos, (rel, dur, depth) in table:
-        assert (qos.reliability, qos.durability, qos.depth) == (rel, dur, depth)
-    assert rc.qualify("/fleet", rc.observation_topic(2)) == "/fleet/agent_2/observation"
-    assert rc.qualify("", rc.STATUS_TOPIC) == "/status"
-    assert len(rc.suite_topics(3)) == 12  # with map and markers
-    assert (rc.CLOCK_TOPIC, rc.DIAGNOSTICS_TOPIC) == ("/clock", "/diagnostics")  # absolute
 
 
 def test_status_fields_and_json():
@@ -232,7 +208,7 @@ def test_run_node_exits_cleanly_on_sigint_and_sigterm(tmp_path):
     script.write_text(
         textwrap.dedent("""
         from rclpy.node import Node
-        from findshape_ros.ros_common import init_node_process, run_node
+        from findshape_ros.runner import init_node_process, run_node
 
         class N(Node):
             def __init__(self):

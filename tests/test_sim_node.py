@@ -30,6 +30,7 @@ from std_msgs.msg import String
 
 from findshape_ros import ros_common as rc
 from findshape_ros.tools.client import FleetClient
+from findshape_ros.topics import ACTION, INSTRUCTION, REFUSED, STATUS, STATUS_QUEUE
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -273,7 +274,10 @@ def test_status_is_rate_limited_and_no_episode_end_is_missed():
     received: list[dict] = []
     watcher = Node("status_watcher", namespace=ns)
     watcher.create_subscription(
-        String, rc.STATUS_TOPIC, lambda m: received.append(json.loads(m.data)), rc.status_sub_qos()
+        String,
+        STATUS.name,
+        lambda m: received.append(json.loads(m.data)),
+        STATUS.profile(STATUS_QUEUE),
     )
     policy = ScriptedPolicy(1, ns, lambda a, s: "left")  # turning: episodes time out
     nodes = [watcher, policy]
@@ -370,7 +374,7 @@ def test_refusals_and_bad_instructions_change_nothing(suite):
     text = "pick up all the green objects"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
     episode = client.status["episode"]
-    garbage_pub = raw.create_publisher(String, rc.INSTRUCTION_TOPIC, rc.instruction_qos())
+    garbage_pub = raw.create_publisher(String, INSTRUCTION.name, INSTRUCTION.profile())
     spin_until([client, raw], lambda: garbage_pub.get_subscription_count() >= 1, 10)
     corpus = {
         "": "empty",
@@ -385,7 +389,7 @@ def test_refusals_and_bad_instructions_change_nothing(suite):
     }
     refused: list[dict] = []
     sub = raw.create_subscription(
-        String, rc.REFUSED_TOPIC, lambda m: refused.append(json.loads(m.data)), rc.refused_qos()
+        String, REFUSED.name, lambda m: refused.append(json.loads(m.data)), REFUSED.profile()
     )
     for text, expected in corpus.items():
         before = len(refused)
@@ -441,7 +445,7 @@ def test_bad_actions_are_reported(suite):
     text = "collect the yellow balls"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text)
     assert spin_until([client], lambda: client.observations.get(0) is not None, 5)
-    pub = raw.create_publisher(String, rc.action_topic(1), rc.action_qos())
+    pub = raw.create_publisher(String, ACTION.for_agent(1), ACTION.profile())
     assert spin_until([client, raw], lambda: pub.get_subscription_count() >= 1, 10)
     current = rc.Stamp(client.status["episode"], client.status["step"])
     stale = rc.Stamp(current.episode, max(current.step - 1, 0))

@@ -31,6 +31,7 @@ from std_msgs.msg import String
 from findshape_ros import ros_common as rc
 from findshape_ros.diagnostics import OK, WARN, status_to_dict
 from findshape_ros.tools.client import FleetClient
+from findshape_ros.topics import ACTION, CLOCK, DIAGNOSTICS, MAP, MARKERS, READING, RENDER, qualify
 from findshape_sim.reading import Reading
 
 AGENTS = 3
@@ -55,15 +56,13 @@ class Watcher(Node):
         from visualization_msgs.msg import MarkerArray
 
         self.maps, self.markers, self.clocks, self.diagnostics = [], [], [], []
-        self.create_subscription(OccupancyGrid, rc.MAP_TOPIC, self.maps.append, rc.map_qos())
+        self.create_subscription(OccupancyGrid, MAP.name, self.maps.append, MAP.profile())
+        self.create_subscription(MarkerArray, MARKERS.name, self.markers.append, MARKERS.profile())
         self.create_subscription(
-            MarkerArray, rc.MARKERS_TOPIC, self.markers.append, rc.markers_qos()
+            Clock, CLOCK.name, lambda m: self.clocks.append(_ns(m.clock)), CLOCK.profile()
         )
         self.create_subscription(
-            Clock, rc.CLOCK_TOPIC, lambda m: self.clocks.append(_ns(m.clock)), rc.clock_qos()
-        )
-        self.create_subscription(
-            DiagnosticArray, rc.DIAGNOSTICS_TOPIC, self._on_diag, rc.diagnostics_qos()
+            DiagnosticArray, DIAGNOSTICS.name, self._on_diag, DIAGNOSTICS.profile()
         )
 
     def _on_diag(self, msg) -> None:
@@ -107,7 +106,7 @@ def test_map_markers_clock_and_diagnostics_follow_the_world():
         assert ok, sim.output()[-3000:]
         assert watcher.last_diag(sim_diag)["level"] == OK  # waiting for an instruction is fine
         assert not watcher.maps and not watcher.markers  # nothing to show before a task
-        pub = talk.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
+        pub = talk.create_publisher(String, READING.name, READING.profile())
         reading = Reading(
             "collect the red boxes and the blue balls", kinds=(("red", "box"), ("blue", "ball"))
         )
@@ -248,15 +247,15 @@ def test_a_bag_of_a_fleet_run_is_a_scene(checkpoint, tmp_path):
     clocks, maps, markers, frames, diags = [], [], [], [], {}
     for topic, _, msg in read_bag(bag):
         counts[topic] += 1
-        if topic == rc.CLOCK_TOPIC:
+        if topic == CLOCK.name:
             clocks.append(_ns(msg.clock))
-        elif topic == rc.qualify(ns, rc.MAP_TOPIC):
+        elif topic == qualify(ns, MAP.name):
             maps.append(msg)
-        elif topic == rc.qualify(ns, rc.MARKERS_TOPIC):
+        elif topic == qualify(ns, MARKERS.name):
             markers.append(msg)
-        elif topic == rc.qualify(ns, rc.RENDER_TOPIC):
+        elif topic == qualify(ns, RENDER.name):
             frames.append(msg)
-        elif topic == rc.DIAGNOSTICS_TOPIC:
+        elif topic == DIAGNOSTICS.name:
             for s in msg.status:
                 diags.setdefault(s.name, []).append(status_to_dict(s))
     assert maps and markers and frames, dict(counts)
@@ -298,7 +297,7 @@ def test_an_answer_crossing_a_reset_is_no_error():
     nodes = [client, talk]
     try:
         assert spin_until(nodes, lambda: client.status is not None, 30), sim.output()
-        pub = talk.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
+        pub = talk.create_publisher(String, READING.name, READING.profile())
         pub.publish(
             String(
                 data=Reading(
@@ -313,7 +312,7 @@ def test_an_answer_crossing_a_reset_is_no_error():
         future = reset.call_async(Trigger.Request())
         assert spin_until(nodes, future.done, 30) and future.result().success
         assert spin_until(nodes, lambda: client.status["episode"] == before.episode + 1, 30)
-        act = talk.create_publisher(String, rc.action_topic(0), rc.action_qos())
+        act = talk.create_publisher(String, ACTION.for_agent(0), ACTION.profile())
         assert spin_until(nodes, lambda: act.get_subscription_count() >= 1, 30)
         errors = client.status["error_count"]
         act.publish(String(data=rc.format_action("left", before)))  # the late answer

@@ -18,7 +18,6 @@ seconds of messages are lost, and ``repair`` rebuilds a readable bag from the re
 from __future__ import annotations
 
 import argparse
-import importlib
 import re
 import time
 from collections import Counter
@@ -27,50 +26,23 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from . import ros_common as rc
+from .runner import init_node_process, node_args, run_node
+from .topics import DEFAULT_NAMESPACE, Qos, message_class, recorded
 
 INFINITE_NS = 2**63 - 1
+DEPTH = 100  # the recorder's queue: deep, so that nothing is dropped
 
 
-def message_class(msgtype: str):
-    """``"std_msgs/msg/String"`` -> the rclpy message class."""
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-
-
-def suite_topic_types(num_agents: int, depth: int = 100) -> dict[str, tuple[str, QoSProfile]]:
-    """Topic -> (type, the QoS to record it with) for a suite of ``num_agents``: each topic's
-    reliability and durability, with a deep queue so nothing is dropped. The suite's topics
-    are relative (resolved in the recorder's namespace); ``/clock`` and ``/diagnostics`` are
-    absolute, so a bag opens in a viewer as a scene with its time and health."""
-
-    def deep(profile: QoSProfile) -> QoSProfile:
-        return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=depth,
-            reliability=profile.reliability,
-            durability=profile.durability,
-        )
-
-    out = {
-        rc.INSTRUCTION_TOPIC: ("std_msgs/msg/String", deep(rc.instruction_qos())),
-        rc.READING_TOPIC: ("std_msgs/msg/String", deep(rc.reading_qos())),
-        rc.REFUSED_TOPIC: ("std_msgs/msg/String", deep(rc.refused_qos())),
-        rc.GATING_TOPIC: ("std_msgs/msg/Float32MultiArray", deep(rc.gating_qos())),
-        rc.STATUS_TOPIC: ("std_msgs/msg/String", deep(rc.status_qos())),
-        rc.RENDER_TOPIC: ("sensor_msgs/msg/Image", deep(rc.render_qos())),
-        rc.MAP_TOPIC: ("nav_msgs/msg/OccupancyGrid", deep(rc.map_qos())),
-        rc.MARKERS_TOPIC: ("visualization_msgs/msg/MarkerArray", deep(rc.markers_qos())),
-        # absolute names: every sim's clock and every node's diagnostics in the domain
-        rc.CLOCK_TOPIC: ("rosgraph_msgs/msg/Clock", deep(rc.clock_qos())),
-        rc.DIAGNOSTICS_TOPIC: ("diagnostic_msgs/msg/DiagnosticArray", deep(rc.diagnostics_qos())),
-    }
-    for i in range(num_agents):
-        out[rc.observation_topic(i)] = ("std_msgs/msg/UInt8MultiArray", deep(rc.observation_qos()))
-        out[rc.action_topic(i)] = ("std_msgs/msg/String", deep(rc.action_qos()))
-    return out
+def suite_topic_types(num_agents: int, depth: int = DEPTH) -> dict[str, tuple[str, QoSProfile]]:
+    """Topic -> (type, the QoS to record it with) for a suite of ``num_agents``: the recorded
+    topics of ``findshape_ros.topics``, each with its reliability and durability and a deep
+    queue. The suite's topics are relative (resolved in the recorder's namespace);
+    ``/clock`` and ``/diagnostics`` are absolute (every sim's clock and every node's
+    diagnostics in the domain), so a bag opens in a viewer as a scene with its time and
+    health."""
+    return {name: (t.type, t.profile(depth)) for name, t in recorded(num_agents)}
 
 
 def to_rosbags_qos(profile: QoSProfile):
@@ -107,19 +79,14 @@ def to_rosbags_qos(profile: QoSProfile):
     )
 
 
-def compatible_qos(offered: Iterable[QoSProfile], depth: int = 100) -> QoSProfile:
+def compatible_qos(offered: Iterable[QoSProfile], depth: int = DEPTH) -> QoSProfile:
     """A subscription QoS every offered profile can serve (what ``ros2 bag record`` picks)."""
     offered = list(offered)
     reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = bool(offered) and all(
         p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered
     )
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-    )
+    return Qos(reliable, latched, depth).profile()
 
 
 class BagRecorder(Node):
@@ -368,11 +335,11 @@ def _record_main(args: argparse.Namespace) -> int:
         node.get_logger().info(f"recording {args.namespace}/* to {args.path} (Ctrl-C to stop)")
         return node
 
-    return rc.run_node(make)  # rclpy reads --ros-args from sys.argv
+    return run_node(make)  # rclpy reads --ros-args from sys.argv
 
 
 def main(argv: list[str] | None = None) -> int:
-    own = rc.node_args() if argv is None else list(argv)
+    own = node_args() if argv is None else list(argv)
     parser = argparse.ArgumentParser(
         prog="python -m findshape_ros.bag",
         description=__doc__,
@@ -381,7 +348,7 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="cmd", required=True)
     rec = sub.add_parser("record", help="record a suite's topics until Ctrl-C / SIGTERM")
     rec.add_argument("path", help="bag folder to create (must not exist)")
-    rec.add_argument("--namespace", default=rc.DEFAULT_NAMESPACE)
+    rec.add_argument("--namespace", default=DEFAULT_NAMESPACE)
     rec.add_argument(
         "--num-agents",
         type=int,
@@ -421,4 +388,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    rc.init_node_process(main)
+    init_node_process(main)

@@ -54,10 +54,11 @@ from findshape_sim.reading import Reading
 from findshape_sim.tasks import instruction_id
 
 from . import ros_common as rc
+from . import topics
 from .diagnostics import OK, WARN, Diagnostics
+from .params import TypedParameters, float_param
+from .runner import init_node_process, run_node
 
-ACTION_NAME = "collect"
-TYPED_STATUS_TOPIC = "status_typed"
 _STRIP_CATEGORIES = frozenset({"Cc", "Cf", "Co", "Cs"})
 _UINT32 = 2**32 - 1
 _INT32 = 2**31 - 1
@@ -214,7 +215,7 @@ class _Goal:
 def _parameters() -> dict:
     """name -> (default, descriptor); all but log_period can be set while the node runs (each
     is read where it is used)."""
-    f = rc.float_param
+    f = float_param
     return {
         "reading_timeout": (60.0, f("seconds a goal waits for the language node's reading or "
                                     "refusal", 0.1, 3600.0)),
@@ -240,10 +241,10 @@ class CollectNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("collect", **kwargs)
-        self.params = rc.TypedParameters(self)
+        self.params = TypedParameters(self)
         for name, (default, descriptor) in _parameters().items():
             self.params.declare(name, default, descriptor)
-        self.rlog = rc.RateLimitedLog(self.get_logger(), self._param("log_period"))
+        self.rlog = rc.RateLimitedLog(self.get_logger(), self.params["log_period"])
 
         self._cv = threading.Condition()
         self._status: dict | None = None
@@ -260,23 +261,21 @@ class CollectNode(Node):
 
         group = ReentrantCallbackGroup()  # goals, cancels, service responses: in parallel
         inputs = MutuallyExclusiveCallbackGroup()  # status, readings: one at a time, in order
-        self.instruction_pub = self.create_publisher(
-            String, rc.INSTRUCTION_TOPIC, rc.instruction_qos()
-        )
-        self.typed_pub = self.create_publisher(FleetStatus, TYPED_STATUS_TOPIC, rc.status_qos())
+        self.instruction_pub = topics.publisher(self, topics.INSTRUCTION)
+        self.typed_pub = topics.publisher(self, topics.STATUS_TYPED)
         # raw: a malformed message must not raise inside the executor
-        for topic, callback, qos in (
-            (rc.STATUS_TOPIC, self._on_status_raw, rc.status_sub_qos()),
-            (rc.READING_TOPIC, self._on_reading_raw, rc.reading_qos()),
-            (rc.REFUSED_TOPIC, self._on_reading_raw, rc.refused_qos()),
+        for topic, callback, depth in (
+            (topics.STATUS, self._on_status_raw, topics.STATUS_QUEUE),
+            (topics.READING, self._on_reading_raw, None),
+            (topics.REFUSED, self._on_reading_raw, None),
         ):
-            self.create_subscription(String, topic, callback, qos, raw=True, callback_group=inputs)
-        self.reset_client = self.create_client(Trigger, "reset", callback_group=group)
-        self.stop_client = self.create_client(Trigger, "stop", callback_group=group)
+            topics.subscription(self, topic, callback, depth=depth, raw=True, callback_group=inputs)
+        self.reset_client = self.create_client(Trigger, topics.RESET_SERVICE, callback_group=group)
+        self.stop_client = self.create_client(Trigger, topics.STOP_SERVICE, callback_group=group)
         self.server = ActionServer(
             self,
             Collect,
-            ACTION_NAME,
+            topics.COLLECT_ACTION,
             self._execute,
             callback_group=group,
             goal_callback=lambda goal: GoalResponse.ACCEPT,
@@ -286,12 +285,9 @@ class CollectNode(Node):
         self.create_timer(0.2, lambda: None)  # wakes the wait set: a signal is seen at once
         self.diagnostics = Diagnostics(self, self._health)
         self.get_logger().info(
-            f"collect ready: action {self.resolve_topic_name(ACTION_NAME)}, typed status on "
-            f"{self.resolve_topic_name(TYPED_STATUS_TOPIC)}"
+            f"collect ready: action {self.resolve_topic_name(topics.COLLECT_ACTION)}, typed "
+            f"status on {self.resolve_topic_name(topics.STATUS_TYPED.name)}"
         )
-
-    def _param(self, name: str):
-        return self.get_parameter(name).value
 
     def _health(self) -> tuple[int, str, dict]:
         """/diagnostics: OK serving (or under way with a goal), WARN while the sim's status
@@ -303,7 +299,7 @@ class CollectNode(Node):
         values = {"goal": goal.text if goal else "", "goals done": self.goals_done,
                   "status age s": round(age, 1) if seen else None,
                   "bad inputs": self.bad_inputs}  # fmt: skip
-        if age > self._param("status_timeout"):
+        if age > self.params["status_timeout"]:
             what = "no status from the sim" if not seen else f"no status for {age:.0f} s"
             return WARN, f"{what}; goals cannot be carried out", values
         return OK, "carrying out a goal" if goal else "ready for goals", values
@@ -432,7 +428,7 @@ class CollectNode(Node):
 
     def _call(self, client, what: str) -> Trigger.Response | None:
         """Call a sim Trigger service; None if it is not there or does not answer."""
-        timeout = self._param("service_timeout")
+        timeout = self.params["service_timeout"]
         end = time.monotonic() + timeout
         while not client.wait_for_service(timeout_sec=0.1):  # short waits: Ctrl-C is seen
             if self._closing or time.monotonic() >= end:
@@ -450,7 +446,7 @@ class CollectNode(Node):
         """Cancel: stop the episode playing the goal (the sim's ``stop``). An instruction
         already published is waited for (a few seconds) so that it does not start after."""
         if goal.published and goal.episode is None and not goal.refusal:
-            end = time.monotonic() + min(5.0, self._param("start_timeout"))
+            end = time.monotonic() + min(5.0, self.params["start_timeout"])
             with self._cv:
                 while time.monotonic() < end and not self._closing:
                     if self._refusal_of(goal) or self._episode_start(goal):
@@ -512,7 +508,7 @@ class CollectNode(Node):
     # ---------------------------------------------------------------- the goal
     def _carry_out(self, goal: _Goal):
         self.get_logger().info(f"goal {rc.clip_text(goal.text, 60)}")
-        silent = self._param("status_timeout")
+        silent = self.params["status_timeout"]
         status = self._wait(
             goal,
             lambda: self._status,
@@ -520,7 +516,7 @@ class CollectNode(Node):
             _End(
                 TIMED_OUT,
                 f"no status from the sim "
-                f"({self.resolve_topic_name(rc.STATUS_TOPIC)}) within "
+                f"({self.resolve_topic_name(topics.STATUS.name)}) within "
                 f"{silent:g} s; is it running?",
             ),
         )
@@ -544,7 +540,7 @@ class CollectNode(Node):
             raise _End(
                 TIMED_OUT,
                 "the sim's reset service did not answer within "
-                f"{self._param('service_timeout'):g} s",
+                f"{self.params['service_timeout']:g} s",
             )
         if not response.success:
             raise _End(TIMED_OUT, f"the sim's reset refused: {response.message}")
@@ -555,7 +551,7 @@ class CollectNode(Node):
 
     def _ask(self, goal: _Goal) -> None:
         """Publish the instruction; wait for the language node's reading or refusal."""
-        wait = self._param("reading_timeout")
+        wait = self.params["reading_timeout"]
         end = time.monotonic() + wait
         while True:
             with self._cv:
@@ -570,7 +566,7 @@ class CollectNode(Node):
             answer = self._wait(
                 goal,
                 lambda: self._refusal_of(goal) or self._reading_of(goal),
-                min(self._param("republish_period"), end - time.monotonic()),
+                min(self.params["republish_period"], end - time.monotonic()),
                 None,
             )
             if answer:
@@ -589,7 +585,7 @@ class CollectNode(Node):
     def _follow(self, goal: _Goal):
         """Follow the episode that plays the goal to its end; feedback on the way."""
         reading = goal.reading
-        start_wait = self._param("start_timeout")
+        start_wait = self.params["start_timeout"]
         cannot = f"cannot play {rc.clip_text(reading.instruction)}" if reading else None
 
         def started():
@@ -639,7 +635,7 @@ class CollectNode(Node):
                 return self._result(
                     goal, TIMED_OUT, f"episode {goal.episode} timed out after {steps} steps"
                 )
-            if age > self._param("status_timeout"):
+            if age > self.params["status_timeout"]:
                 raise _End(TIMED_OUT, f"no status from the sim for {age:.0f} s")
             if s.get("run_id") != goal.run_id:  # the sim restarted: follow its new episode
                 with self._cv:
@@ -667,7 +663,7 @@ class CollectNode(Node):
             key = (s.get("collected"), s.get("pickups"), s.get("targets_left"))
             now = time.monotonic()
             fresh = key != last_key or s.get("step") != last_step  # not a heartbeat repeat
-            due = key != last_key or now - last_sent >= 1.0 / self._param("feedback_hz")
+            due = key != last_key or now - last_sent >= 1.0 / self.params["feedback_hz"]
             if fresh and due:
                 goal.handle.publish_feedback(
                     Collect.Feedback(
@@ -717,11 +713,11 @@ class _Executor(MultiThreadedExecutor):
 
 
 def main(args=None) -> int:
-    return rc.run_node(CollectNode, args, executor=_Executor)
+    return run_node(CollectNode, args, executor=_Executor)
 
 
 def run() -> None:
-    """``python -m findshape_ros.collect_node``: ``main`` under ``rc.init_node_process``, then
+    """``python -m findshape_ros.collect_node``: ``main`` under ``init_node_process``, then
     the exit hooks (coverage's among them) and an immediate exit. The node is destroyed and
     rclpy shut down by then; what is skipped is Python's finalization, which for the modules
     ``findshape_sim`` imports (numba, llvmlite) costs about 0.4 s of CPU: 0.6-0.9 s from a
@@ -732,7 +728,7 @@ def run() -> None:
     import sys
 
     try:
-        rc.init_node_process(main)
+        init_node_process(main)
         code = 0
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)

@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from .ros_common import DIAGNOSTICS_TOPIC, diagnostics_qos
+from .topics import DIAGNOSTICS, publisher
 
 HARDWARE_ID = "findshape_fleet"
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -85,14 +85,12 @@ class Diagnostics:
         period: float = 1.0,
         stamp: Callable[[], Any] | None = None,
     ) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-
         self.node = node
         self.report = report
         self.name = node.get_fully_qualified_name()
         self.stamp = stamp or (lambda: node.get_clock().now().to_msg())
         self.published = 0
-        self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, diagnostics_qos())
+        self.pub = publisher(node, DIAGNOSTICS)
         self.timer = node.create_timer(period, self.publish)
 
     def publish(self) -> None:

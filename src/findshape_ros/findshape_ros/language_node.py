@@ -33,10 +33,13 @@ import time
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import Float32MultiArray, String
+from std_msgs.msg import String
 
 from . import ros_common as rc
 from .diagnostics import ERROR, OK, WARN, Diagnostics
+from .params import TypedParameters, float_param, int_param, str_param
+from .runner import init_node_process, run_node
+from .topics import GATING, INSTRUCTION, READING, REFUSED, STATUS, publisher, subscription
 
 TABLE_LABELS = ("shape", "color")
 # Statuses kept while the reader loads (the sim sends at most 10/s while it steps, 1/s while
@@ -49,36 +52,37 @@ class LanguageNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("language", **kwargs)
-        p = self.declare_parameter
-        p("reader", "", rc.str_param("reader folder ('' = the shipped reader)"))
+        self.params = TypedParameters(self)
+        p = self.params.declare
+        p("reader", "", str_param("reader folder ('' = the shipped reader)"))
         p(
             "encoder",
             "",
-            rc.str_param(
+            str_param(
                 "text encoder override ('' = the reader's own; a Hugging Face name or a local path)"
             ),
         )
         p(
             "cache_size",
             1024,
-            rc.int_param("distinct instructions whose readings are kept", 1, 1_000_000),
+            int_param("distinct instructions whose readings are kept", 1, 1_000_000),
         )
         p(
             "max_chars",
             rc.MAX_INSTRUCTION_CHARS,
-            rc.int_param("longer instructions are refused before reading", 1, 100_000),
+            int_param("longer instructions are refused before reading", 1, 100_000),
         )
-        p("threads", 1, rc.int_param("torch threads (1 suits a shared machine)", 1, 256))
+        p("threads", 1, int_param("torch threads (1 suits a shared machine)", 1, 256))
         p(
             "log_period",
             2.0,
-            rc.float_param(
+            float_param(
                 "seconds between repeated log lines about bad input", 0.0, 3600.0, read_only=True
             ),
         )
-        g = self._param
-        self.max_chars = int(g("max_chars"))
-        self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
+        g = self.params
+        self.max_chars = int(g["max_chars"])
+        self.rlog = rc.RateLimitedLog(self.get_logger(), g["log_period"])
 
         self.current = None  # the last accepted Reading
         self._lock = threading.Lock()
@@ -90,17 +94,16 @@ class LanguageNode(Node):
         # reader loads (10-40 s on a loaded machine), with a deep queue: DDS keeps the
         # statuses that arrive meanwhile, so a sim that dies and restarts during the load
         # (and so forgets its task) gets its predecessor's instruction back from here.
-        self.create_subscription(String, rc.STATUS_TOPIC, self._on_status_raw,
-                                 rc.status_sub_qos(CATCH_UP_DEPTH), raw=True)  # fmt: skip
+        subscription(self, STATUS, self._on_status_raw, depth=CATCH_UP_DEPTH, raw=True)
 
         from findshape_language.reader import load_reader
 
         try:
-            self.reader = load_reader(g("reader") or None, g("encoder") or None,
-                                      threads=g("threads"))  # fmt: skip
+            self.reader = load_reader(g["reader"] or None, g["encoder"] or None,
+                                      threads=g["threads"])  # fmt: skip
         except (OSError, RuntimeError) as e:
             raise ValueError(str(e)) from None
-        self.reader.cache_size = int(g("cache_size"))
+        self.reader.cache_size = int(g["cache_size"])
         self.reader.read("collect the red boxes")  # warm up torch and the encoder
 
         # counters (tests and tools read them)
@@ -110,13 +113,11 @@ class LanguageNode(Node):
         self.served_at: float | None = None  # monotonic time of the last reading served
         self.refused_at: float | None = None  # ... and of the last refusal
 
-        self.reading_pub = self.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
-        self.refused_pub = self.create_publisher(String, rc.REFUSED_TOPIC, rc.refused_qos())
-        self.gating_pub = self.create_publisher(Float32MultiArray, rc.GATING_TOPIC,
-                                                rc.gating_qos())  # fmt: skip
+        self.reading_pub = publisher(self, READING)
+        self.refused_pub = publisher(self, REFUSED)
+        self.gating_pub = publisher(self, GATING)
         # raw: a message that does not decode must not raise inside the executor
-        self.create_subscription(String, rc.INSTRUCTION_TOPIC, self._on_instruction_raw,
-                                 rc.instruction_qos(), raw=True)  # fmt: skip
+        subscription(self, INSTRUCTION, self._on_instruction_raw, raw=True)
         # a timer wakes the executor's wait set, so a signal is noticed at once
         self.create_timer(0.2, lambda: None)
         self._stop = threading.Event()
@@ -125,11 +126,8 @@ class LanguageNode(Node):
         self.diagnostics = Diagnostics(self, self._health)
         self.get_logger().info(
             f"language ready: reader {self.reader.config_dict()['encoder']['name_or_path']}, "
-            f"readings on {self.resolve_topic_name(rc.READING_TOPIC)}"
+            f"readings on {self.resolve_topic_name(READING.name)}"
         )
-
-    def _param(self, name: str):
-        return self.get_parameter(name).value
 
     # ---------------------------------------------------------------- input
     def _on_instruction_raw(self, raw: bytes) -> None:
@@ -268,8 +266,8 @@ class LanguageNode(Node):
 
 
 def main(args=None) -> int:
-    return rc.run_node(LanguageNode, args)
+    return run_node(LanguageNode, args)
 
 
 if __name__ == "__main__":
-    rc.init_node_process(main)
+    init_node_process(main)

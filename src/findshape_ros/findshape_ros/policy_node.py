@@ -37,16 +37,12 @@ Every second it publishes its health on ``/diagnostics`` (``findshape_ros.diagno
 actions/s, the gate in use and its age, bad inputs; WARN while observations wait for a gate
 or bad input arrived in the last second.
 
-The acting path is ``LeanPolicy``: the same tensors and operations as ``FleetPolicy``'s
-forward pass without its value head and Categorical, under ``torch.inference_mode``, with
-oneDNN off for the tiny convolutions and one torch thread by default (``threads``): on a
-shared 2-core machine torch's default two-thread pool made ``FleetRuntime.act`` cost ~45 ms
-a call; this path takes ~0.5 ms for 3 agents.
+The acting path is ``findshape_policy.lean_policy.LeanPolicy``: the model's forward pass
+without its value head, with oneDNN off and one torch thread by default (``threads``).
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import re
 import struct
@@ -59,22 +55,16 @@ import torch
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
-from torch.nn.functional import conv2d, linear, relu
 
-from findshape_policy.model import _ONEHOT_OFFSETS, ONEHOT_PLANES, FleetPolicy, wanted_plane
+from findshape_policy.lean_policy import LeanPolicy, plain_kernels, set_torch_threads
 from findshape_policy.runtime import FleetRuntime
-from findshape_sim.constants import NUM_ACTIONS, STILL
 from findshape_sim.reading import kinds_table
 
 from . import ros_common as rc
 from .diagnostics import OK, WARN, Diagnostics, Rate
-from .ros_common import (
-    bool_param,
-    float_param,
-    int_param,
-    set_torch_threads,
-    str_param,
-)
+from .params import TypedParameters, bool_param, float_param, int_param, str_param
+from .runner import EXECUTORS, executor_named, init_node_process, run_node
+from .topics import ACTION, GATING, OBSERVATION, READING, STATUS, publisher, subscription
 
 # Channels the one-hot encoder reads and how many codes each has (type, color, dir, self).
 _CELL_LIMITS = np.array([6, 5, 5, 2], dtype=np.uint8)
@@ -167,117 +157,10 @@ def load_bundle(checkpoint: str):
 TABLE_LABELS = ("shape", "color")
 
 
-def table_from_kinds(kinds) -> np.ndarray:
-    """[[colour, shape], ...] (a status's kinds) -> the (shapes, colours) table gate."""
-    return kinds_table(kinds)
-
-
 _STATUS_FIELD = {
     k: re.compile(rb'"' + k.encode() + rb'"\s*:\s*"([0-9a-fA-F]*)"')
     for k in ("instruction_id", "run_id")
 }
-
-
-@contextlib.contextmanager
-def plain_kernels():
-    """oneDNN off for the duration: its conv2d costs twice the plain kernel on 7x7 windows
-    (measured 312 vs 120 us for 3 agents). Not ``mkldnn.flags()``, which warns about TF32."""
-    mkldnn = torch.backends.mkldnn
-    previous = mkldnn.enabled
-    mkldnn.enabled = False
-    try:
-        yield
-    finally:
-        mkldnn.enabled = previous
-
-
-class LeanPolicy:
-    """``FleetPolicy.forward`` for acting: logits only, a few agents at a time.
-
-    ``set_condition`` once per gate (for ``concat`` the text projection is computed there);
-    ``step(obs, memory)`` with obs (n, V, V, C) uint8 and memory (n, 2H) returns
-    (logits (n, 5) with "still" masked, new memory). Call under ``torch.inference_mode``.
-    """
-
-    def __init__(self, policy: FleetPolicy) -> None:
-        self.cfg = cfg = policy.cfg
-        self.variant = cfg.variant
-        self.width = cfg.lstm_width
-        cell = policy.memory.cell
-        self.lstm = (cell.weight_ih, cell.weight_hh, cell.bias_ih, cell.bias_hh)
-        if self.variant == "paper":
-            self.scale = policy.scale.detach()
-            self.fc = (policy.fc[0].weight, policy.fc[0].bias)
-            self.actor = (policy.actor.weight, policy.actor.bias)
-        else:
-            conv = policy.encoder.conv
-            self.conv = ((conv[0].weight, conv[0].bias), (conv[2].weight, conv[2].bias))
-            self.gate_cells = policy.encoder.stage == "cells"
-            self.table = policy.encoder.table
-            if self.gate_cells:  # a 1x1 convolution is a linear map of each cell's planes
-                cells = policy.encoder.cells[0]
-                self.cells = (cells.weight.flatten(1), cells.bias)
-            self.fc = (policy.fc[0].weight, policy.fc[0].bias)
-            self.actor = (
-                policy.actor[0].weight,
-                policy.actor[0].bias,
-                policy.actor[2].weight,
-                policy.actor[2].bias,
-            )
-            self.text_proj = getattr(policy, "text_proj", None)
-            self.offsets = torch.tensor(_ONEHOT_OFFSETS, dtype=torch.long)
-        self.gate: torch.Tensor | None = None
-        self.extra: torch.Tensor | None = None
-
-    def set_condition(self, condition: np.ndarray | None) -> None:
-        with torch.inference_mode():
-            c = (
-                None
-                if condition is None
-                else torch.from_numpy(np.array(condition, dtype=np.float32))
-            )
-            if self.variant == "gated_attention":
-                self.gate = c[None] if self.table else c.view(1, -1, 1, 1)
-            elif self.variant == "paper":
-                self.gate = self.scale * c
-            elif self.variant == "concat":
-                self.extra = self.text_proj(c[None])
-
-    def step(self, obs: torch.Tensor, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        h0, c0 = memory[:, : self.width], memory[:, self.width :]
-        if self.variant == "paper":
-            v = self.cfg.view_size
-            x = obs.permute(1, 2, 0, 3).reshape(v, v, -1).float() * self.gate
-            x = relu(linear(x.reshape(1, -1), *self.fc))
-            h, c = torch.lstm_cell(x, (h0, c0), *self.lstm)
-            logits = linear(h, *self.actor).view(-1, NUM_ACTIONS)
-        else:
-            n, v = obs.shape[0], obs.shape[1]
-            idx = obs[..., :4].long() + self.offsets
-            planes = torch.zeros(n, v, v, ONEHOT_PLANES)
-            planes.scatter_(3, idx, 1.0)
-            (w1, b1), (w2, b2) = self.conv
-            if self.table:  # the table gate is an extra input plane, not a multiplier
-                wanted = wanted_plane(planes.permute(0, 3, 1, 2), self.gate.expand(n, -1, -1))
-                planes = torch.cat([planes, wanted[..., None]], 3)
-            if self.gate_cells:
-                x = relu(linear(planes, *self.cells)).permute(0, 3, 1, 2)
-                if self.variant == "gated_attention" and not self.table:
-                    x = x * self.gate
-                x = relu(conv2d(relu(conv2d(x, w1, b1)), w2, b2))
-            else:
-                x = relu(conv2d(relu(conv2d(planes.permute(0, 3, 1, 2), w1, b1)), w2, b2))
-                if self.variant == "gated_attention":
-                    x = x * self.gate
-            x = x.flatten(1)
-            if self.variant == "concat":
-                x = torch.cat([x, self.extra.expand(n, -1)], 1)
-            x = relu(linear(x, *self.fc))
-            h, c = torch.lstm_cell(x, (h0, c0), *self.lstm)
-            a1w, a1b, a2w, a2b = self.actor
-            logits = linear(torch.tanh(linear(h, a1w, a1b)), a2w, a2b)
-        logits[:, STILL] = float("-inf")
-        return logits, torch.cat([h, c], 1)
 
 
 class PolicyNode(Node):
@@ -287,7 +170,7 @@ class PolicyNode(Node):
         super().__init__("policy", **kwargs)
         # Every value is held to its descriptor (type, range, choices); the writable ones
         # (stale_reset, log_period) take effect when set: see _on_param.
-        self.params = rc.TypedParameters(self)
+        self.params = TypedParameters(self)
         p = self.params.declare
         p(
             "checkpoint",
@@ -332,7 +215,7 @@ class PolicyNode(Node):
             str_param(
                 "events (rclpy's EventsExecutor, less overhead per "
                 "message) or single (SingleThreadedExecutor)",
-                choices=("events", "single"),
+                choices=EXECUTORS,
             ),
         )
         p(
@@ -342,14 +225,14 @@ class PolicyNode(Node):
                 "seconds between repeated log lines about bad input", 0.0, 3600.0, read_only=False
             ),
         )
-        g = self._param
-        set_torch_threads(g("threads"))
-        self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
-        self.bundle = load_bundle(g("checkpoint"))
+        g = self.params
+        set_torch_threads(g["threads"])
+        self.rlog = rc.RateLimitedLog(self.get_logger(), g["log_period"])
+        self.bundle = load_bundle(g["checkpoint"])
         cfg = self.bundle.config
-        self.num_agents = int(g("num_agents")) or cfg.num_agents
+        self.num_agents = int(g["num_agents"]) or cfg.num_agents
         self.runtime = FleetRuntime(
-            self.bundle, self.num_agents, greedy=g("greedy"), seed=g("seed")
+            self.bundle, self.num_agents, greedy=g["greedy"], seed=g["seed"]
         )
         self.lean = LeanPolicy(self.bundle.model.policy)
         self.paper = cfg.variant == "paper"
@@ -357,8 +240,8 @@ class PolicyNode(Node):
         self.gate_shape = tuple(self.bundle.condition_shape)
         self.gate_labels = condition_labels(cfg.variant, self.gate_shape)
         self.obs_shape = (cfg.view_size, cfg.view_size, cfg.num_channels)
-        self.follow_status = bool(g("follow_status"))
-        self.stale_reset = float(g("stale_reset"))
+        self.follow_status = bool(g["follow_status"])
+        self.stale_reset = float(g["stale_reset"])
 
         a = self.num_agents
         self.pending: list[tuple[np.ndarray, rc.Stamp | None] | None] = [None] * a
@@ -381,36 +264,18 @@ class PolicyNode(Node):
         self.bad_inputs = 0
         self.last_error: str | None = None
 
-        self.action_pubs = [
-            self.create_publisher(String, rc.action_topic(i), rc.action_qos()) for i in range(a)
-        ]
+        self.action_pubs = [publisher(self, ACTION, i) for i in range(a)]
         # raw subscriptions: bytes that do not decode must not raise inside the executor
-        self.create_subscription(
-            Float32MultiArray,
-            rc.GATING_TOPIC,
-            self._guard(self._on_gate),
-            rc.gating_qos(),
-            raw=True,
-        )
+        subscription(self, GATING, self._guard(self._on_gate), raw=True)
         self.reads_text = self.needs_gate and self.gate_labels != TABLE_LABELS
         if self.reads_text:  # a gate that reads text: from each reading's plain sentence
-            self.create_subscription(
-                String, rc.READING_TOPIC, self._guard(self._on_reading), rc.reading_qos(), raw=True
-            )
+            subscription(self, READING, self._guard(self._on_reading), raw=True)
         if self.follow_status:
-            self.create_subscription(
-                String, rc.STATUS_TOPIC, self._guard(self._on_status), rc.status_qos(), raw=True
-            )
+            subscription(self, STATUS, self._guard(self._on_status), raw=True)
         for i in range(a):
-            self.create_subscription(
-                UInt8MultiArray,
-                rc.observation_topic(i),
-                self._guard(self._obs_cb(i)),
-                rc.observation_qos(),
-                raw=True,
-            )
+            subscription(self, OBSERVATION, self._guard(self._obs_cb(i)), i, raw=True)
         # a partial batch is flushed by this timer (EventsExecutor has no guard conditions)
-        self.batch_wait = float(g("batch_wait"))
+        self.batch_wait = float(g["batch_wait"])
         self.flush_timer = self.create_timer(max(self.batch_wait, 1e-4), self._guard(self._flush))
         self.flush_timer.cancel()
         self._actions_rate, self._bad_rate = Rate(), Rate()
@@ -419,7 +284,7 @@ class PolicyNode(Node):
             f"policy ready: checkpoint {self.bundle.checkpoint.path} ({cfg.variant}), "
             f"{a} agents, {'greedy' if self.runtime.greedy else 'sampling'}, "
             f"{torch.get_num_threads()} torch thread(s); waiting for "
-            f"{self.resolve_topic_name(rc.GATING_TOPIC) if self.needs_gate else 'observations'}"
+            f"{self.resolve_topic_name(GATING.name) if self.needs_gate else 'observations'}"
         )
         self.params.on_change = self._on_param
 
@@ -434,8 +299,6 @@ class PolicyNode(Node):
         self.get_logger().info(f"{name} is now {value:g}")
 
     # ---------------------------------------------------------------- helpers
-    def _param(self, name: str):
-        return self.get_parameter(name).value
 
     def _guard(self, fn: Callable) -> Callable:
         return rc.guarded(fn, self._bad)
@@ -518,7 +381,7 @@ class PolicyNode(Node):
         sim's task, never on another."""
         try:
             status = rc.msg_to_status(deserialize_message(raw, String))
-            table = table_from_kinds(status.get("kinds") or [])
+            table = kinds_table(status.get("kinds") or [])
         except Exception as e:
             self._bad("status", f"status kinds ignored ({type(e).__name__}: {e})")
             return
@@ -563,7 +426,7 @@ class PolicyNode(Node):
                 WARN,
                 (
                     f"observations arrive but no gate: nothing to act on (waiting on "
-                    f"{self.resolve_topic_name(rc.GATING_TOPIC)})"
+                    f"{self.resolve_topic_name(GATING.name)})"
                 ),
                 values,
             )
@@ -620,7 +483,7 @@ class PolicyNode(Node):
             self.rlog.info(
                 "nogate",
                 f"observations arriving but no gate yet on "
-                f"{self.resolve_topic_name(rc.GATING_TOPIC)}; they wait for one",
+                f"{self.resolve_topic_name(GATING.name)}; they wait for one",
             )
             return
         if self.paper:
@@ -717,45 +580,11 @@ class PolicyNode(Node):
             self.actions_sent += 1
 
 
-def spin(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
-    """``ros_common.run_node`` with the executor the node's ``executor`` parameter names,
-    driven by ``spin_once`` (on Jazzy the EventsExecutor's ``spin`` does not return when a
-    signal shuts the context down). Exit 0 on Ctrl-C/SIGTERM, 2 (one line) on a bad
-    parameter or checkpoint."""
-    import sys
-
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    rc.install_stop_signals()  # a signal ends the spin loop, never raises inside a callback
-    rclpy.init(
-        args=list(sys.argv if args is None else args),
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
-    node = None
-    code = 0
-    try:
-        node = make_node()
-        kind = node.get_parameter("executor").value  # events or single (its choices)
-        exe = rc.make_executor() if kind == "events" else SingleThreadedExecutor()
-        exe.add_node(node)
-        rc.spin_until_stopped(exe)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as e:  # CheckpointError, ConfigError, a bad parameter: one line
-        print(f"error: {e}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
-
-
 def main(args=None) -> int:
-    return spin(PolicyNode, args)
+    # the executor its `executor` parameter names (run_node drives it with spin_once: on
+    # Jazzy the EventsExecutor's spin does not return when a signal shuts the context down)
+    return run_node(PolicyNode, args, executor=lambda node: executor_named(node.params["executor"]))
 
 
 if __name__ == "__main__":
-    rc.init_node_process(main)
+    init_node_process(main)

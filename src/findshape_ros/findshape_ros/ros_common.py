@@ -1,26 +1,5 @@
-"""What every FindShape Fleet node agrees on: topic names, QoS, message layouts, helpers.
-
-Topics are relative names, so one suite lives under whatever namespace the node is started
-in (the entry script uses ``/fleet``)::
-
-    topic                  type                        from -> to              QoS (function)
-    instruction            std_msgs/String             user -> language        instruction_qos
-    reading                std_msgs/String (JSON)      language -> sim, policy reading_qos
-    refused                std_msgs/String (JSON)      language -> sim, user   refused_qos
-    gating                 std_msgs/Float32MultiArray  language -> policy      gating_qos
-    agent_<i>/observation  std_msgs/UInt8MultiArray    sim -> policy           observation_qos
-    agent_<i>/action       std_msgs/String             policy -> sim           action_qos
-    status                 std_msgs/String (JSON)      sim -> user             status_qos
-    render                 sensor_msgs/Image (rgb8)    sim -> viewers          render_qos
-    map                    nav_msgs/OccupancyGrid      sim -> viewers          map_qos
-    markers                visualization_msgs/MarkerArray  sim -> viewers      markers_qos
-    /clock                 rosgraph_msgs/Clock         sim -> use_sim_time     clock_qos
-    /diagnostics           diagnostic_msgs/DiagnosticArray  every node -> monitors
-                                                                           diagnostics_qos
-
-``/clock`` and ``/diagnostics`` are absolute names (what ``use_sim_time`` and the
-diagnostic tools read), the same for every namespace. ``map``, ``markers`` and ``render``
-are in frame ``map`` (``findshape_ros.viz``).
+"""What every FindShape Fleet node agrees on besides the topics (``findshape_ros.topics``):
+message layouts, the status, actions, logging.
 
 Observation: a ``UInt8MultiArray`` whose layout has four dims, outermost first::
 
@@ -44,6 +23,8 @@ optionally the same kind of size-1 leading dim, labelled ``stamp/<instruction id
 the instruction it was computed from (``instruction_id(text)``).
 
 Status: a ``String`` holding one JSON object; see ``STATUS_FIELDS`` and ``make_status``.
+
+``map``, ``markers`` and ``render`` are in frame ``map`` (``findshape_ros.viz``).
 """
 
 from __future__ import annotations
@@ -51,8 +32,6 @@ from __future__ import annotations
 import array
 import json
 import re
-import signal
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -60,140 +39,11 @@ from typing import Any
 
 import numpy as np
 
+from findshape_language.text import MAX_CHARS as MAX_INSTRUCTION_CHARS
 from findshape_sim.constants import ACTION_CODES, ACTION_NAMES, CHANNEL_NAMES, NUM_ACTIONS
 from findshape_sim.tasks import instruction_id
 
-# ----------------------------------------------------------------------------- topics
-INSTRUCTION_TOPIC = "instruction"
-READING_TOPIC = "reading"
-REFUSED_TOPIC = "refused"
-GATING_TOPIC = "gating"
-STATUS_TOPIC = "status"
-RENDER_TOPIC = "render"
-MAP_TOPIC = "map"
-MARKERS_TOPIC = "markers"
-CLOCK_TOPIC = "/clock"  # absolute: use_sim_time listens there, whatever the namespace
-DIAGNOSTICS_TOPIC = "/diagnostics"  # absolute: what the diagnostic tools read
-FRAME_ID = "map"  # the one frame of map, markers and render (findshape_ros.viz)
-DEFAULT_NAMESPACE = "/fleet"
-
-# The longest instruction the nodes look at (the grammar's own limit); longer ones are refused
-# with a status error before any parsing.
-MAX_INSTRUCTION_CHARS = 500
-
-
-def observation_topic(agent: int) -> str:
-    return f"agent_{int(agent)}/observation"
-
-
-def action_topic(agent: int) -> str:
-    return f"agent_{int(agent)}/action"
-
-
-def suite_topics(num_agents: int) -> list[str]:
-    """Every relative topic of a suite with ``num_agents`` agents."""
-    topics = [INSTRUCTION_TOPIC, GATING_TOPIC, STATUS_TOPIC, RENDER_TOPIC, MAP_TOPIC, MARKERS_TOPIC]
-    for i in range(num_agents):
-        topics += [observation_topic(i), action_topic(i)]
-    return topics
-
-
-def qualify(namespace: str, topic: str) -> str:
-    """``qualify("/fleet", "status") -> "/fleet/status"``; an empty namespace gives ``/status``."""
-    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
-    return f"{ns}/{topic}"
-
-
-# ----------------------------------------------------------------------------- QoS
-def _qos(reliable: bool, transient_local: bool, depth: int):
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=(
-            DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE
-        ),
-    )
-
-
-def instruction_qos():
-    """Reliable, volatile, depth 10: what ``ros2 topic pub`` offers by default."""
-    return _qos(True, False, 10)
-
-
-def reading_qos():
-    """Reliable, transient_local, depth 1: the current task's reading (never a refusal), so a
-    node (re)started later catches up without anyone repeating the instruction."""
-    return _qos(True, True, 1)
-
-
-def refused_qos():
-    """Reliable, volatile, depth 10: every refused instruction, as it happens."""
-    return _qos(True, False, 10)
-
-
-def gating_qos():
-    """Reliable, transient_local, depth 1: a policy started late still gets the current gate."""
-    return _qos(True, True, 1)
-
-
-def observation_qos():
-    """Reliable, volatile, depth 100. Volatile so a policy (re)started mid-episode is not fed
-    stale steps; in lockstep the sim re-publishes the current observation to agents that
-    have not answered (``republish_period``), so a late joiner gets it within a second.
-    Depth 100 so a slow reader (a recorder on a loaded machine) loses nothing while the sim
-    steps on: with depth 10 a recorder starved of CPU lost observations (the writer's history
-    overwrote samples it had not acknowledged yet)."""
-    return _qos(True, False, 100)
-
-
-def action_qos():
-    """Reliable, volatile, depth 100 (as observations: a slow recorder must lose nothing)."""
-    return _qos(True, False, 100)
-
-
-def status_qos():
-    """Reliable, transient_local, depth 1 for the publisher (late subscribers see the last
-    status). Subscribe with ``status_sub_qos()`` to keep a few in the queue."""
-    return _qos(True, True, 1)
-
-
-def status_sub_qos(depth: int = 20):
-    """Reliable, transient_local, keep last ``depth`` (20): a few statuses queue up."""
-    return _qos(True, True, depth)
-
-
-def render_qos():
-    """The sensor-data profile: best effort, volatile, depth 5."""
-    from rclpy.qos import qos_profile_sensor_data
-
-    return qos_profile_sensor_data
-
-
-def map_qos():
-    """Reliable, transient_local, depth 1 (what map servers offer): a viewer that starts
-    later gets the current episode's walls at once."""
-    return _qos(True, True, 1)
-
-
-def markers_qos():
-    """Reliable, transient_local, depth 1: each MarkerArray is the whole scene (it starts
-    with a DELETEALL), so a late viewer gets the current one at once."""
-    return _qos(True, True, 1)
-
-
-def clock_qos():
-    """Reliable, volatile, depth 10: matches rclpy's and rclcpp's /clock subscriptions (best
-    effort, depth 1) and reliable ones such as a recorder's."""
-    return _qos(True, False, 10)
-
-
-def diagnostics_qos():
-    """Reliable, volatile, depth 10: what diagnostic_updater offers."""
-    return _qos(True, False, 10)
-
+from .topics import FRAME_ID
 
 # ----------------------------------------------------------------------------- multiarrays
 STAMP_PREFIX = "stamp/"
@@ -432,20 +282,6 @@ def parse_action(text: str) -> tuple[int, Stamp | None]:
         raise ActionMessageError(str(e)) from None
 
 
-# ----------------------------------------------------------------------------- torch
-def set_torch_threads(threads: int) -> None:
-    """One intra-op thread by default: on a shared machine torch's pool of spinning threads
-    makes a sub-millisecond forward pass cost tens of milliseconds."""
-    import contextlib
-
-    import torch
-
-    torch.set_num_threads(int(threads))
-    # RuntimeError: already set, or parallel work already ran in this process
-    with contextlib.suppress(RuntimeError):
-        torch.set_num_interop_threads(int(threads))
-
-
 # ----------------------------------------------------------------------------- status
 WAITING = "waiting"  # no instruction yet
 RUNNING = "running"  # an episode is under way
@@ -666,402 +502,40 @@ def clip_text(text: str, limit: int = 80) -> str:
     return repr(text[:limit]) + f"... ({len(text)} characters)"
 
 
-# ----------------------------------------------------------------------------- parameters
-class ParameterError(ValueError):
-    """A parameter refused at start-up; the message names it and what it accepts."""
-
-
-_CHOICES_PREFIX = "one of: "
-
-
-def int_param(desc: str, lo: int, hi: int, read_only: bool = True):
-    """An integer in ``lo..hi``."""
-    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
-
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER,
-        description=desc,
-        read_only=read_only,
-        integer_range=[IntegerRange(from_value=int(lo), to_value=int(hi), step=1)],
-    )
-
-
-def float_param(desc: str, lo: float, hi: float, read_only: bool = False):
-    """A double in ``lo..hi``. Declared through ``TypedParameters`` an integer
-    (``-p rate_hz:=20``, ``ros2 param set ... 5``) is converted; declared plainly rclpy
-    refuses it."""
-    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
-
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE,
-        description=f"{desc} [{lo:g} .. {hi:g}]",
-        read_only=read_only,
-        floating_point_range=[
-            FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
-        ],
-    )
-
-
-def str_param(desc: str, read_only: bool = True, choices: Sequence[str] | None = None):
-    """A string; with ``choices``, one of them (kept in ``additional_constraints``)."""
-    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-
-    extra = f" ({_CHOICES_PREFIX}{', '.join(choices)})" if choices else ""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING,
-        description=desc + extra,
-        read_only=read_only,
-        additional_constraints=_CHOICES_PREFIX + ", ".join(choices) if choices else "",
-    )
-
-
-def bool_param(desc: str, read_only: bool = True):
-    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_BOOL, description=desc, read_only=read_only
-    )
-
-
-def _expected(ptype: int, descriptor) -> str:
-    """What a parameter accepts, in words: 'a double in 0..1000 (an integer is converted)'."""
-    from rcl_interfaces.msg import ParameterType as T
-
-    if ptype == T.PARAMETER_DOUBLE:
-        r = descriptor.floating_point_range
-        span = f" in {r[0].from_value:g}..{r[0].to_value:g}" if r else ""
-        return f"a double{span} (an integer is converted)"
-    if ptype == T.PARAMETER_INTEGER:
-        r = descriptor.integer_range
-        return "an integer" + (f" in {r[0].from_value}..{r[0].to_value}" if r else "")
-    if ptype == T.PARAMETER_STRING:
-        c = descriptor.additional_constraints
-        return "a string" + (f", {c}" if c.startswith(_CHOICES_PREFIX) else "")
-    if ptype == T.PARAMETER_BOOL:
-        return "a bool (true or false)"
-    return f"parameter type {ptype}"
-
-
-_TYPE_NAMES = {0: "no value", 1: "a bool", 2: "an integer", 3: "a double", 4: "a string"}
-
-
-class TypedParameters:
-    """Declares a node's parameters and holds every value to its descriptor: its type (an
-    integer for a double is converted to a double, anything else refused), its range, its
-    choices. At start-up a refused value raises ``ParameterError`` (one line, exit 2); later
-    (``ros2 param set``) the set fails with a ``SetParametersResult`` whose reason names the
-    accepted type and range, and the node's value stays as it was.
-
-        self.params = rc.TypedParameters(self)
-        self.params.declare("max_step_hz", 0.0, rc.float_param("steps/s cap", 0, 1000))
-        self.params.on_change = self._on_param  # (name, value) after each accepted set
-
-    Why: rclpy refuses an integer for a statically typed double (``-p rate_hz:=20``), and for
-    a dynamically typed one checks neither the type nor, for an integer, the range: the sim's
-    doubles were dynamic and took ``5000`` (an integer) and ``'fast'`` raw. Here a double is
-    declared dynamically typed so that an integer reaches ``_check``, and the declared type is
-    remembered and enforced on every set.
-    """
-
-    def __init__(self, node, on_change: Callable[[str, Any], None] | None = None) -> None:
-        self.node = node
-        self.on_change = on_change
-        self._declared: dict[str, tuple[int, Any]] = {}  # name -> (type, descriptor)
-        self._refusal: str | None = None
-        node.add_on_set_parameters_callback(self._check)
-        node.add_post_set_parameters_callback(self._changed)
-
-    def declare(self, name: str, default: Any, descriptor) -> Any:
-        """Declare ``name`` (command-line overrides apply) and return its checked value."""
-        from rcl_interfaces.msg import ParameterType
-        from rclpy.exceptions import ParameterException
-
-        ptype = descriptor.type
-        if ptype == ParameterType.PARAMETER_DOUBLE:
-            descriptor.dynamic_typing = True  # let an integer through to _check (converted)
-        self._declared[name] = (ptype, descriptor)
-        self._refusal = None
-        try:
-            self.node.declare_parameter(name, default, descriptor)
-        except ParameterException as e:  # refused by rclpy's own checks, or by _check
-            descriptor.type = ptype
-            raise ParameterError(
-                self._refusal or f"{name} refused ({e}); it takes {_expected(ptype, descriptor)}"
-            ) from None
-        return self.node.get_parameter(name).value
-
-    def __getitem__(self, name: str) -> Any:
-        return self.node.get_parameter(name).value
-
-    def writable(self) -> list[str]:
-        """The declared parameters that may be set while the node runs."""
-        return [n for n, (_, d) in self._declared.items() if not d.read_only]
-
-    def _problem(self, param, ptype: int, descriptor) -> str | None:
-        from rcl_interfaces.msg import ParameterType as T
-
-        value, got = param.value, param.type_.value
-        want = _expected(ptype, descriptor)
-        if got == T.PARAMETER_NOT_SET:
-            return f"{param.name} cannot be unset; it takes {want}"
-        numeric = ptype == T.PARAMETER_DOUBLE and got == T.PARAMETER_INTEGER
-        if got != ptype and not numeric:
-            shown = clip_text(value, 40) if got == T.PARAMETER_STRING else value
-            return f"{param.name}={shown} refused: {_TYPE_NAMES.get(got, got)}; it takes {want}"
-        if ptype == T.PARAMETER_DOUBLE and descriptor.floating_point_range:
-            r = descriptor.floating_point_range[0]
-            lo, hi = min(r.from_value, r.to_value), max(r.from_value, r.to_value)
-            if not lo <= float(value) <= hi:  # NaN fails too
-                return f"{param.name}={value} out of range: it takes {want}"
-        if ptype == T.PARAMETER_INTEGER and descriptor.integer_range:
-            r = descriptor.integer_range[0]
-            if not min(r.from_value, r.to_value) <= value <= max(r.from_value, r.to_value):
-                return f"{param.name}={value} out of range: it takes {want}"
-        c = descriptor.additional_constraints
-        if ptype == T.PARAMETER_STRING and c.startswith(_CHOICES_PREFIX):
-            choices = [x.strip() for x in c[len(_CHOICES_PREFIX) :].split(",")]
-            if value not in choices:
-                return f"{param.name}={value!r}: accepted {', '.join(choices)}"
-        return None
-
-    def _check(self, params: list):
-        from rcl_interfaces.msg import ParameterType as T
-        from rcl_interfaces.msg import SetParametersResult
-        from rclpy.parameter import Parameter
-
-        for i, param in enumerate(params):
-            declared = self._declared.get(param.name)
-            if declared is None:
-                continue
-            ptype, descriptor = declared
-            # rclpy writes the value's type into a dynamically typed descriptor before calling
-            # us; put the declared one back (what `ros2 param describe` shows).
-            descriptor.type = ptype
-            problem = self._problem(param, ptype, descriptor)
-            if problem:
-                self._refusal = problem
-                return SetParametersResult(successful=False, reason=problem)
-            if ptype == T.PARAMETER_DOUBLE and param.type_.value == T.PARAMETER_INTEGER:
-                # rclpy stores the very objects of this list
-                params[i] = Parameter(param.name, Parameter.Type.DOUBLE, float(param.value))
-        return SetParametersResult(successful=True)
-
-    def _changed(self, params: list) -> None:
-        if self.on_change is None:
-            return
-        for param in params:
-            if param.name in self._declared:
-                self.on_change(param.name, param.value)
-
-
-# ----------------------------------------------------------------------------- processes
-def make_executor():
-    """rclpy's events executor where it exists (several times less overhead per message than
-    the single-threaded one: a Python recorder keeps up with a fast sim), else that one.
-    Drive it with ``spin_once`` and your own signal handling: on Jazzy it does not stop
-    ``spin()`` when rclpy's signal handler shuts the context down (``run_node`` therefore
-    uses the single-threaded executor)."""
-    try:
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    except ImportError:
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor()
-
-
-class _Stop:
-    """Where this process is with SIGINT/SIGTERM (see ``install_stop_signals``)."""
-
-    spinning = False  # inside spin_until_stopped
-    signal: str | None = None  # the first signal, once one arrived
-
-
-def _on_stop_signal(signum, frame) -> None:
-    _Stop.signal = _Stop.signal or signal.Signals(signum).name
-    if not _Stop.spinning:  # loading or cleaning up: stop right there, exit 0
-        raise KeyboardInterrupt
-
-
-def install_stop_signals() -> None:
-    """SIGINT and SIGTERM for a node process; call in the main thread before ``rclpy.init``
-    and init rclpy with ``SignalHandlerOptions.NO``.
-
-    Outside ``spin_until_stopped`` a signal raises KeyboardInterrupt (exit 0). Inside, it only
-    ends the spin loop, within one ``spin_once``, so the node is destroyed and rclpy shut
-    down in order. rclpy's own handlers shut the context down first and then let Python
-    raise KeyboardInterrupt wherever the main thread was: inside a callback, where the events
-    executor logged it as an empty ``[FATAL] Exception in 'subscriptions' callback:`` with a
-    stack, and the callback went on against a dead context."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return
-    _Stop.signal = None
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, _on_stop_signal)
-
-
-def spin_until_stopped(executor, timeout_sec: float = 0.1) -> str | None:
-    """``executor.spin_once`` until SIGINT/SIGTERM (``install_stop_signals``) or rclpy is
-    shut down; returns the signal's name, or None."""
-    import rclpy
-
-    _Stop.spinning = True
-    try:
-        while _Stop.signal is None and rclpy.ok():
-            executor.spin_once(timeout_sec=timeout_sec)
-    finally:
-        _Stop.spinning = False
-    return _Stop.signal
-
-
-def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None, executor=None) -> int:
-    """Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
-
-    Returns 0 on a signal or a normal end (no traceback, no log line). ``executor``: an
-    executor, or an executor class to build after ``rclpy.init``. ``make_node`` is called
-    after ``rclpy.init``; if the node has a ``close()`` method it is called before the node
-    is destroyed (e.g. to close a bag). Use as::
-
-        def main(args=None):
-            return run_node(SimNode, args)
-    """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    install_stop_signals()  # ours, not rclpy's: see there
-    rclpy.init(
-        args=list(sys.argv if args is None else args),
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
-    node = None
-    code = 0
-    try:
-        node = make_node()
-        if isinstance(executor, type):
-            executor = executor()
-        exe = executor or SingleThreadedExecutor()
-        exe.add_node(node)
-        spin_until_stopped(exe)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception as e:  # a config error at start-up: one line, not a traceback
-        from rclpy.exceptions import NameValidationException, ParameterException
-
-        if not isinstance(e, (ValueError, ParameterException, NameValidationException)):
-            raise
-        print(f"error: {e}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            close = getattr(node, "close", None)
-            if callable(close):
-                try:
-                    close()
-                except Exception as e:  # never mask the exit with a close error
-                    print(f"warning: close failed: {e}", file=sys.stderr)
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
-    return code
-
-
-def init_node_process(main: Callable[[], int | None]) -> None:
-    """``if __name__ == "__main__": init_node_process(main)``: run ``main`` and exit with its
-    code; Ctrl-C or SIGTERM exit 0, whenever they arrive (``install_stop_signals``)."""
-    install_stop_signals()
-    try:
-        code = main()
-    except KeyboardInterrupt:
-        code = 0
-    sys.exit(int(code or 0))
-
-
-def node_args(argv: Sequence[str] | None = None) -> list[str]:
-    """The arguments after ``--ros-args`` handling is removed (for a node's own argparse)."""
-    from rclpy.utilities import remove_ros_args
-
-    return remove_ros_args(list(sys.argv if argv is None else argv))[1:]
-
-
 __all__ = [
     "ACCEPTED_ACTIONS",
     "ACTION_NAMES",
     "CHANNEL_NAMES",
-    "CLOCK_TOPIC",
-    "DEFAULT_NAMESPACE",
-    "DIAGNOSTICS_TOPIC",
     "DONE",
-    "FRAME_ID",
     "GATING_LABELS",
-    "GATING_TOPIC",
-    "INSTRUCTION_TOPIC",
-    "MAP_TOPIC",
-    "MARKERS_TOPIC",
     "MAX_INSTRUCTION_CHARS",
     "OBS_LABELS",
-    "READING_TOPIC",
-    "REFUSED_TOPIC",
-    "RENDER_TOPIC",
     "RUNNING",
+    "STAMP_PREFIX",
     "STATUS_FIELDS",
-    "STATUS_TOPIC",
     "WAITING",
     "ActionMessageError",
     "LayoutError",
-    "ParameterError",
     "RateLimitedLog",
     "Stamp",
     "StatusError",
-    "TypedParameters",
     "action_code",
     "action_name",
-    "action_qos",
-    "action_topic",
-    "bool_param",
     "clip_text",
-    "clock_qos",
-    "diagnostics_qos",
-    "float_param",
     "format_action",
     "from_multiarray",
-    "gating_qos",
     "gating_to_msg",
     "guarded",
     "image_to_rgb",
-    "init_node_process",
-    "install_stop_signals",
     "instruction_id",
-    "instruction_qos",
-    "int_param",
-    "make_executor",
     "make_status",
-    "map_qos",
-    "markers_qos",
     "msg_to_gating",
     "msg_to_obs",
     "msg_to_status",
-    "node_args",
     "obs_to_msg",
-    "observation_qos",
-    "observation_topic",
     "parse_action",
     "parse_status",
-    "qualify",
-    "reading_qos",
-    "refused_qos",
-    "render_qos",
     "rgb_to_image",
-    "run_node",
-    "set_torch_threads",
-    "spin_until_stopped",
-    "status_qos",
-    "status_sub_qos",
     "status_to_msg",
-    "str_param",
-    "suite_topics",
     "to_multiarray",
 ]

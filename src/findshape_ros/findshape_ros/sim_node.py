@@ -31,7 +31,7 @@ from collections.abc import Callable
 import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import String, UInt8MultiArray
+from std_msgs.msg import String
 
 from findshape_sim.config import ConfigError, WorldConfig
 from findshape_sim.core import BatchedWorld
@@ -42,6 +42,25 @@ from . import ros_common as rc
 from . import viz
 from .action_sources import ActionSources, GidExecutor, gid_of, parse_allowed, want_publisher_gid
 from .diagnostics import ERROR, OK, WARN, Diagnostics, Rate
+from .params import TypedParameters, bool_param, float_param, int_param, str_param
+from .runner import init_node_process, run_node
+from .topics import (
+    ACTION,
+    CLOCK,
+    FRAME_ID,
+    INSTRUCTION,
+    MAP,
+    MARKERS,
+    OBSERVATION,
+    READING,
+    REFUSED,
+    RENDER,
+    RESET_SERVICE,
+    STATUS,
+    STOP_SERVICE,
+    publisher,
+    subscription,
+)
 
 STEP_MODES = ("lockstep", "rate")
 UNATTRIBUTED_WAIT = 1.0  # s an action may wait for the graph to name its publisher's node
@@ -80,18 +99,18 @@ def _flat_render(world: BatchedWorld, tile: int) -> np.ndarray:
     return np.repeat(np.repeat(img, tile, axis=0), tile, axis=1)
 
 
-# Parameter descriptors, read-only unless said otherwise; rc.TypedParameters holds every
+# Parameter descriptors, read-only unless said otherwise; TypedParameters holds every
 # value to its descriptor: type (an integer for a double is converted), range, choices.
-_int = rc.int_param
-_bool = rc.bool_param
+_int = int_param
+_bool = bool_param
 
 
 def _float(desc: str, lo: float, hi: float, read_only: bool = True):
-    return rc.float_param(desc, lo, hi, read_only)
+    return float_param(desc, lo, hi, read_only)
 
 
 def _str(desc: str, choices: tuple[str, ...] | None = None):
-    return rc.str_param(desc, choices=choices)
+    return str_param(desc, choices=choices)
 
 
 class SimNode(Node):
@@ -100,7 +119,8 @@ class SimNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("sim", **kwargs)
         d = WorldConfig()
-        self.params = rc.TypedParameters(self)
+        # self.params[name] is the value now: a writable one takes effect where it is read
+        self.params = TypedParameters(self)
         p = self.params.declare
 
         p("size", d.size, _int("grid side, border walls included", 4, 255))
@@ -227,29 +247,29 @@ class SimNode(Node):
             ),
         )
 
-        g = self._param
+        g = self.params
         self.config = WorldConfig(
-            size=g("size"),
-            num_agents=g("num_agents"),
-            num_balls=g("num_balls"),
-            num_boxes=g("num_boxes"),
-            view_size=g("view_size"),
-            max_steps=g("max_steps"),
+            size=g["size"],
+            num_agents=g["num_agents"],
+            num_balls=g["num_balls"],
+            num_boxes=g["num_boxes"],
+            view_size=g["view_size"],
+            max_steps=g["max_steps"],
         )
-        self.step_mode = g("step_mode")  # one of STEP_MODES: the descriptor's choices
-        self.on_instruction = g("on_instruction")
-        seed = g("seed")
+        self.step_mode = g["step_mode"]  # one of STEP_MODES: the descriptor's choices
+        self.on_instruction = g["on_instruction"]
+        seed = g["seed"]
         self.world = BatchedWorld(
             num_worlds=1, config=self.config, auto_reset=False, seed=None if seed < 0 else seed
         )
-        self.rlog = rc.RateLimitedLog(self.get_logger(), g("log_period"))
+        self.rlog = rc.RateLimitedLog(self.get_logger(), g["log_period"])
         try:
-            allowed = parse_allowed(g("accept_actions_from"))
+            allowed = parse_allowed(g["accept_actions_from"])
         except ValueError as e:
             raise ConfigError(str(e)) from None
         # Refused actions: one log line per second at most, naming the publisher's node.
         self.sources = None if allowed is None else ActionSources(self, allowed)
-        self.refused_log = rc.RateLimitedLog(self.get_logger(), max(1.0, g("log_period")))
+        self.refused_log = rc.RateLimitedLog(self.get_logger(), max(1.0, g["log_period"]))
         self.actions_refused = 0
         self.num_agents = self.config.num_agents
 
@@ -269,7 +289,7 @@ class SimNode(Node):
         self.error_count = 0
         self.run_id = os.urandom(4).hex()
         self._pending: tuple[Task, Reading] | None = None
-        self._initial_instruction = self._param("instruction")
+        self._initial_instruction = self.params["instruction"]
         # with an instruction parameter, other (latched) readings wait until ours is read
         self._await_id = (
             instruction_id(self._initial_instruction)
@@ -286,7 +306,7 @@ class SimNode(Node):
         self._status_sent: tuple | None = None  # _status_key() of the last status published
         # sim time: sim_step_s per step, counted over every episode since the start
         self.sim_steps = 0
-        self._step_ns = max(1, round(float(g("sim_step_s")) * 1e9))
+        self._step_ns = max(1, round(float(g["sim_step_s"]) * 1e9))
         self._previous_stamp: rc.Stamp | None = None  # last observation before a reset
         # health (diagnostics): when every agent last answered in time, timeout steps
         self._answered_time = time.monotonic()
@@ -296,32 +316,16 @@ class SimNode(Node):
         self._markers_dirty = False
 
         # ------------------------------------------------------------ topics
-        self.obs_pubs = [
-            self.create_publisher(UInt8MultiArray, rc.observation_topic(i), rc.observation_qos())
-            for i in range(self.num_agents)
-        ]
-        self.status_pub = self.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
-        self.render_pub = None
-        if g("render"):
-            from sensor_msgs.msg import Image
-
-            self.render_pub = self.create_publisher(Image, rc.RENDER_TOPIC, rc.render_qos())
-        self.instruction_pub = self.create_publisher(
-            String, rc.INSTRUCTION_TOPIC, rc.instruction_qos()
-        )
+        self.obs_pubs = [publisher(self, OBSERVATION, i) for i in range(self.num_agents)]
+        self.status_pub = publisher(self, STATUS)
+        self.render_pub = publisher(self, RENDER) if g["render"] else None
+        self.instruction_pub = publisher(self, INSTRUCTION)
         self.map_pub = self.markers_pub = self.clock_pub = None
-        if g("viz"):
-            from nav_msgs.msg import OccupancyGrid
-            from visualization_msgs.msg import MarkerArray
-
-            self.map_pub = self.create_publisher(OccupancyGrid, rc.MAP_TOPIC, rc.map_qos())
-            self.markers_pub = self.create_publisher(
-                MarkerArray, rc.MARKERS_TOPIC, rc.markers_qos()
-            )
-        if g("publish_clock"):
-            from rosgraph_msgs.msg import Clock
-
-            self.clock_pub = self.create_publisher(Clock, rc.CLOCK_TOPIC, rc.clock_qos())
+        if g["viz"]:
+            self.map_pub = publisher(self, MAP)
+            self.markers_pub = publisher(self, MARKERS)
+        if g["publish_clock"]:
+            self.clock_pub = publisher(self, CLOCK)
         if self.get_parameter("use_sim_time").value:
             # the sim is the clock: on its own /clock its timers would wait for steps that
             # wait for its timers
@@ -332,36 +336,30 @@ class SimNode(Node):
                 "use_sim_time ignored: the sim is the clock (it publishes sim time on /clock)"
             )
         # raw: a malformed message must not raise inside the executor
-        self.create_subscription(
-            String, rc.READING_TOPIC, self._on_reading_raw, rc.reading_qos(), raw=True
-        )
-        self.create_subscription(
-            String, rc.REFUSED_TOPIC, self._on_refused_raw, rc.refused_qos(), raw=True
-        )
+        subscription(self, READING, self._on_reading_raw, raw=True)
+        subscription(self, REFUSED, self._on_refused_raw, raw=True)
         from std_srvs.srv import Trigger
 
-        self.create_service(Trigger, "reset", self._on_reset)
-        self.create_service(Trigger, "stop", self._on_stop)
+        self.create_service(Trigger, RESET_SERVICE, self._on_reset)
+        self.create_service(Trigger, STOP_SERVICE, self._on_stop)
         self.action_topics = [
-            self.resolve_topic_name(rc.action_topic(i)) for i in range(self.num_agents)
+            self.resolve_topic_name(ACTION.for_agent(i)) for i in range(self.num_agents)
         ]
         for i in range(self.num_agents):
-            sub = self.create_subscription(
-                String, rc.action_topic(i), self._action_cb(i), rc.action_qos(), raw=True
-            )
+            sub = subscription(self, ACTION, self._action_cb(i), i, raw=True)
             if self.sources is not None:
                 want_publisher_gid(sub)  # GidExecutor passes (raw, info with the GID)
 
         # ------------------------------------------------------------ timers
         self.create_timer(0.01, self._guard(self._service))
-        self.create_timer(1.0 / g("status_hz"), self._guard(self._heartbeat))
+        self.create_timer(1.0 / g["status_hz"], self._guard(self._heartbeat))
         if self.step_mode == "rate":
-            self.create_timer(1.0 / g("rate_hz"), self._guard(self._rate_step))
-        render_hz = g("render_hz")
+            self.create_timer(1.0 / g["rate_hz"], self._guard(self._rate_step))
+        render_hz = g["render_hz"]
         if self.render_pub is not None and render_hz > 0:
             self.create_timer(1.0 / render_hz, self._guard(self._publish_render))
         if self.markers_pub is not None:
-            self.create_timer(1.0 / g("markers_hz"), self._guard(self._markers_timer))
+            self.create_timer(1.0 / g["markers_hz"], self._guard(self._markers_timer))
         self._steps_rate = Rate()
         self.diagnostics = Diagnostics(self, self._health, stamp=self.sim_now)
         # compile (or load from numba's cache) the kernels before the first instruction, not
@@ -373,7 +371,7 @@ class SimNode(Node):
             f"sim ready: {self.config.size}x{self.config.size}, {self.num_agents} agents, "
             f"{self.step_mode} steps, actions from "
             f"{'anyone' if self.sources is None else self.sources.describe() + ' only'}, "
-            f"waiting for a reading on {self.resolve_topic_name(rc.READING_TOPIC)}"
+            f"waiting for a reading on {self.resolve_topic_name(READING.name)}"
         )
         self._publish_status()
         self._publish_clock()
@@ -393,17 +391,12 @@ class SimNode(Node):
             scratch.set_task(0, Task((Target(),), "warm-up"))
             scratch.step(np.zeros((1, self.num_agents), dtype=np.int64))
             if self.render_pub is not None:
-                _render(scratch, int(self._param("render_tile")))
+                _render(scratch, int(self.params["render_tile"]))
             if self.markers_pub is not None:
                 viz.scene_markers(scratch)
         except ConfigError:  # a world with no objects: nothing to warm up with
             return
         self.get_logger().debug(f"kernels ready in {time.monotonic() - start:.2f} s")
-
-    def _param(self, name: str):
-        """A parameter's value, read where it is used, so a writable one takes effect at once
-        (``self.params`` has checked its type and range when it was set)."""
-        return self.get_parameter(name).value
 
     def _guard(self, fn: Callable) -> Callable:
         return rc.guarded(fn, self._report)
@@ -432,7 +425,7 @@ class SimNode(Node):
             return None
 
     def _on_reading_raw(self, raw: bytes) -> None:
-        reading = self._decode_reading(raw, rc.READING_TOPIC)
+        reading = self._decode_reading(raw, READING.name)
         if reading is None:
             return
         if reading.refused:
@@ -455,7 +448,7 @@ class SimNode(Node):
         self._pending = (task, reading)
 
     def _on_refused_raw(self, raw: bytes) -> None:
-        reading = self._decode_reading(raw, rc.REFUSED_TOPIC)
+        reading = self._decode_reading(raw, REFUSED.name)
         if reading is not None:
             self._on_refusal(reading)
 
@@ -529,7 +522,7 @@ class SimNode(Node):
         self._publish_map()
         self._markers_dirty = True
         self._publish_markers_if_due(at_once=True)
-        if self.render_pub is not None and self._param("render_hz") == 0:
+        if self.render_pub is not None and self.params["render_hz"] == 0:
             self._publish_render()
 
     def _step(self) -> None:
@@ -547,7 +540,7 @@ class SimNode(Node):
         picked = info["picked"][0]
         self.collected += int((picked == 1).sum())
         self.pickups += int((picked != 0).sum())
-        if self.render_pub is not None and self._param("render_hz") == 0:
+        if self.render_pub is not None and self.params["render_hz"] == 0:
             self._publish_render()
         if terminated[0] or truncated[0]:
             self._end_episode(bool(terminated[0]))
@@ -572,7 +565,7 @@ class SimNode(Node):
             f"{'succeeded' if success else 'was stopped' if stopped else 'timed out'} after "
             f"{self.last_episode['steps']} steps, {self.collected} collected"
         )
-        if self._param("auto_reset") and not stopped:
+        if self.params["auto_reset"] and not stopped:
             self._publish_status_now(rc.DONE, success)
             self._start_episode()
         else:
@@ -713,7 +706,7 @@ class SimNode(Node):
                 return
         self._actions[agent] = code
         if self.step_mode == "lockstep" and all(a is not None for a in self._actions):
-            cap = self._param("max_step_hz")
+            cap = self.params["max_step_hz"]
             if cap <= 0 or time.monotonic() - self._step_time >= 1.0 / cap:
                 self._step()
 
@@ -735,11 +728,11 @@ class SimNode(Node):
         now = time.monotonic()
         if self.state == rc.RUNNING and self.step_mode == "lockstep":
             ready = all(a is not None for a in self._actions)
-            cap = self._param("max_step_hz")
+            cap = self.params["max_step_hz"]
             if ready and (cap <= 0 or now - self._step_time >= 1.0 / cap):
                 self._step()
             else:
-                timeout = self._param("action_timeout")
+                timeout = self.params["action_timeout"]
                 if timeout > 0 and now - self._obs_time >= timeout:
                     missing = [i for i, a in enumerate(self._actions) if a is None]
                     self.rlog.info(
@@ -750,7 +743,7 @@ class SimNode(Node):
                     self.timeout_steps += 1
                     self._step()
                 else:
-                    period = self._param("republish_period")
+                    period = self.params["republish_period"]
                     if period > 0 and now - self._republish_time >= period:
                         self._publish_observations(only_missing=True)
         self._publish_status_if_due()
@@ -841,13 +834,13 @@ class SimNode(Node):
             return
         rgb = _render(
             self.world,
-            int(self._param("render_tile")),
+            int(self.params["render_tile"]),
             kinds=self._kinds(),
             instruction=self.instruction,
             reading=self.reading.words if self.reading else "",
             episode=max(self.episode, 0),
         )
-        self.render_pub.publish(rc.rgb_to_image(rgb, rc.FRAME_ID, self.sim_now()))
+        self.render_pub.publish(rc.rgb_to_image(rgb, FRAME_ID, self.sim_now()))
 
     def _kinds(self) -> list[list[str]]:
         return [list(k) for k in self.reading.kinds] if self.reading else []
@@ -882,7 +875,7 @@ class SimNode(Node):
         timer publishes it within 1 / markers_hz of a viewer or recorder matching."""
         if self.markers_pub is None or not self.markers_pub.get_subscription_count():
             return
-        if at_once or time.monotonic() - self._markers_time >= 1.0 / self._param("markers_hz"):
+        if at_once or time.monotonic() - self._markers_time >= 1.0 / self.params["markers_hz"]:
             self._publish_markers()
 
     def _markers_timer(self) -> None:
@@ -896,7 +889,7 @@ class SimNode(Node):
         now = time.monotonic()
         rate = self._steps_rate(self.sim_steps, now)
         running = self.state == rc.RUNNING
-        timeout = float(self._param("action_timeout"))
+        timeout = float(self.params["action_timeout"])
         stall = now - self._answered_time if running else 0.0
         limit = timeout if timeout > 0 else 5.0
         values = {
@@ -952,8 +945,8 @@ class SimNode(Node):
 def main(args=None) -> int:
     # GidExecutor: rclpy's single-threaded executor, with the publisher's GID for the
     # action subscriptions when accept_actions_from is set
-    return rc.run_node(SimNode, args, executor=GidExecutor)
+    return run_node(SimNode, args, executor=GidExecutor)
 
 
 if __name__ == "__main__":
-    rc.init_node_process(main)
+    init_node_process(main)

@@ -29,7 +29,7 @@ import numpy as np
 
 from findshape_sim.constants import BALL, BOX, DOWN, LEFT, RIGHT, UP, WALL
 
-from .ros_common import FRAME_ID
+from .topics import FRAME_ID
 
 CELL = 1.0  # metres per cell
 _YAW = {UP: math.pi / 2, RIGHT: 0.0, DOWN: -math.pi / 2, LEFT: math.pi}

@@ -12,6 +12,15 @@ from rclpy.node import Node
 from std_msgs.msg import String, UInt8MultiArray
 
 from .. import ros_common as rc
+from ..topics import (
+    ACTION,
+    INSTRUCTION,
+    OBSERVATION,
+    STATUS,
+    STATUS_QUEUE,
+    publisher,
+    subscription,
+)
 
 
 class FleetClient(Node):
@@ -28,9 +37,7 @@ class FleetClient(Node):
         **kwargs: Any,
     ) -> None:
         super().__init__(node_name, **kwargs)
-        self.instruction_pub = self.create_publisher(
-            String, rc.INSTRUCTION_TOPIC, rc.instruction_qos()
-        )
+        self.instruction_pub = publisher(self, INSTRUCTION)
         self.status: dict | None = None
         self.statuses: deque[dict] = deque(maxlen=history)
         self.status_count = 0
@@ -41,23 +48,13 @@ class FleetClient(Node):
         self.observations: dict[int, rc.Stamp | None] = {}
         self.observation_counts: Counter[int] = Counter()
         self.on_status: Callable[[dict], None] | None = None
-        self.create_subscription(String, rc.STATUS_TOPIC, self._on_status, rc.status_sub_qos())
+        subscription(self, STATUS, self._on_status, depth=STATUS_QUEUE)
         for i in range(num_agents):
             if watch_actions:
                 self.actions[i] = deque(maxlen=history)
-                self.create_subscription(
-                    String,
-                    rc.action_topic(i),
-                    lambda m, i=i: self._on_action(i, m),
-                    rc.action_qos(),
-                )
+                subscription(self, ACTION, lambda m, i=i: self._on_action(i, m), i)
             if watch_observations:
-                self.create_subscription(
-                    UInt8MultiArray,
-                    rc.observation_topic(i),
-                    lambda m, i=i: self._on_obs(i, m),
-                    rc.observation_qos(),
-                )
+                subscription(self, OBSERVATION, lambda m, i=i: self._on_obs(i, m), i)
 
     # ------------------------------------------------------------------ callbacks
     def _on_status(self, msg: String) -> None:
@@ -69,7 +66,7 @@ class FleetClient(Node):
             self.bad_statuses += 1
             self.rlog.warn(
                 "status",
-                f"malformed status on {self.resolve_topic_name(rc.STATUS_TOPIC)} ignored: {e}",
+                f"malformed status on {self.resolve_topic_name(STATUS.name)} ignored: {e}",
             )
             return
         self.status = status

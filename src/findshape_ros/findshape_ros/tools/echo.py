@@ -17,6 +17,17 @@ import numpy as np
 from findshape_sim.constants import CH_TYPE, OBJECT_NAMES
 
 from .. import ros_common as rc
+from ..runner import init_node_process, node_args
+from ..topics import (
+    ACTION,
+    DEFAULT_NAMESPACE,
+    GATING,
+    INSTRUCTION,
+    OBSERVATION,
+    STATUS,
+    STATUS_QUEUE,
+    subscription,
+)
 
 WHAT = ("status", "actions", "observations", "gating", "instruction")
 
@@ -25,37 +36,18 @@ class EchoNode:
     """The subscriptions, on a plain node (see ``main``); ``done`` after ``count`` lines."""
 
     def __init__(self, node, what: str, num_agents: int, count: int, raw: bool) -> None:
-        from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
-
         self.node, self.count, self.raw, self.seen, self.done = node, count, raw, 0, False
         if what == "status":
-            node.create_subscription(String, rc.STATUS_TOPIC, self.status, rc.status_sub_qos())
+            subscription(node, STATUS, self.status, depth=STATUS_QUEUE)
         elif what == "instruction":
-            node.create_subscription(
-                String,
-                rc.INSTRUCTION_TOPIC,
-                lambda m: self.show(f"instruction {m.data!r}"),
-                rc.instruction_qos(),
-            )
+            subscription(node, INSTRUCTION, lambda m: self.show(f"instruction {m.data!r}"))
         elif what == "gating":
-            node.create_subscription(
-                Float32MultiArray, rc.GATING_TOPIC, self.gating, rc.gating_qos()
-            )
+            subscription(node, GATING, self.gating)
         for i in range(num_agents):
             if what == "actions":
-                node.create_subscription(
-                    String,
-                    rc.action_topic(i),
-                    lambda m, i=i: self.show(f"agent_{i} {m.data}"),
-                    rc.action_qos(),
-                )
+                subscription(node, ACTION, lambda m, i=i: self.show(f"agent_{i} {m.data}"), i)
             elif what == "observations":
-                node.create_subscription(
-                    UInt8MultiArray,
-                    rc.observation_topic(i),
-                    lambda m, i=i: self.obs(i, m),
-                    rc.observation_qos(),
-                )
+                subscription(node, OBSERVATION, lambda m, i=i: self.obs(i, m), i)
 
     def show(self, line: str) -> None:
         if self.done:
@@ -105,11 +97,11 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("what", choices=WHAT)
-    parser.add_argument("--namespace", default=rc.DEFAULT_NAMESPACE)
+    parser.add_argument("--namespace", default=DEFAULT_NAMESPACE)
     parser.add_argument("--num-agents", type=int, default=3)
     parser.add_argument("--count", type=int, default=0, help="stop after N messages")
     parser.add_argument("--raw", action="store_true", help="status: print the JSON as is")
-    args = parser.parse_args(rc.node_args() if argv is None else argv)
+    args = parser.parse_args(node_args() if argv is None else argv)
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -130,4 +122,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    rc.init_node_process(main)
+    init_node_process(main)

@@ -16,6 +16,8 @@ import argparse
 import sys
 
 from .. import ros_common as rc
+from ..runner import init_node_process, node_args
+from ..topics import DEFAULT_NAMESPACE, INSTRUCTION
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("instruction")
-    parser.add_argument("--namespace", default=rc.DEFAULT_NAMESPACE)
+    parser.add_argument("--namespace", default=DEFAULT_NAMESPACE)
     parser.add_argument(
         "--wait",
         type=float,
@@ -35,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-confirm", action="store_true", help="publish and exit without waiting for the status"
     )
-    args = parser.parse_args(rc.node_args() if argv is None else argv)
+    args = parser.parse_args(node_args() if argv is None else argv)
 
     import rclpy
 
@@ -44,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init()
     client = FleetClient(namespace=args.namespace, node_name="instruct")
     try:
-        topic = client.resolve_topic_name(rc.INSTRUCTION_TOPIC)
+        topic = client.resolve_topic_name(INSTRUCTION.name)
         if not client.wait_for_subscribers(1, args.wait):
             print(
                 f"no subscriber on {topic} after {args.wait:g} s; is the suite running "
@@ -96,4 +98,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    rc.init_node_process(main)
+    init_node_process(main)

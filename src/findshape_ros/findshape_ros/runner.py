@@ -1,0 +1,164 @@
+"""The node runner: executors, SIGINT/SIGTERM handling, ``run_node`` (init, build, spin until
+stopped, clean up) and ``init_node_process`` for a node's ``__main__``. Every node process
+runs through it."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+
+def make_executor():
+    """rclpy's events executor where it exists (several times less overhead per message than
+    the single-threaded one: a Python recorder keeps up with a fast sim), else that one.
+    Drive it with ``spin_once`` and your own signal handling: on Jazzy it does not stop
+    ``spin()`` when rclpy's signal handler shuts the context down (``run_node`` therefore
+    uses the single-threaded executor)."""
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+
+
+EXECUTORS = ("events", "single")
+
+
+def executor_named(kind: str):
+    """``events`` (``make_executor``) or ``single`` (rclpy's SingleThreadedExecutor)."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    if kind not in EXECUTORS:
+        raise ValueError(f"executor {kind!r}: accepted {', '.join(EXECUTORS)}")
+    return make_executor() if kind == "events" else SingleThreadedExecutor()
+
+
+class _Stop:
+    """Where this process is with SIGINT/SIGTERM (see ``install_stop_signals``)."""
+
+    spinning = False  # inside spin_until_stopped
+    signal: str | None = None  # the first signal, once one arrived
+
+
+def _on_stop_signal(signum, frame) -> None:
+    _Stop.signal = _Stop.signal or signal.Signals(signum).name
+    if not _Stop.spinning:  # loading or cleaning up: stop right there, exit 0
+        raise KeyboardInterrupt
+
+
+def install_stop_signals() -> None:
+    """SIGINT and SIGTERM for a node process; call in the main thread before ``rclpy.init``
+    and init rclpy with ``SignalHandlerOptions.NO``.
+
+    Outside ``spin_until_stopped`` a signal raises KeyboardInterrupt (exit 0). Inside, it only
+    ends the spin loop, within one ``spin_once``, so the node is destroyed and rclpy shut
+    down in order. rclpy's own handlers shut the context down first and then let Python
+    raise KeyboardInterrupt wherever the main thread was: inside a callback, where the events
+    executor logged it as an empty ``[FATAL] Exception in 'subscriptions' callback:`` with a
+    stack, and the callback went on against a dead context."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    _Stop.signal = None
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_stop_signal)
+
+
+def spin_until_stopped(executor, timeout_sec: float = 0.1) -> str | None:
+    """``executor.spin_once`` until SIGINT/SIGTERM (``install_stop_signals``) or rclpy is
+    shut down; returns the signal's name, or None."""
+    import rclpy
+
+    _Stop.spinning = True
+    try:
+        while _Stop.signal is None and rclpy.ok():
+            executor.spin_once(timeout_sec=timeout_sec)
+    finally:
+        _Stop.spinning = False
+    return _Stop.signal
+
+
+def run_node(
+    make_node: Callable[[], Any],
+    args: Sequence[str] | None = None,
+    executor: type | Callable[[Any], Any] | None = None,
+) -> int:
+    """Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
+
+    Returns 0 on a signal or a normal end (no traceback, no log line), 2 with one ``error:``
+    line on a start-up error (a ``ValueError`` such as a refused parameter or a missing
+    checkpoint). ``executor``: an executor class, or a function of the node that returns
+    one (e.g. the kind a parameter names); by default a SingleThreadedExecutor, driven by
+    ``spin_once``. ``make_node`` is called after ``rclpy.init``; if the node has a
+    ``close()`` method it is called before the node is destroyed (e.g. to close a bag).
+    Use as::
+
+        def main(args=None):
+            return run_node(SimNode, args)
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    install_stop_signals()  # ours, not rclpy's: see there
+    rclpy.init(
+        args=list(sys.argv if args is None else args),
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        if executor is None:
+            exe = SingleThreadedExecutor()
+        elif isinstance(executor, type):
+            exe = executor()
+        else:
+            exe = executor(node)
+        exe.add_node(node)
+        spin_until_stopped(exe)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as e:  # a config error at start-up: one line, not a traceback
+        from rclpy.exceptions import NameValidationException, ParameterException
+
+        if not isinstance(e, (ValueError, ParameterException, NameValidationException)):
+            raise
+        print(f"error: {e}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                try:
+                    close()
+                except Exception as e:  # never mask the exit with a close error
+                    print(f"warning: close failed: {e}", file=sys.stderr)
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return code
+
+
+def init_node_process(main: Callable[[], int | None]) -> None:
+    """``if __name__ == "__main__": init_node_process(main)``: run ``main`` and exit with its
+    code; Ctrl-C or SIGTERM exit 0, whenever they arrive (``install_stop_signals``)."""
+    install_stop_signals()
+    try:
+        code = main()
+    except KeyboardInterrupt:
+        code = 0
+    sys.exit(int(code or 0))
+
+
+def node_args(argv: Sequence[str] | None = None) -> list[str]:
+    """The arguments after ``--ros-args`` handling is removed (for a node's own argparse)."""
+    from rclpy.utilities import remove_ros_args
+
+    return remove_ros_args(list(sys.argv if argv is None else argv))[1:]
