@@ -1,5 +1,6 @@
 """The libraries import and read without ROS: an RL user's ``pip install`` and
-``gymnasium.make`` never need rclpy, and the reader runs without it."""
+``gymnasium.make`` never need rclpy, and the reader runs without it. All ROS code is in
+``findshape_ros``, on top: no library mentions rclpy or imports it."""
 
 from __future__ import annotations
 
@@ -11,9 +12,12 @@ HIDE_ROS = textwrap.dedent(
     """
     import importlib.abc, sys
 
+    ROS = ("rclpy", "rosidl_runtime_py", "rcl_interfaces", "builtin_interfaces", "findshape_ros",
+           "findshape_interfaces", "rosbags", "mcap")
+
     class NoRos(importlib.abc.MetaPathFinder):
         def find_spec(self, name, path=None, target=None):
-            if name.split(".")[0] in ("rclpy", "rosidl_runtime_py", "std_msgs", "rcl_interfaces"):
+            if name.split(".")[0] in ROS or name.split(".")[0].endswith("_msgs"):
                 raise ModuleNotFoundError(f"No module named {name!r} (hidden by the test)")
             return None
 
@@ -40,6 +44,37 @@ def test_libraries_import_without_rclpy():
         print("ok")
     """)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
+
+
+def test_every_library_module_imports_without_ros():
+    out = _run("""
+        import importlib, pkgutil
+        for package in ("findshape_sim", "findshape_language", "findshape_policy"):
+            root = importlib.import_module(package)
+            for info in pkgutil.walk_packages(root.__path__, package + "."):
+                importlib.import_module(info.name)
+        assert "rclpy" not in sys.modules
+        print("ok")
+    """)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
+
+
+def test_no_library_holds_ros_code():
+    """``grep -rl rclpy`` over the three libraries finds nothing, and none imports the ROS
+    package above it."""
+    import re
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "src"
+    found = []
+    for package in ("findshape_sim", "findshape_language", "findshape_policy"):
+        for path in (src / package).rglob("*"):
+            if path.suffix not in (".py", ".xml", ".cfg") or not path.is_file():
+                continue
+            text = path.read_text(errors="replace")
+            if "rclpy" in text or re.search(r"^\s*(from|import) findshape_ros\b", text, re.M):
+                found.append(str(path.relative_to(src)))
+    assert not found, f"ROS code in a library: {found}"
 
 
 def test_the_reader_reads_without_rclpy():

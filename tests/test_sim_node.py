@@ -202,9 +202,9 @@ def test_parameter_types_are_enforced_in_process():
         ]:
             result = sim.set_parameters([Parameter(name, value=value)])[0]
             assert result.successful, (name, result.reason)
-            got = sim._param(name)
+            got = sim.params[name]
             assert got == value and type(got) is type(sim.get_parameter(name).value), name
-        assert isinstance(sim._param("max_step_hz"), float)
+        assert isinstance(sim.params["max_step_hz"], float)
         # `ros2 param describe` still says double after an integer was set
         assert sim.describe_parameter("max_step_hz").type == Parameter.Type.DOUBLE.value
     finally:
