@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
         r = reader.read(text)
         r.to_json()
         if not r.refused:
-            rc.gating_to_msg(r.table(), ("shape", "color"), stamp=r.id)
+            rc.gating_to_msg(r.table(), rc.TABLE_LABELS, stamp=r.id)
 
     timings: dict[str, list[float]] = {"cold": [], "cached": [], "encoder_only": []}
     for phase in ("cold", "cached"):

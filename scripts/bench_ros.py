@@ -52,7 +52,7 @@ import uuid
 from collections.abc import Callable
 from pathlib import Path
 
-from findshape_ros.runner import executor_named, make_executor
+from findshape_ros.runner import executor_named, make_executor, run_node
 from findshape_ros.topics import (
     ACTION,
     GATING,
@@ -156,25 +156,17 @@ def spin_until(executor, predicate: Callable[[], object], timeout: float) -> obj
 # ----------------------------------------------------------------------------- ping-pong
 def pong_main(ns: str, kind: str) -> int:
     """The echo side: every String on ``ping`` goes back on ``pong``."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from std_msgs.msg import String
 
-    rclpy.init()
-    node = rclpy.create_node("pong", namespace=ns)
-    pub = node.create_publisher(String, "pong", 10)
-    node.create_subscription(String, "ping", pub.publish, 10)
-    exe = executor_named(kind)
-    exe.add_node(node)
-    try:
-        while rclpy.ok():
-            exe.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    def make():
+        import rclpy
+        from std_msgs.msg import String
+
+        node = rclpy.create_node("pong", namespace=ns)
+        pub = node.create_publisher(String, "pong", 10)
+        node.create_subscription(String, "ping", pub.publish, 10)
+        return node
+
+    return run_node(make, executor=lambda node: executor_named(kind))
 
 
 def bench_pingpong(rounds: int, kind: str = "single") -> dict:

@@ -41,7 +41,6 @@ from .params import TypedParameters, float_param, int_param, str_param
 from .runner import init_node_process, run_node
 from .topics import GATING, INSTRUCTION, READING, REFUSED, STATUS, publisher, subscription
 
-TABLE_LABELS = ("shape", "color")
 # Statuses kept while the reader loads (the sim sends at most 10/s while it steps, 1/s while
 # it waits): enough to find a dead sim's instruction after a restarted one's heartbeats.
 CATCH_UP_DEPTH = 200
@@ -210,7 +209,7 @@ class LanguageNode(Node):
             return reading
         self.current = reading
         self.reading_pub.publish(String(data=reading.to_json()))
-        self.gating_pub.publish(rc.gating_to_msg(reading.table(), TABLE_LABELS,
+        self.gating_pub.publish(rc.gating_to_msg(reading.table(), rc.TABLE_LABELS,
                                                  stamp=reading.id))  # fmt: skip
         self.served += 1
         self.served_at = time.monotonic()

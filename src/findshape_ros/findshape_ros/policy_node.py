@@ -132,7 +132,7 @@ def condition_labels(variant: str, shape: Sequence[int]) -> tuple[str, ...]:
     if len(shape) == 1:
         return ("embedding",) if variant == "concat" else ("feature",)
     if len(shape) == 2:
-        return ("shape", "color")
+        return rc.TABLE_LABELS
     return tuple(f"dim{i}" for i in range(len(shape)))
 
 
@@ -152,9 +152,6 @@ def load_bundle(checkpoint: str):
                 "findshape_policy.untrained.make_untrained_checkpoint makes one for wiring)"
             ) from None
         raise
-
-
-TABLE_LABELS = ("shape", "color")
 
 
 _STATUS_FIELD = {
@@ -267,7 +264,7 @@ class PolicyNode(Node):
         self.action_pubs = [publisher(self, ACTION, i) for i in range(a)]
         # raw subscriptions: bytes that do not decode must not raise inside the executor
         subscription(self, GATING, self._guard(self._on_gate), raw=True)
-        self.reads_text = self.needs_gate and self.gate_labels != TABLE_LABELS
+        self.reads_text = self.needs_gate and self.gate_labels != rc.TABLE_LABELS
         if self.reads_text:  # a gate that reads text: from each reading's plain sentence
             subscription(self, READING, self._guard(self._on_reading), raw=True)
         if self.follow_status:
@@ -318,7 +315,7 @@ class PolicyNode(Node):
                 "gate", f"gate ignored: not a usable Float32MultiArray ({type(e).__name__}: {e})"
             )
             return
-        if self.reads_text and labels == TABLE_LABELS:
+        if self.reads_text and labels == rc.TABLE_LABELS:
             return  # the language node's table; this policy conditions on the reading
         if arr.shape != self.gate_shape or labels != self.gate_labels:
             got = dict(zip(labels, arr.shape, strict=True))
@@ -371,7 +368,7 @@ class PolicyNode(Node):
         self.run_id = run_id or self.run_id
         if iid != self.status_instruction:
             self.status_instruction = iid
-            if iid and iid not in self.gates and self.gate_labels == TABLE_LABELS:
+            if iid and iid not in self.gates and self.gate_labels == rc.TABLE_LABELS:
                 self._gate_from_status(raw, iid)
             self._select_gate()
 

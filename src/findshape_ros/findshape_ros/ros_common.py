@@ -49,6 +49,7 @@ from .topics import FRAME_ID
 STAMP_PREFIX = "stamp/"
 OBS_LABELS = ("row", "col", "channel")
 GATING_LABELS = ("target", "feature")
+TABLE_LABELS = ("shape", "color")  # the table gate (a reading's 2 x 4 kinds table)
 
 
 class LayoutError(ValueError):
@@ -513,6 +514,7 @@ __all__ = [
     "RUNNING",
     "STAMP_PREFIX",
     "STATUS_FIELDS",
+    "TABLE_LABELS",
     "WAITING",
     "ActionMessageError",
     "LayoutError",

@@ -70,14 +70,16 @@ def install_stop_signals() -> None:
         signal.signal(sig, _on_stop_signal)
 
 
-def spin_until_stopped(executor, timeout_sec: float = 0.1) -> str | None:
-    """``executor.spin_once`` until SIGINT/SIGTERM (``install_stop_signals``) or rclpy is
-    shut down; returns the signal's name, or None."""
+def spin_until_stopped(
+    executor, timeout_sec: float = 0.1, until: Callable[[], bool] | None = None
+) -> str | None:
+    """``executor.spin_once`` until SIGINT/SIGTERM (``install_stop_signals``), rclpy is shut
+    down or ``until()`` is true; returns the signal's name, or None."""
     import rclpy
 
     _Stop.spinning = True
     try:
-        while _Stop.signal is None and rclpy.ok():
+        while _Stop.signal is None and rclpy.ok() and not (until and until()):
             executor.spin_once(timeout_sec=timeout_sec)
     finally:
         _Stop.spinning = False
@@ -88,6 +90,7 @@ def run_node(
     make_node: Callable[[], Any],
     args: Sequence[str] | None = None,
     executor: type | Callable[[Any], Any] | None = None,
+    until: Callable[[], bool] | None = None,
 ) -> int:
     """Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
 
@@ -95,8 +98,9 @@ def run_node(
     line on a start-up error (a ``ValueError`` such as a refused parameter or a missing
     checkpoint). ``executor``: an executor class, or a function of the node that returns
     one (e.g. the kind a parameter names); by default a SingleThreadedExecutor, driven by
-    ``spin_once``. ``make_node`` is called after ``rclpy.init``; if the node has a
-    ``close()`` method it is called before the node is destroyed (e.g. to close a bag).
+    ``spin_once``, until a signal or ``until()`` (e.g. a tool's last message). ``make_node``
+    is called after ``rclpy.init``; if the node has a ``close()`` method it is called before
+    the node is destroyed (e.g. to close a bag).
     Use as::
 
         def main(args=None):
@@ -122,7 +126,7 @@ def run_node(
         else:
             exe = executor(node)
         exe.add_node(node)
-        spin_until_stopped(exe)
+        spin_until_stopped(exe, until=until)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as e:  # a config error at start-up: one line, not a traceback

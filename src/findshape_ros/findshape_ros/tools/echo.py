@@ -17,7 +17,7 @@ import numpy as np
 from findshape_sim.constants import CH_TYPE, OBJECT_NAMES
 
 from .. import ros_common as rc
-from ..runner import init_node_process, node_args
+from ..runner import init_node_process, node_args, run_node
 from ..topics import (
     ACTION,
     DEFAULT_NAMESPACE,
@@ -103,22 +103,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--raw", action="store_true", help="status: print the JSON as is")
     args = parser.parse_args(node_args() if argv is None else argv)
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.node import Node
+    echo: EchoNode | None = None
 
-    rclpy.init()
-    node = Node("echo", namespace=args.namespace)
-    echo = EchoNode(node, args.what, args.num_agents, args.count, args.raw)
-    try:
-        while rclpy.ok() and not echo.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    def make():
+        nonlocal echo
+        from rclpy.node import Node
+
+        node = Node("echo", namespace=args.namespace)
+        echo = EchoNode(node, args.what, args.num_agents, args.count, args.raw)
+        return node
+
+    return run_node(make, until=lambda: echo is not None and echo.done)
 
 
 if __name__ == "__main__":
