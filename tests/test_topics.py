@@ -138,3 +138,23 @@ def test_update_rewrites_a_page(tmp_path):
     text = page.read_text()
     assert topics.markdown() in text and "STALE TABLE" not in text and text.endswith("after\n")
     assert topics.with_table(text) == text
+
+
+def test_endpoints_come_from_the_table():
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("topics_test", namespace="/topics_test", context=context)
+        pub = topics.publisher(node, OBSERVATION, 1)
+        assert pub.topic_name == "/topics_test/agent_1/observation"
+        assert pub.qos_profile == OBSERVATION.profile()
+        sub = topics.subscription(node, STATUS, lambda m: None, depth=topics.STATUS_QUEUE)
+        assert sub.topic_name == "/topics_test/status" and sub.qos_profile.depth == 20
+        assert topics.publisher(node, CLOCK).topic_name == "/clock"
+        with pytest.raises(ValueError, match="per agent"):
+            topics.subscription(node, ACTION, lambda m: None)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

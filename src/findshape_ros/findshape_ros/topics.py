@@ -225,8 +225,9 @@ def qualify(namespace: str, topic: str) -> str:
 # ----------------------------------------------------------------------------- endpoints
 def publisher(node, topic: Topic, agent: int | None = None, **kwargs: Any):
     """``node.create_publisher`` for ``topic`` (agent ``agent`` of a per-agent one)."""
-    name = topic.name if agent is None else topic.for_agent(agent)
-    return node.create_publisher(topic.msg_class(), name, topic.profile(), **kwargs)
+    return node.create_publisher(
+        topic.msg_class(), _endpoint_name(topic, agent), topic.profile(), **kwargs
+    )
 
 
 def subscription(
@@ -239,10 +240,15 @@ def subscription(
 ):
     """``node.create_subscription`` for ``topic``; ``depth`` overrides the queue depth and
     ``kwargs`` go to rclpy (``raw=True``, ``callback_group``)."""
-    name = topic.name if agent is None else topic.for_agent(agent)
     return node.create_subscription(
-        topic.msg_class(), name, callback, topic.profile(depth), **kwargs
+        topic.msg_class(), _endpoint_name(topic, agent), callback, topic.profile(depth), **kwargs
     )
+
+
+def _endpoint_name(topic: Topic, agent: int | None) -> str:
+    if topic.per_agent and agent is None:
+        raise ValueError(f"{topic.name} is per agent: name the agent")
+    return topic.name if agent is None else topic.for_agent(agent)
 
 
 # ----------------------------------------------------------------------------- derived lists
