@@ -4,7 +4,7 @@ libraries and puts each node and tool of ``findshape_ros`` where ``ros2 run find
 
 The interface package (ament_cmake) is left out of this build: ``make setup`` builds it
 with the same CMakeLists.txt (scripts/build_interfaces.py), and compiling it again here
-would cost a minute or more of CI; ``make colcon`` builds all four. Here colcon only has to
+would cost a minute or more of CI; ``make colcon`` builds all five. Here colcon only has to
 find it, with its build type and dependencies."""
 
 from __future__ import annotations
