@@ -12,7 +12,7 @@ Measures, each with real processes talking over Fast DDS on localhost:
   ``pingpong_one_way_ms_median`` is half of it; ``pingpong_events_ms_median`` the round trip
   with EventsExecutor at both ends (what the policy node spins).
 * per fleet (3 agents on the paper's 20x20 world; 30 agents on 40x40 with 40 balls and
-  40 boxes): ``findshape_sim.sim_node`` in lockstep (no step cap), the language node and the
+  40 boxes): ``findshape_ros.sim_node`` in lockstep (no step cap), the language node and the
   policy node, started as processes the way ``scripts/fleet.py`` starts them, and one probe
   node in this process:
 
@@ -51,6 +51,18 @@ import time
 import uuid
 from collections.abc import Callable
 from pathlib import Path
+
+from findshape_ros.runner import executor_named, make_executor, run_node
+from findshape_ros.topics import (
+    ACTION,
+    GATING,
+    INSTRUCTION,
+    OBSERVATION,
+    STATUS,
+    STATUS_QUEUE,
+    publisher,
+    subscription,
+)
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(101, 200)))
@@ -142,35 +154,19 @@ def spin_until(executor, predicate: Callable[[], object], timeout: float) -> obj
 
 
 # ----------------------------------------------------------------------------- ping-pong
-def make_executor(kind: str):
-    from rclpy.executors import SingleThreadedExecutor
-
-    from findshape_sim import ros_common as rc
-
-    return rc.make_executor() if kind == "events" else SingleThreadedExecutor()
-
-
 def pong_main(ns: str, kind: str) -> int:
     """The echo side: every String on ``ping`` goes back on ``pong``."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from std_msgs.msg import String
 
-    rclpy.init()
-    node = rclpy.create_node("pong", namespace=ns)
-    pub = node.create_publisher(String, "pong", 10)
-    node.create_subscription(String, "ping", pub.publish, 10)
-    exe = make_executor(kind)
-    exe.add_node(node)
-    try:
-        while rclpy.ok():
-            exe.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    def make():
+        import rclpy
+        from std_msgs.msg import String
+
+        node = rclpy.create_node("pong", namespace=ns)
+        pub = node.create_publisher(String, "pong", 10)
+        node.create_subscription(String, "ping", pub.publish, 10)
+        return node
+
+    return run_node(make, executor=lambda node: executor_named(kind))
 
 
 def bench_pingpong(rounds: int, kind: str = "single") -> dict:
@@ -188,7 +184,7 @@ def bench_pingpong(rounds: int, kind: str = "single") -> dict:
     got: list[str] = []
     pub = node.create_publisher(String, "ping", 10)
     node.create_subscription(String, "pong", lambda m: got.append(m.data), 10)
-    exe = make_executor(kind)
+    exe = executor_named(kind)
     exe.add_node(node)
     rtts: list[float] = []
     try:
@@ -220,26 +216,21 @@ class Probe:
 
     def __init__(self, ns: str, num_agents: int) -> None:
         import rclpy
-        from std_msgs.msg import Float32MultiArray, String
 
-        from findshape_sim import ros_common as rc
+        from findshape_ros import ros_common as rc
 
         self.rc = rc
         self.node = rclpy.create_node("bench_probe", namespace=ns)
-        self.exe = rc.make_executor()  # the EventsExecutor: its own overhead hardly counts
+        self.exe = make_executor()  # the EventsExecutor: its own overhead hardly counts
         self.exe.add_node(self.node)
         self.num_agents = num_agents
-        self.instr = self.node.create_publisher(String, rc.INSTRUCTION_TOPIC, rc.instruction_qos())
+        self.instr = publisher(self.node, INSTRUCTION)
         self.status: dict | None = None
         self.steps_total = 0
         self._last: tuple[int, int] | None = None  # (episode, step) of the last status seen
-        self.node.create_subscription(
-            String, rc.STATUS_TOPIC, self._on_status, rc.status_sub_qos(), raw=True
-        )
+        subscription(self.node, STATUS, self._on_status, depth=STATUS_QUEUE, raw=True)
         self.gates: dict[str, float] = {}
-        self.node.create_subscription(
-            Float32MultiArray, rc.GATING_TOPIC, self._on_gate, rc.gating_qos()
-        )
+        subscription(self.node, GATING, self._on_gate)
         self.obs_seen: dict[tuple[int, bytes], float] = {}
         self.latencies: list[float] = []
         self._subs: list = []
@@ -268,28 +259,11 @@ class Probe:
             self.gates[stamp] = time.perf_counter()
 
     def watch_latency(self, agents: list[int]) -> None:
-        from std_msgs.msg import String, UInt8MultiArray
-
-        rc = self.rc
         for i in agents:
-            self._subs.append(
-                self.node.create_subscription(
-                    UInt8MultiArray,
-                    rc.observation_topic(i),
-                    lambda m, i=i: self._on_obs(i, m),
-                    rc.observation_qos(),
-                    raw=True,
-                )
-            )
-            self._subs.append(
-                self.node.create_subscription(
-                    String,
-                    rc.action_topic(i),
-                    lambda m, i=i: self._on_action(i, m),
-                    rc.action_qos(),
-                    raw=True,
-                )
-            )
+            on_obs = lambda m, i=i: self._on_obs(i, m)  # noqa: E731
+            on_action = lambda m, i=i: self._on_action(i, m)  # noqa: E731
+            self._subs.append(subscription(self.node, OBSERVATION, on_obs, i, raw=True))
+            self._subs.append(subscription(self.node, ACTION, on_action, i, raw=True))
 
     def unwatch(self) -> None:
         for sub in self._subs:
@@ -327,13 +301,13 @@ class Probe:
 def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) -> dict:
     from std_msgs.msg import String
 
-    from findshape_sim import ros_common as rc
+    from findshape_ros import ros_common as rc
 
     ns = f"/bench_{n}_{uuid.uuid4().hex[:6]}"
     world = FLEETS[n]
     out: dict = {"world": dict(world), "load_before": load()}
     sim = node_proc(
-        "findshape_sim.sim_node",
+        "findshape_ros.sim_node",
         ns,
         {
             **world,
@@ -345,9 +319,9 @@ def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) ->
         },
         "sim",
     )
-    lang = node_proc("findshape_language.language_node", ns, {"log_period": 5.0}, "language")
+    lang = node_proc("findshape_ros.language_node", ns, {"log_period": 5.0}, "language")
     pol = node_proc(
-        "findshape_policy.policy_node",
+        "findshape_ros.policy_node",
         ns,
         {"checkpoint": checkpoint, "num_agents": n, "log_period": 5.0},
         "policy",

@@ -4,8 +4,8 @@
     python scripts/fleet.py --instruction "collect the red boxes and the blue balls" \\
         --episodes 3 --record out/run/bag --gif out/run/run.gif
 
-Starts ``findshape_sim.sim_node``, ``findshape_language.language_node``,
-``findshape_policy.policy_node`` and ``findshape_sim.collect_node`` (the ``collect`` action
+Starts ``findshape_ros.sim_node``, ``findshape_ros.language_node``,
+``findshape_ros.policy_node`` and ``findshape_ros.collect_node`` (the ``collect`` action
 and ``status_typed``) under ``--namespace`` (default /fleet), waits until they see each
 other, publishes ``--instruction`` (or waits for one on <namespace>/instruction),
 prints one line per finished episode and stops after ``--episodes`` (0: until Ctrl-C).
@@ -38,17 +38,27 @@ import time
 from collections import OrderedDict, deque
 from pathlib import Path
 
+from findshape_ros.runner import make_executor
+from findshape_ros.topics import (
+    COLLECT_ACTION,
+    INSTRUCTION,
+    READING,
+    REFUSED,
+    RENDER,
+    readiness,
+    subscription,
+)
+
 DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")  # what rcl accepts on Jazzy
 EXIT_NO_SECURITY = 3
 MODULES = {
-    "sim": "findshape_sim.sim_node",
-    "language": "findshape_language.language_node",
-    "policy": "findshape_policy.policy_node",
-    "collect": "findshape_sim.collect_node",
+    "sim": "findshape_ros.sim_node",
+    "language": "findshape_ros.language_node",
+    "policy": "findshape_ros.policy_node",
+    "collect": "findshape_ros.collect_node",
 }
 REQUIRES = {"collect": "findshape_interfaces"}  # a node's module needs this package too
-COLLECT_ACTION = "collect"  # findshape_sim.collect_node.ACTION_NAME (not imported here)
 OWN_NODES = {"fleet", "recorder"}
 
 
@@ -167,7 +177,7 @@ def ros_environment(
 ) -> tuple[dict[str, str | None], str]:
     """The ROS variables fleet.py sets for itself and its nodes (None: remove), and the one
     line that says who can reach the fleet. ValueError on a value rcl would refuse."""
-    from findshape_sim.dds_security import LOOPBACK_PROFILE, PROFILE_VARIABLES, uses_fast_dds
+    from findshape_ros.dds_security import LOOPBACK_PROFILE, PROFILE_VARIABLES, uses_fast_dds
 
     env: dict[str, str | None] = {}
     user_range = environ.get(DISCOVERY, "").strip().upper()
@@ -245,7 +255,7 @@ def apply_environment(updates: dict[str, str | None]) -> None:
 
 
 def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
-    from findshape_sim.dds_security import enclave
+    from findshape_ros.dds_security import enclave
 
     py = sys.executable
     base = ["--ros-args", "-r", f"__ns:={args.namespace}", "--log-level", args.log_level]
@@ -400,8 +410,8 @@ class FleetRun:
                 file=sys.stderr,
             )
             return 2
-        from findshape_sim.action_sources import parse_allowed
-        from findshape_sim.dds_security import enclave, middleware_security, missing_enclaves
+        from findshape_ros.action_sources import parse_allowed
+        from findshape_ros.dds_security import enclave, middleware_security, missing_enclaves
 
         try:
             parse_allowed(args.accept_actions_from)
@@ -445,8 +455,8 @@ class FleetRun:
         from rclpy.logging import LoggingSeverity
         from rclpy.signals import SignalHandlerOptions
 
-        from findshape_sim import ros_common as rc
-        from findshape_sim.tools.client import FleetClient
+        from findshape_ros import ros_common as rc
+        from findshape_ros.tools.client import FleetClient
 
         self.rc = rc
         from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -463,12 +473,12 @@ class FleetRun:
             print(f"error: cannot start a ROS node: {str(e).splitlines()[0]}", file=sys.stderr)
             rclpy.try_shutdown()
             return EXIT_NO_SECURITY if secure is not None else 1
-        self.executor = rc.make_executor()
+        self.executor = make_executor()
         self.client.on_status = self._on_status
         self.executor.add_node(self.client)
         self.recorder = None
         if args.record:
-            from findshape_sim.bag import BagRecorder, suite_topic_types
+            from findshape_ros.bag import BagRecorder, suite_topic_types
 
             Path(args.record).parent.mkdir(parents=True, exist_ok=True)
             self.recorder = BagRecorder(
@@ -476,18 +486,11 @@ class FleetRun:
             )
             self.recorder.get_logger().set_level(LoggingSeverity.WARN)  # we say it ourselves
             self.executor.add_node(self.recorder)
-        from std_msgs.msg import String
-
         # did the language node read what we sent? (else it is sent again, see _loop)
-        for topic, qos in (
-            (rc.READING_TOPIC, rc.reading_qos()),
-            (rc.REFUSED_TOPIC, rc.refused_qos()),
-        ):
-            self.client.create_subscription(String, topic, self._on_reading, qos)
+        for topic in (READING, REFUSED):
+            subscription(self.client, topic, self._on_reading)
         if args.gif:
-            from sensor_msgs.msg import Image
-
-            self.client.create_subscription(Image, rc.RENDER_TOPIC, self._on_frame, rc.render_qos())
+            subscription(self.client, RENDER, self._on_frame)
         self.started = time.monotonic()
         try:
             commands = node_commands(args)
@@ -499,7 +502,7 @@ class FleetRun:
             else:
                 print(
                     f"waiting for an instruction on {args.namespace}/instruction, e.g. "
-                    f"python -m findshape_sim.tools.instruct --namespace {args.namespace} "
+                    f"python -m findshape_ros.tools.instruct --namespace {args.namespace} "
                     '"collect the red boxes"',
                     flush=True,
                 )
@@ -534,7 +537,7 @@ class FleetRun:
 
     # ------------------------------------------------------------------ discovery
     def _wait_ready(self, names: list[str]) -> None:
-        rc, node, args = self.rc, self.client, self.args
+        node, args = self.client, self.args
         t0 = time.monotonic()
         print(f"starting {', '.join(names)} under {args.namespace} ...", flush=True)
 
@@ -547,35 +550,23 @@ class FleetRun:
             )
             return sum(1 for i in infos if i.node_name not in OWN_NODES)
 
+        def seen(kind: str, topic: str) -> bool:
+            if kind == "sub" and topic == INSTRUCTION.name:
+                # matched with our publisher, so that the instruction we send is delivered
+                return node.instruction_pub.get_subscription_count() >= 1
+            return endpoints(kind, topic) >= 1
+
+        signs = readiness(names, args.num_agents)  # the topic table's ready endpoints
+
         def ready() -> list[str]:
-            waiting = []
-            if "sim" in names and endpoints("pub", rc.STATUS_TOPIC) < 1:
-                waiting.append("sim")
-            instruction_subs = int("language" in names)  # the only reader of instruction text
-            if node.instruction_pub.get_subscription_count() < instruction_subs:
-                waiting.append("instruction subscribers")
-            if "policy" in names:
-                for i in range(args.num_agents):
-                    if (
-                        endpoints("pub", rc.action_topic(i)) < 1
-                        or endpoints("sub", rc.observation_topic(i)) < 1
-                    ):
-                        waiting.append("policy")
-                        break
-            if "language" in names and endpoints("pub", rc.GATING_TOPIC) < 1:
-                waiting.append("language")
+            waiting = list(dict.fromkeys(n for n, kind, topic in signs if not seen(kind, topic)))
             if "collect" in names:
                 goal = node.resolve_topic_name(COLLECT_ACTION) + "/_action/send_goal"
                 if goal not in dict(node.get_service_names_and_types()):
                     waiting.append("collect")
             if self.recorder is not None:
-                topics = [rc.STATUS_TOPIC] if "sim" in names else []
-                for i in range(args.num_agents):
-                    topics += [rc.observation_topic(i)] if "sim" in names else []
-                    topics += [rc.action_topic(i)] if "policy" in names else []
-                if "language" in names:
-                    topics.append(rc.GATING_TOPIC)
-                if not all(self.recorder.matched(node.resolve_topic_name(t)) for t in topics):
+                published = [node.resolve_topic_name(t) for _, kind, t in signs if kind == "pub"]
+                if not all(self.recorder.matched(t) for t in published):
                     waiting.append("recorder")
             return waiting
 

@@ -22,7 +22,8 @@ import rclpy
 from rclpy.node import Node
 from std_msgs.msg import String, UInt8MultiArray
 
-from findshape_sim import ros_common as rc
+from findshape_ros import ros_common as rc
+from findshape_ros.topics import ACTION, OBSERVATION
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -91,14 +92,14 @@ def _param(value) -> str:
 def start_sim(namespace: str, **params) -> NodeProcess:
     base = {"action_timeout": 5.0, "render": False, "log_period": 0.5}
     base.update(params)
-    return NodeProcess("findshape_sim.sim_node", namespace, base)
+    return NodeProcess("findshape_ros.sim_node", namespace, base)
 
 
 def start_language(namespace: str, **params) -> NodeProcess:
     """The language node with the shipped reader: the only reader of instruction text."""
     base = {"log_period": 0.2}
     base.update(params)
-    return NodeProcess("findshape_language.language_node", namespace, base)
+    return NodeProcess("findshape_ros.language_node", namespace, base)
 
 
 class LocalLanguage:
@@ -117,7 +118,7 @@ class LocalLanguage:
         from rclpy.parameter import Parameter
 
         from findshape_language import reader as reader_module
-        from findshape_language.language_node import LanguageNode
+        from findshape_ros.language_node import LanguageNode
 
         with LocalLanguage._reader_lock:
             if LocalLanguage._reader is None:
@@ -206,15 +207,15 @@ class ScriptedPolicy(Node):
         self.seen: list[tuple[int, rc.Stamp]] = []
         self.answered: dict[int, rc.Stamp] = {}
         self.pubs = [
-            self.create_publisher(String, rc.action_topic(i), rc.action_qos())
+            self.create_publisher(String, ACTION.for_agent(i), ACTION.profile())
             for i in range(num_agents)
         ]
         for i in range(num_agents):
             self.create_subscription(
                 UInt8MultiArray,
-                rc.observation_topic(i),
+                OBSERVATION.for_agent(i),
                 lambda m, i=i: self._on_obs(i, m),
-                rc.observation_qos(),
+                OBSERVATION.profile(),
             )
 
     def _on_obs(self, agent: int, msg: UInt8MultiArray) -> None:

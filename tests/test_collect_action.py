@@ -34,10 +34,11 @@ from rosfleet_util import (  # noqa: E402
 )
 
 from findshape_interfaces.msg import FleetStatus  # noqa: E402
-from findshape_sim import ros_common as rc  # noqa: E402
-from findshape_sim.collect_node import candidate_ids, status_to_typed  # noqa: E402
+from findshape_ros import ros_common as rc  # noqa: E402
+from findshape_ros.collect_node import candidate_ids, status_to_typed  # noqa: E402
+from findshape_ros.tools.client import FleetClient  # noqa: E402
+from findshape_ros.topics import DIAGNOSTICS, OBSERVATION, STATUS, STATUS_QUEUE  # noqa: E402
 from findshape_sim.tasks import instruction_id  # noqa: E402
-from findshape_sim.tools.client import FleetClient  # noqa: E402
 
 R = Collect.Result
 UP_S = 180.0  # the language node and the policy load torch models: slow on a busy machine
@@ -57,13 +58,13 @@ class Operator(Node):
         self.action = ActionClient(self, Collect, "collect")
         self.typed: list[FleetStatus] = []
         self.create_subscription(
-            FleetStatus, "status_typed", self.typed.append, rc.status_sub_qos()
+            FleetStatus, "status_typed", self.typed.append, STATUS.profile(STATUS_QUEUE)
         )
         self.client = FleetClient(0, namespace=namespace, node_name="operator_status")
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.diagnostics: list = []
-        self.create_subscription(DiagnosticArray, rc.DIAGNOSTICS_TOPIC,
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS.name,
                                  lambda m: self.diagnostics.extend(m.status), 10)  # fmt: skip
 
     def send(self, text: str):
@@ -94,10 +95,8 @@ def fleet():
         # cancel it
         "sim": start_sim(ns, num_agents=3, max_steps=200, max_step_hz=20.0, action_timeout=1.0),
         "language": start_language(ns),
-        "policy": NodeProcess(
-            "findshape_policy.policy_node", ns, {"greedy": True, "log_period": 0.5}
-        ),
-        "collect": NodeProcess("findshape_sim.collect_node", ns, {"log_period": 0.2}),
+        "policy": NodeProcess("findshape_ros.policy_node", ns, {"greedy": True, "log_period": 0.5}),
+        "collect": NodeProcess("findshape_ros.collect_node", ns, {"log_period": 0.2}),
     }
     op = Operator(ns)
     try:
@@ -107,7 +106,7 @@ def fleet():
                 "collect": op.action.server_is_ready(),
                 "language": op.client.instruction_pub.get_subscription_count() >= 1,
                 "sim": op.client.status is not None,
-                "policy": op.count_subscribers(f"{ns}/{rc.observation_topic(2)}") >= 1,
+                "policy": op.count_subscribers(f"{ns}/{OBSERVATION.for_agent(2)}") >= 1,
             }
             return [name for name, ok in checks.items() if not ok]
 
@@ -261,7 +260,7 @@ def test_signals_end_the_collect_node_quietly_in_any_state(sig):
     action = ActionClient(op, Collect, "collect")
     try:
         for i in range(10):
-            proc = NodeProcess("findshape_sim.collect_node", ns)
+            proc = NodeProcess("findshape_ros.collect_node", ns)
             state = ("idle", "goal")[i % 2]
             assert spin_until(
                 [op], lambda p=proc: "collect ready" in p.output() or not p.alive(), 60
@@ -297,7 +296,7 @@ def test_docs_list_the_collect_nodes_parameters_and_reasons():
     import re
     from pathlib import Path
 
-    from findshape_sim.collect_node import _parameters
+    from findshape_ros.collect_node import _parameters
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
     section = text.split("## The collect action", 1)[1].split("### The interface package")[0]

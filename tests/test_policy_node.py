@@ -31,16 +31,12 @@ from rosfleet_util import (
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String, UInt8MultiArray
 
 from findshape_policy.checkpoint import CheckpointError
-from findshape_policy.policy_node import (
-    LeanPolicy,
-    PolicyNode,
-    action_cdr,
-    parse_observation_cdr,
-    plain_kernels,
-)
+from findshape_policy.lean_policy import LeanPolicy, plain_kernels
 from findshape_policy.runtime import PolicyBundle
 from findshape_policy.untrained import make_untrained_checkpoint
-from findshape_sim import ros_common as rc
+from findshape_ros import ros_common as rc
+from findshape_ros.policy_node import PolicyNode, action_cdr, parse_observation_cdr
+from findshape_ros.topics import ACTION, GATING, OBSERVATION, READING, STATUS, STATUS_QUEUE
 from findshape_sim.reading import Reading
 
 A = 3
@@ -128,19 +124,19 @@ class FakeSuite(Node):
 
     def __init__(self, namespace: str, num_agents: int = A) -> None:
         super().__init__("fake_suite", namespace=namespace)
-        self.gate_pub = self.create_publisher(Float32MultiArray, rc.GATING_TOPIC, rc.gating_qos())
-        self.status_pub = self.create_publisher(String, rc.STATUS_TOPIC, rc.status_qos())
+        self.gate_pub = self.create_publisher(Float32MultiArray, GATING.name, GATING.profile())
+        self.status_pub = self.create_publisher(String, STATUS.name, STATUS.profile())
         self.obs_pubs = [
-            self.create_publisher(UInt8MultiArray, rc.observation_topic(i), rc.observation_qos())
+            self.create_publisher(UInt8MultiArray, OBSERVATION.for_agent(i), OBSERVATION.profile())
             for i in range(num_agents)
         ]
         self.actions: list[tuple[int, str]] = []
         for i in range(num_agents):
             self.create_subscription(
                 String,
-                rc.action_topic(i),
+                ACTION.for_agent(i),
                 lambda m, i=i: self.actions.append((i, m.data)),
-                rc.action_qos(),
+                ACTION.profile(),
             )
 
     def send_obs(self, agent: int, stamp: rc.Stamp | None, obs: np.ndarray | None = None):
@@ -446,7 +442,7 @@ def test_startup_errors_are_one_line(checkpoints, tmp_path):
     with pytest.raises(CheckpointError, match="trained for 3 agents"):
         _policy("/x", checkpoints["paper"], num_agents=5)
     proc = NodeProcess(
-        "findshape_policy.policy_node",
+        "findshape_ros.policy_node",
         fresh_namespace("bad"),
         {"checkpoint": str(tmp_path / "missing")},
     )
@@ -462,7 +458,7 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
     ns = fresh_namespace("restart")
     ck = str(checkpoints["gated_attention/cells"])
     params = {"checkpoint": ck, "num_agents": A, "log_period": 0.5}
-    policy = NodeProcess("findshape_policy.policy_node", ns, params)
+    policy = NodeProcess("findshape_ros.policy_node", ns, params)
     sim = start_sim(
         ns,
         num_agents=A,
@@ -474,11 +470,14 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
     test = Node("restart_test", namespace=ns)
     status: dict = {}
     test.create_subscription(
-        String, rc.STATUS_TOPIC, lambda m: status.update(json.loads(m.data)), rc.status_sub_qos()
+        String,
+        STATUS.name,
+        lambda m: status.update(json.loads(m.data)),
+        STATUS.profile(STATUS_QUEUE),
     )
-    gate_pub = test.create_publisher(Float32MultiArray, rc.GATING_TOPIC, rc.gating_qos())
+    gate_pub = test.create_publisher(Float32MultiArray, GATING.name, GATING.profile())
     # what a language node would publish: the reading the sim plays (the test is the reader)
-    instr = test.create_publisher(String, rc.READING_TOPIC, rc.reading_qos())
+    instr = test.create_publisher(String, READING.name, READING.profile())
     restarted = None
     try:
         gate_pub.publish(rc.gating_to_msg(_gate(), ("feature",), instruction=TEXT))
@@ -495,7 +494,7 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
         frozen = status["step"]
         spin_until([test], lambda: False, 1.0)
         assert status["step"] == frozen  # no actions, no timeout: the sim waits
-        restarted = NodeProcess("findshape_policy.policy_node", ns, params)
+        restarted = NodeProcess("findshape_ros.policy_node", ns, params)
         assert spin_until([test], lambda: status.get("step", 0) >= frozen + 20, 40), (
             status,
             restarted.output()[-2000:],
@@ -515,7 +514,7 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
 def test_sigint_exits_cleanly_after_serving(checkpoints):
     ns = fresh_namespace("sigint")
     proc = NodeProcess(
-        "findshape_policy.policy_node",
+        "findshape_ros.policy_node",
         ns,
         {"checkpoint": str(checkpoints["blind"]), "num_agents": A},
     )
@@ -544,7 +543,7 @@ def test_a_signal_while_busy_stops_it_silently(checkpoints, sig):
     and rclpy's events executor logs what leaves one)."""
     ns = fresh_namespace("busy")
     proc = NodeProcess(
-        "findshape_policy.policy_node",
+        "findshape_ros.policy_node",
         ns,
         {"checkpoint": str(checkpoints["blind"]), "num_agents": A},
     )

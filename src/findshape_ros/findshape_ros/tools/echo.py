@@ -1,9 +1,9 @@
 """Print a suite's traffic, decoded (``ros2 topic echo`` for FindShape's layouts).
 
-    python -m findshape_sim.tools.echo status                  # one line per status
-    python -m findshape_sim.tools.echo actions --num-agents 3  # agent, action, stamp
-    python -m findshape_sim.tools.echo observations --count 5  # stamp and a summary
-    python -m findshape_sim.tools.echo gating                  # shape, labels, instruction id
+    python -m findshape_ros.tools.echo status                  # one line per status
+    python -m findshape_ros.tools.echo actions --num-agents 3  # agent, action, stamp
+    python -m findshape_ros.tools.echo observations --count 5  # stamp and a summary
+    python -m findshape_ros.tools.echo gating                  # shape, labels, instruction id
 
 Ctrl-C stops it (exit 0); ``--count N`` stops after N messages.
 """
@@ -14,8 +14,20 @@ import argparse
 
 import numpy as np
 
+from findshape_sim.constants import CH_TYPE, OBJECT_NAMES
+
 from .. import ros_common as rc
-from ..constants import CH_TYPE, OBJECT_NAMES
+from ..runner import init_node_process, node_args, run_node
+from ..topics import (
+    ACTION,
+    DEFAULT_NAMESPACE,
+    GATING,
+    INSTRUCTION,
+    OBSERVATION,
+    STATUS,
+    STATUS_QUEUE,
+    subscription,
+)
 
 WHAT = ("status", "actions", "observations", "gating", "instruction")
 
@@ -24,37 +36,18 @@ class EchoNode:
     """The subscriptions, on a plain node (see ``main``); ``done`` after ``count`` lines."""
 
     def __init__(self, node, what: str, num_agents: int, count: int, raw: bool) -> None:
-        from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
-
         self.node, self.count, self.raw, self.seen, self.done = node, count, raw, 0, False
         if what == "status":
-            node.create_subscription(String, rc.STATUS_TOPIC, self.status, rc.status_sub_qos())
+            subscription(node, STATUS, self.status, depth=STATUS_QUEUE)
         elif what == "instruction":
-            node.create_subscription(
-                String,
-                rc.INSTRUCTION_TOPIC,
-                lambda m: self.show(f"instruction {m.data!r}"),
-                rc.instruction_qos(),
-            )
+            subscription(node, INSTRUCTION, lambda m: self.show(f"instruction {m.data!r}"))
         elif what == "gating":
-            node.create_subscription(
-                Float32MultiArray, rc.GATING_TOPIC, self.gating, rc.gating_qos()
-            )
+            subscription(node, GATING, self.gating)
         for i in range(num_agents):
             if what == "actions":
-                node.create_subscription(
-                    String,
-                    rc.action_topic(i),
-                    lambda m, i=i: self.show(f"agent_{i} {m.data}"),
-                    rc.action_qos(),
-                )
+                subscription(node, ACTION, lambda m, i=i: self.show(f"agent_{i} {m.data}"), i)
             elif what == "observations":
-                node.create_subscription(
-                    UInt8MultiArray,
-                    rc.observation_topic(i),
-                    lambda m, i=i: self.obs(i, m),
-                    rc.observation_qos(),
-                )
+                subscription(node, OBSERVATION, lambda m, i=i: self.obs(i, m), i)
 
     def show(self, line: str) -> None:
         if self.done:
@@ -99,34 +92,29 @@ class EchoNode:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m findshape_sim.tools.echo",
+        prog="python -m findshape_ros.tools.echo",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("what", choices=WHAT)
-    parser.add_argument("--namespace", default=rc.DEFAULT_NAMESPACE)
+    parser.add_argument("--namespace", default=DEFAULT_NAMESPACE)
     parser.add_argument("--num-agents", type=int, default=3)
     parser.add_argument("--count", type=int, default=0, help="stop after N messages")
     parser.add_argument("--raw", action="store_true", help="status: print the JSON as is")
-    args = parser.parse_args(rc.node_args() if argv is None else argv)
+    args = parser.parse_args(node_args() if argv is None else argv)
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.node import Node
+    echo: EchoNode | None = None
 
-    rclpy.init()
-    node = Node("echo", namespace=args.namespace)
-    echo = EchoNode(node, args.what, args.num_agents, args.count, args.raw)
-    try:
-        while rclpy.ok() and not echo.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    def make():
+        nonlocal echo
+        from rclpy.node import Node
+
+        node = Node("echo", namespace=args.namespace)
+        echo = EchoNode(node, args.what, args.num_agents, args.count, args.raw)
+        return node
+
+    return run_node(make, until=lambda: echo is not None and echo.done)
 
 
 if __name__ == "__main__":
-    rc.init_node_process(main)
+    init_node_process(main)
