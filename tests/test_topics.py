@@ -40,8 +40,8 @@ EXPECTED = {
     READING: (R, T, 1),
     REFUSED: (R, V, 10),
     GATING: (R, T, 1),
-    OBSERVATION: (R, V, 100),
-    ACTION: (R, V, 100),
+    OBSERVATION: (R, V, 1000),
+    ACTION: (R, V, 1000),
     STATUS: (R, T, 1),
     RENDER: (B, V, 5),
     MAP: (R, T, 1),
@@ -93,7 +93,7 @@ def test_the_recorder_records_every_topic_but_the_typed_status():
     assert types["agent_2/observation"][0] == "std_msgs/msg/UInt8MultiArray"
     for name, (msgtype, qos) in types.items():
         topic = next(t for t in TOPICS if name in t.names(3))
-        assert msgtype == topic.type and qos.depth == 100
+        assert msgtype == topic.type and qos.depth == 1000
         assert (qos.reliability, qos.durability) == EXPECTED[topic][:2], name
     offered = [STATUS.profile(), RENDER.profile()]
     assert compatible_qos(offered).reliability == B

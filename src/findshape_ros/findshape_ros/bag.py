@@ -32,7 +32,7 @@ from .runner import init_node_process, node_args, run_node
 from .topics import DEFAULT_NAMESPACE, Qos, message_class, recorded
 
 INFINITE_NS = 2**63 - 1
-DEPTH = 100  # the recorder's queue: deep, so that nothing is dropped
+DEPTH = 1000  # the recorder's queue: as deep as the deepest writer, so nothing is dropped
 
 
 def suite_topic_types(num_agents: int, depth: int = DEPTH) -> dict[str, tuple[str, QoSProfile]]:

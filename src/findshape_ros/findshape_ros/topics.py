@@ -115,7 +115,7 @@ def message_class(msgtype: str) -> type:
 
 RELIABLE_10 = Qos(True, False, 10)
 LATCHED_1 = Qos(True, True, 1)
-DEEP = Qos(True, False, 100)
+DEEP = Qos(True, False, 1000)
 SENSOR_DATA = Qos(False, False, 5, "sensor data")  # rclpy's qos_profile_sensor_data
 
 INSTRUCTION = Topic(
@@ -148,15 +148,16 @@ OBSERVATION = Topic(
     holds="dims `stamp/…`, `row`, `col`, `channel`",
     why="volatile, so a policy (re)started mid-episode is not fed stale steps (in lockstep "
     "the sim re-publishes the current observation to agents that have not answered, every "
-    "`republish_period`, so a late joiner gets it within a second); depth 100 so that a slow "
-    "reader (a recorder on a loaded machine) loses nothing while the sim steps on: with "
-    "depth 10 a recorder starved of CPU lost observations",
+    "`republish_period`, so a late joiner gets it within a second); depth 1000 so that a slow "
+    "reader (a recorder on a loaded machine) loses nothing while the sim steps on: a "
+    "recorder starved of CPU lost observations with depth 10, and under two busy loops still "
+    "with depth 100 (a stall of a quarter of a second at 400 steps/s)",
     ready=("pub", "sub"),
 )  # fmt: skip
 ACTION = Topic(
     f"agent_{AGENT}/action", "std_msgs/msg/String", DEEP, ("policy",), ("sim",),
     holds='`"<action>[@<episode>/<step>]"`',
-    why="volatile, depth 100, as observations: a slow recorder must lose nothing",
+    why="volatile, depth 1000, as observations: a slow recorder must lose nothing",
     ready=("pub",),
 )  # fmt: skip
 STATUS = Topic(
