@@ -63,10 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--show", action="store_true", help="print the test tables it gets wrong")
     args = p.parse_args(argv)
-    from findshape_policy.agent import build_gating, make_encoder, name_gate
     from findshape_policy.checkpoint import CheckpointError
+    from findshape_policy.instructed_policy import build_gating, make_encoder, name_gate
+    from findshape_policy.loaded_policy import PolicyBundle
     from findshape_policy.model import ModelConfig
-    from findshape_policy.runtime import PolicyBundle
     from findshape_policy.train import fit_gate, table_labels
     from findshape_sim.baselines.common import target_table
     from findshape_sim.instructions import InstructionFileError, load_instructions

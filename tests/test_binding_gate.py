@@ -17,7 +17,7 @@ from findshape_language.gating import (
     gating_from_config,
 )
 from findshape_policy.checkpoint import CheckpointError, load_checkpoint
-from findshape_policy.runtime import PolicyBundle
+from findshape_policy.loaded_policy import PolicyBundle
 from findshape_policy.train import Trainer
 
 SMALL = ["--num_worlds", "4", "--train_every_n_iters", "4"]

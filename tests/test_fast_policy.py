@@ -142,7 +142,7 @@ def test_lstm_sequence_matches_the_cell_loop_with_resets() -> None:
 def test_shipped_default_checkpoint_acts_identically_on_both_paths() -> None:
     """The shipped checkpoint loads (safetensors, no code run) into the fast model unchanged
     and gives the plain path's probabilities, step by step, in the full world."""
-    from findshape_policy.runtime import PolicyBundle
+    from findshape_policy.loaded_policy import PolicyBundle
 
     bundle = PolicyBundle.load("default")
     fast = bundle.model.policy

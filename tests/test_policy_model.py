@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from findshape_policy.agent import InstructedPolicy
 from findshape_policy.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from findshape_policy.instructed_policy import InstructedPolicy
 from findshape_policy.model import VARIANTS, FleetPolicy, ModelConfig
 from findshape_sim import BatchedWorld, Target, Task
 from findshape_sim.constants import NUM_ACTIONS, STILL

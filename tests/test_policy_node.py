@@ -30,9 +30,9 @@ from rosfleet_util import (
 )
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String, UInt8MultiArray
 
+from findshape_policy.acting import LeanPolicy, plain_kernels
 from findshape_policy.checkpoint import CheckpointError
-from findshape_policy.lean_policy import LeanPolicy, plain_kernels
-from findshape_policy.runtime import PolicyBundle
+from findshape_policy.loaded_policy import PolicyBundle
 from findshape_policy.untrained import make_untrained_checkpoint
 from findshape_ros import ros_common as rc
 from findshape_ros.policy_node import PolicyNode, action_cdr, parse_observation_cdr

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .runtime import PolicyBundle
+from .loaded_policy import PolicyBundle
 
 
 class PolicyActor:

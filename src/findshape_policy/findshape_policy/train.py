@@ -29,10 +29,10 @@ from findshape_sim.core import BatchedWorld
 from findshape_sim.coverage import Coverage
 from findshape_sim.instructions import load_instructions
 
-from .agent import InstructedPolicy, make_encoder, name_gate
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import TrainConfig
 from .distributed import Ranks
+from .instructed_policy import InstructedPolicy, make_encoder, name_gate
 from .model import TABLE_COLORS, TABLE_SHAPES, ModelConfig
 from .optim_state import load_optimizer, save_optimizer
 

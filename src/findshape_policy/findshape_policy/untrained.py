@@ -6,8 +6,8 @@ from pathlib import Path
 
 import torch
 
-from .agent import InstructedPolicy, make_encoder, name_gate
 from .checkpoint import save_checkpoint
+from .instructed_policy import InstructedPolicy, make_encoder, name_gate
 from .model import ModelConfig
 
 

@@ -37,7 +37,7 @@ Every second it publishes its health on ``/diagnostics`` (``findshape_ros.diagno
 actions/s, the gate in use and its age, bad inputs; WARN while observations wait for a gate
 or bad input arrived in the last second.
 
-The acting path is ``findshape_policy.lean_policy.LeanPolicy``: the model's forward pass
+The acting path is ``findshape_policy.acting.LeanPolicy``: the model's forward pass
 without its value head, with oneDNN off and one torch thread by default (``threads``).
 """
 
@@ -56,8 +56,8 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
-from findshape_policy.lean_policy import LeanPolicy, plain_kernels, set_torch_threads
-from findshape_policy.runtime import FleetRuntime
+from findshape_policy.acting import LeanPolicy, plain_kernels, set_torch_threads
+from findshape_policy.loaded_policy import FleetRuntime
 from findshape_sim.reading import kinds_table
 
 from . import ros_common as rc
@@ -140,7 +140,7 @@ def load_bundle(checkpoint: str):
     """``PolicyBundle.load`` with a start-up error (``ValueError``: one line, exit 2) when the
     shipped checkpoint is missing."""
     from findshape_policy.checkpoint import DEFAULT_DIR, CheckpointError
-    from findshape_policy.runtime import PolicyBundle
+    from findshape_policy.loaded_policy import PolicyBundle
 
     try:
         return PolicyBundle.load(checkpoint or "default")

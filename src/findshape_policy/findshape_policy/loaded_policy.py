@@ -1,9 +1,6 @@
-"""Acting from a checkpoint outside training: the policy node and the evaluator use this.
-
-bundle = PolicyBundle.load("default")
-gater = bundle.gater()                       # instruction text -> gate (cached)
-runtime = FleetRuntime(bundle, num_agents=3)
-actions = runtime.act(gater.condition("collect the red boxes"), obs)   # obs (A, V, V, C)
+"""A checkpoint loaded for acting: the policy network, its gating module, and instruction text
+-> the condition the policy acts on (``InstructionConditioner``, the encoder run once per
+text). ``findshape_policy.acting`` acts with it.
 """
 
 from __future__ import annotations
@@ -14,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .agent import InstructedPolicy, make_encoder
 from .checkpoint import Checkpoint, CheckpointError, load_checkpoint
+from .instructed_policy import InstructedPolicy, make_encoder
 
 
 class PolicyBundle:
