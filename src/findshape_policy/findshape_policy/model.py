@@ -9,7 +9,7 @@ gives each fleet (B, *model.gate_shape) — or (B, E) pooled instruction embeddi
 ``concat`` variant, ignored by ``blind`` — and ``memory`` the LSTM state. ``dist`` is a
 Categorical over each agent's actions with "still" masked out, ``value`` is (B, A).
 
-Variants
+Variants (one class each in ``variants.py``)
 - ``gated_attention`` (default): per-agent conv encoder, the gate scales its feature channels
   (Chaplot et al. 2017), parameters shared by every agent, so any fleet size runs; each
   agent has its own LSTM state.
@@ -29,20 +29,25 @@ import torch
 from torch import nn
 from torch.distributions import Categorical
 
-from findshape_sim.constants import BALL, BOX, COLOR_NAMES, NUM_ACTIONS, NUM_CHANNELS, STILL
+from findshape_sim.constants import NUM_ACTIONS, NUM_CHANNELS, STILL
 
+from .blocks import TABLE_COLORS, TABLE_SHAPE, TABLE_SHAPES, one_hot_cells, wanted_plane
 from .config import GATE_STAGES, VARIANTS
-from .fast import code_tables, lstm_sequence, table_encoder
+from .fast import lstm_sequence
+from .variants import Variant, variant_of
 
-# Observation channels -> one-hot planes: type 0..5, color 0..4, agent_dir 0..4, self 0..1.
-# (Agent id and visibility are implied: ids do not matter to a shared policy, and unseen
-# cells have type 0.)
-_ONEHOT_OFFSETS = (0, 6, 11, 16)
-ONEHOT_PLANES = 18
-# The "table" gate: one entry per (shape, color) of a ball or box, in the order of the planes.
-TABLE_SHAPES = (BALL, BOX)
-TABLE_COLORS = tuple(range(1, len(COLOR_NAMES)))
-TABLE_SHAPE = (len(TABLE_SHAPES), len(TABLE_COLORS))
+__all__ = [
+    "GATE_STAGES",
+    "TABLE_COLORS",
+    "TABLE_SHAPE",
+    "TABLE_SHAPES",
+    "VARIANTS",
+    "FleetPolicy",
+    "ModelConfig",
+    "count_parameters",
+    "one_hot_cells",
+    "wanted_plane",
+]
 
 
 @dataclass(frozen=True)
@@ -81,111 +86,31 @@ class ModelConfig:
         object.__setattr__(self, "conv_channels", tuple(self.conv_channels))
 
     @property
+    def kind(self) -> Variant:
+        """The variant's class (``variants.py``), bound to this config."""
+        return variant_of(self)
+
+    @property
     def gate_shape(self) -> tuple[int, ...]:
         """What the language module must produce for this variant (() when unused)."""
-        if self.variant == "gated_attention":
-            if self.gate_stage == "table":
-                return TABLE_SHAPE
-            return (self.cell_channels if self.gate_stage == "cells" else self.conv_channels[-1],)
-        if self.variant == "paper":
-            return (self.view_size, self.view_size, self.num_channels * self.num_agents)
-        return ()
+        return self.kind.gate_shape
 
     @property
     def uses_gate(self) -> bool:
-        return self.variant in ("gated_attention", "paper")
+        return self.kind.reads == "gate"
 
     @property
     def uses_table(self) -> bool:
-        return self.variant == "gated_attention" and self.gate_stage == "table"
+        return self.kind.uses_table
 
     @property
     def lstm_width(self) -> int:
-        return self.paper_hidden if self.variant == "paper" else self.hidden
+        return self.kind.lstm_width
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["conv_channels"] = list(self.conv_channels)
         return d
-
-
-def one_hot_cells(obs: torch.Tensor) -> torch.Tensor:
-    """(M, V, V, C) uint8 -> (M, 18, V, V) float one-hot planes (no gradient needed)."""
-    idx = obs[..., :4].long() + torch.tensor(_ONEHOT_OFFSETS, device=obs.device)
-    planes = torch.zeros(*obs.shape[:3], ONEHOT_PLANES, device=obs.device)
-    planes.scatter_(3, idx, 1.0)
-    return planes.permute(0, 3, 1, 2)
-
-
-def wanted_plane(planes: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
-    """(M, 18, V, V) one-hot planes and (M, shapes, colors) table gates -> (M, V, V): the
-    table's entry at every ball and box, 0 elsewhere."""
-    shapes = planes[:, list(TABLE_SHAPES)]
-    colors = planes[:, [_ONEHOT_OFFSETS[1] + c for c in TABLE_COLORS]]
-    return torch.einsum("msvw,mcvw,msc->mvw", shapes, colors, table)
-
-
-class AgentEncoder(nn.Module):
-    """One agent's view -> features, with the gate (if any) applied where ``gate_stage``
-    says: ``forward(obs, gate)`` -> ((M, out_features), the wanted plane (M, V, V) of the
-    table gate, or None for the other layouts).
-
-    ``fast=True`` computes the "cells" layout (the table gate's, and concat's and blind's)
-    through the cell table (``fast.table_encoder``): the same function as the plain
-    convolutions on one-hot planes, which ``fast=False`` runs."""
-
-    def __init__(self, cfg: ModelConfig) -> None:
-        super().__init__()
-        c1, c2 = cfg.conv_channels
-        self.stage = "cells" if cfg.gate_stage == "table" else cfg.gate_stage
-        self.table = cfg.uses_table
-        if self.stage == "cells":
-            k = cfg.cell_channels
-            planes = ONEHOT_PLANES + int(self.table)
-            self.cells = nn.Sequential(nn.Conv2d(planes, k, 1), nn.ReLU())
-            first = k
-        else:
-            first = ONEHOT_PLANES
-        self.conv = nn.Sequential(
-            nn.Conv2d(first, c1, 3), nn.ReLU(), nn.Conv2d(c1, c2, 3), nn.ReLU()
-        )
-        self.out_features = c2 * (cfg.view_size - 4) ** 2
-        planes, slot = code_tables(_ONEHOT_OFFSETS, TABLE_SHAPES, TABLE_COLORS)
-        self.register_buffer("code_planes", planes, persistent=False)
-        self.register_buffer("code_slot", slot, persistent=False)
-
-    def forward(
-        self, obs: torch.Tensor, gate: torch.Tensor | None = None, fast: bool = False
-    ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        simple = self.stage == "cells" and (self.table or gate is None)  # no multiplier
-        if fast and simple and self.cells[0].weight.dtype == torch.float32:
-            conv = self.conv
-            tables = (self.code_planes, self.code_slot)
-            return table_encoder(obs, gate, self.cells[0], conv[0], conv[2], *tables)
-        x = one_hot_cells(obs)
-        wanted = None
-        if self.table:  # the table gate enters as an input plane, not as a multiplier
-            wanted = wanted_plane(x, gate)
-            x, gate = torch.cat([x, wanted[:, None]], 1), None
-        if self.stage == "cells":
-            x = self.cells(x)
-            x = x if gate is None else x * gate[:, :, None, None]
-            return self.conv(x).flatten(1), wanted
-        x = self.conv(x)
-        return (x if gate is None else x * gate[:, :, None, None]).flatten(1), wanted
-
-
-class Memory(nn.Module):
-    """LSTM cell whose state is one (M, 2*H) tensor (h and c side by side)."""
-
-    def __init__(self, inputs: int, width: int) -> None:
-        super().__init__()
-        self.width = width
-        self.cell = nn.LSTMCell(inputs, width)
-
-    def forward(self, x: torch.Tensor, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        h, c = self.cell(x, (memory[:, : self.width], memory[:, self.width :]))
-        return h, torch.cat([h, c], dim=1)
 
 
 class FleetPolicy(nn.Module):
@@ -198,25 +123,10 @@ class FleetPolicy(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.fast = fast
-        h = cfg.hidden
-        if cfg.variant == "paper":
-            stacked = cfg.view_size**2 * cfg.num_channels * cfg.num_agents
-            self.scale = nn.Parameter(_channel_scale(cfg), requires_grad=False)
-            self.fc = nn.Sequential(nn.Linear(stacked, cfg.paper_hidden), nn.ReLU())
-            self.memory = Memory(cfg.paper_hidden, cfg.paper_hidden)
-            self.actor = nn.Linear(cfg.paper_hidden, cfg.num_agents * NUM_ACTIONS)
-            self.critic = nn.Linear(cfg.paper_hidden, cfg.num_agents)
-        else:
-            self.encoder = AgentEncoder(cfg)
-            extra = cfg.concat_dim if cfg.variant == "concat" else 0
-            if cfg.variant == "concat":
-                self.text_proj = nn.Sequential(nn.Linear(cfg.text_dim, cfg.concat_dim), nn.ReLU())
-            self.fc = nn.Sequential(nn.Linear(self.encoder.out_features + extra, h), nn.ReLU())
-            self.memory = Memory(h, h)
-            self.actor = nn.Sequential(nn.Linear(h, h), nn.Tanh(), nn.Linear(h, NUM_ACTIONS))
-            self.critic = nn.Sequential(nn.Linear(h, h), nn.Tanh(), nn.Linear(h, 1))
+        self.variant = variant_of(cfg)
+        self.variant.build(self)
         if cfg.target_head and not cfg.uses_table:
-            per_row = cfg.num_agents if cfg.variant == "paper" else 1
+            per_row = cfg.num_agents if self.variant.centralized else 1
             self.target_head = nn.Linear(cfg.lstm_width, cfg.view_size**2 * per_row)
         mask = torch.zeros(NUM_ACTIONS, dtype=torch.bool)
         mask[STILL] = True
@@ -232,8 +142,7 @@ class FleetPolicy(nn.Module):
     def initial_memory(self, fleets: int, agents: int | None = None) -> torch.Tensor:
         """Zero LSTM state: (fleets*agents, 2H) per-agent, or (fleets, 2H) for ``paper``."""
         agents = self.cfg.num_agents if agents is None else agents
-        rows = fleets if self.cfg.variant == "paper" else fleets * agents
-        return torch.zeros(rows, self.memory_size())
+        return torch.zeros(self.variant.memory_rows(fleets, agents), self.memory_size())
 
     def features(
         self, obs: torch.Tensor, gate: torch.Tensor | None
@@ -241,20 +150,7 @@ class FleetPolicy(nn.Module):
         """The LSTM's input: (B*A, H) per agent, or (B, paper_hidden) for ``paper``, and the
         table gate's wanted plane (B*A, V, V) (None for other layouts). Needs no memory, so a
         whole rollout can be encoded in one call."""
-        b, a = obs.shape[:2]
-        if self.cfg.variant == "paper":
-            if a != self.cfg.num_agents:
-                raise ValueError(f"the paper model was built for {self.cfg.num_agents} agents")
-            # (B, A, V, V, C) -> (B, V, V, A*C): agent-major on the channel axis.
-            x = obs.permute(0, 2, 3, 1, 4).reshape(b, *self.cfg.gate_shape).float() * self.scale
-            return self.fc((x * gate).reshape(b, -1)), None
-        g = None
-        if self.cfg.variant == "gated_attention":
-            g = gate.repeat_interleave(a, dim=0) if gate.shape[0] == b else gate
-        feat, wanted = self.encoder(obs.reshape(b * a, *obs.shape[2:]), g, fast=self.fast)
-        if self.cfg.variant == "concat":
-            feat = torch.cat([feat, self.text_proj(gate).repeat_interleave(a, dim=0)], 1)
-        return self.fc(feat), wanted
+        return self.variant.features(self, obs, gate)
 
     def heads(self, out: torch.Tensor, b: int, a: int) -> tuple[torch.Tensor, torch.Tensor]:
         """LSTM output -> (action logits (B, A, actions) with "still" masked, value (B, A))."""
@@ -307,12 +203,6 @@ class FleetPolicy(nn.Module):
 
 def _dist(logits: torch.Tensor) -> Categorical:
     return Categorical(logits=logits, validate_args=False)
-
-
-def _channel_scale(cfg: ModelConfig) -> torch.Tensor:
-    """Bring the paper model's raw integer channels to [0, 1] (the original fed them raw)."""
-    top = torch.tensor([5.0, 4.0, 4.0, 1.0, float(cfg.num_agents), 1.0])
-    return (1.0 / top).repeat(cfg.num_agents)
 
 
 def count_parameters(module: nn.Module) -> int:
