@@ -1,4 +1,4 @@
-"""The policy node: its lean acting path, its message handling, and a crash mid-episode.
+"""The policy node: its lean forward, its message handling, and a crash mid-episode.
 
 In-process (the node spun beside a test node that plays sim and language over DDS): acting
 only once a gate is in, one stamped action per observation, duplicates re-answered, stale
@@ -30,7 +30,7 @@ from rosfleet_util import (
 )
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String, UInt8MultiArray
 
-from findshape_policy.acting import LeanPolicy, plain_kernels
+from findshape_policy.acting import plain_kernels
 from findshape_policy.checkpoint import CheckpointError
 from findshape_policy.loaded_policy import PolicyBundle
 from findshape_policy.untrained import make_untrained_checkpoint
@@ -75,15 +75,14 @@ CHECKPOINTS = [
 
 # ----------------------------------------------------------------------------- lean path
 @pytest.mark.parametrize("variant", CHECKPOINTS)
-def test_lean_policy_matches_the_model(checkpoints, variant):
+def test_lean_forward_matches_the_model(checkpoints, variant):
     bundle = PolicyBundle.load("default" if variant == "shipped" else checkpoints[variant])
     policy = bundle.model.policy
     cond = bundle.gater().condition(TEXT)
-    lean = LeanPolicy(policy)
-    lean.set_condition(None if variant == "blind" else cond)
+    acting = bundle.acting(A)
+    acting.set_condition(None if variant == "blind" else cond)
     rng = np.random.default_rng(0)
     memory = policy.initial_memory(1, A)
-    lean_memory = memory.clone()
     for _ in range(3):  # a few steps, so the memory path is compared too
         obs = np.zeros((A, 7, 7, 6), np.uint8)
         obs[..., 0] = rng.integers(0, 6, (A, 7, 7))
@@ -94,9 +93,9 @@ def test_lean_policy_matches_the_model(checkpoints, variant):
             c = None if variant == "blind" else torch.from_numpy(cond)[None]
             dist, _, memory = policy(torch.from_numpy(obs)[None], c, memory)
         with torch.inference_mode(), plain_kernels():  # as the node runs it
-            logits, lean_memory = lean.step(torch.from_numpy(obs), lean_memory)
+            logits = acting.logits_agents(torch.from_numpy(obs), list(range(A)))
         assert torch.allclose(torch.softmax(logits, -1), dist.probs[0], atol=1e-5)
-        assert torch.allclose(lean_memory, memory, atol=1e-5)
+        assert torch.allclose(acting.memory, memory, atol=1e-5)
         assert float(torch.softmax(logits, -1)[:, 0].max()) == 0.0  # "still" masked
 
 

@@ -1,21 +1,27 @@
-"""Acting with a trained ``FleetPolicy`` a few agents at a time, as the policy node does:
-``LeanPolicy`` is the model's forward pass without its value head and Categorical, run under
-``torch.inference_mode`` with oneDNN off (``plain_kernels``) and one torch thread
-(``set_torch_threads``): on a shared 2-core machine torch's default two-thread pool made
-``FleetRuntime.act`` cost ~45 ms a call; this path takes ~0.5 ms for 3 agents.
-``tests/test_policy_node.py`` holds its logits to ``FleetPolicy``'s."""
+"""Acting with a trained ``FleetPolicy``: the one acting path, used by the policy node, the
+evaluation actor (``actor.py``), the training figures and the benchmarks.
+
+``FleetActing`` keeps the LSTM memory of some fleets and chooses actions (greedy, or sampled
+with its own generator). Two forward passes over the same weights:
+
+- ``step(obs, cond)`` / ``act(obs, cond)``: the model's own forward, many fleets at once
+  (batched worlds: evaluation, training figures);
+- ``set_condition(cond)`` + ``act_agents(obs, agents)``: the variant's lean forward (no value
+  head, no Categorical) for some agents of fleet 0, under ``torch.inference_mode`` with
+  oneDNN off (``plain_kernels``), as the policy node acts. With one torch thread
+  (``set_torch_threads``) it takes ~0.5 ms for 3 agents on the development machine; torch's
+  default two-thread pool made a call cost ~45 ms there.
+"""
 
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 import torch
-from torch.nn.functional import conv2d, linear, relu
 
-from findshape_sim.constants import NUM_ACTIONS, STILL
-
-from .model import _ONEHOT_OFFSETS, ONEHOT_PLANES, FleetPolicy, wanted_plane
+from .model import FleetPolicy
 
 
 def set_torch_threads(threads: int) -> None:
@@ -28,7 +34,7 @@ def set_torch_threads(threads: int) -> None:
 
 
 @contextlib.contextmanager
-def plain_kernels():
+def plain_kernels() -> Iterator[None]:
     """oneDNN off for the duration: its conv2d costs twice the plain kernel on 7x7 windows
     (measured 312 vs 120 us for 3 agents). Not ``mkldnn.flags()``, which warns about TF32."""
     mkldnn = torch.backends.mkldnn
@@ -40,90 +46,93 @@ def plain_kernels():
         mkldnn.enabled = previous
 
 
-class LeanPolicy:
-    """``FleetPolicy.forward`` for acting: logits only, a few agents at a time.
+class FleetActing:
+    """Memory and choice of ``fleets`` fleets of ``agents`` agents acting with ``policy``:
+    one memory row per agent, or per fleet for a centralized variant (``paper``)."""
 
-    ``set_condition`` once per gate (for ``concat`` the text projection is computed there);
-    ``step(obs, memory)`` with obs (n, V, V, C) uint8 and memory (n, 2H) returns
-    (logits (n, 5) with "still" masked, new memory). Call under ``torch.inference_mode``.
-    """
+    def __init__(
+        self,
+        policy: FleetPolicy,
+        fleets: int,
+        agents: int,
+        greedy: bool = False,
+        seed: int = 0,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        self.policy = policy
+        self.variant = policy.variant
+        self.agents = agents
+        self.greedy = greedy
+        self.generator = torch.Generator().manual_seed(seed)
+        self.memory = policy.initial_memory(fleets, agents).to(device)
+        self._lean: dict | None = None
+        self._lean_condition = None
 
-    def __init__(self, policy: FleetPolicy) -> None:
-        self.cfg = cfg = policy.cfg
-        self.variant = cfg.variant
-        self.width = cfg.lstm_width
-        cell = policy.memory.cell
-        self.lstm = (cell.weight_ih, cell.weight_hh, cell.bias_ih, cell.bias_hh)
-        if self.variant == "paper":
-            self.scale = policy.scale.detach()
-            self.fc = (policy.fc[0].weight, policy.fc[0].bias)
-            self.actor = (policy.actor.weight, policy.actor.bias)
+    # ------------------------------------------------------------------ memory
+    def reset(self, fleets: np.ndarray | torch.Tensor | None = None) -> None:
+        """Zero the memory of these fleets (all when None)."""
+        if fleets is None:
+            self.memory.zero_()
+            return
+        worlds = torch.as_tensor(np.asarray(fleets, dtype=np.int64), device=self.memory.device)
+        self.memory[self.variant.rows(worlds, self.agents)] = 0.0
+
+    def reset_agents(self, agents: Sequence[int] | None = None) -> None:
+        """Zero these agents' memory in fleet 0 (all of it for a centralized variant)."""
+        if agents is None or self.variant.centralized:
+            self.memory.zero_()
         else:
-            conv = policy.encoder.conv
-            self.conv = ((conv[0].weight, conv[0].bias), (conv[2].weight, conv[2].bias))
-            self.gate_cells = policy.encoder.stage == "cells"
-            self.table = policy.encoder.table
-            if self.gate_cells:  # a 1x1 convolution is a linear map of each cell's planes
-                cells = policy.encoder.cells[0]
-                self.cells = (cells.weight.flatten(1), cells.bias)
-            self.fc = (policy.fc[0].weight, policy.fc[0].bias)
-            self.actor = (
-                policy.actor[0].weight,
-                policy.actor[0].bias,
-                policy.actor[2].weight,
-                policy.actor[2].bias,
-            )
-            self.text_proj = getattr(policy, "text_proj", None)
-            self.offsets = torch.tensor(_ONEHOT_OFFSETS, dtype=torch.long)
-        self.gate: torch.Tensor | None = None
-        self.extra: torch.Tensor | None = None
+            self.memory[list(agents)] = 0.0
 
+    # ------------------------------------------------------------------ choice
+    def choose(self, probs: torch.Tensor, greedy_by: torch.Tensor | None = None) -> torch.Tensor:
+        """Actions (...) from probabilities (..., actions): the most likely (of ``greedy_by``
+        when given: the logits the probabilities come from), or one draw each."""
+        if self.greedy:
+            return (probs if greedy_by is None else greedy_by).argmax(-1)
+        flat = torch.multinomial(probs.reshape(-1, probs.shape[-1]), 1, generator=self.generator)
+        return flat.view(probs.shape[:-1])
+
+    # ------------------------------------------------------------------ batched worlds
+    @torch.no_grad()
+    def step(self, obs: torch.Tensor, cond: torch.Tensor | None) -> torch.Tensor:
+        """obs (B, A, V, V, C) uint8, cond (B, *condition_shape) -> action probabilities
+        (B, A, actions); the memory moves on one step."""
+        cond = None if self.variant.reads == "nothing" else cond
+        dist, _, self.memory = self.policy(obs, cond, self.memory)
+        return dist.probs
+
+    def act(self, obs: torch.Tensor, cond: torch.Tensor | None) -> torch.Tensor:
+        """``step``, then the actions (B, A)."""
+        return self.choose(self.step(obs, cond))
+
+    # ------------------------------------------------------------------ a few agents
     def set_condition(self, condition: np.ndarray | None) -> None:
+        """The instruction's condition for ``act_agents`` (None for a variant that reads
+        nothing), prepared once per gate."""
         with torch.inference_mode():
-            c = (
-                None
-                if condition is None
-                else torch.from_numpy(np.array(condition, dtype=np.float32))
-            )
-            if self.variant == "gated_attention":
-                self.gate = c[None] if self.table else c.view(1, -1, 1, 1)
-            elif self.variant == "paper":
-                self.gate = self.scale * c
-            elif self.variant == "concat":
-                self.extra = self.text_proj(c[None])
+            if self._lean is None:
+                self._lean = self.variant.lean_weights(self.policy)
+            c = None if condition is None else torch.from_numpy(np.array(condition, np.float32))
+            self._lean_condition = None if c is None else self.variant.lean_condition(self._lean, c)
 
-    def step(self, obs: torch.Tensor, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        h0, c0 = memory[:, : self.width], memory[:, self.width :]
-        if self.variant == "paper":
-            v = self.cfg.view_size
-            x = obs.permute(1, 2, 0, 3).reshape(v, v, -1).float() * self.gate
-            x = relu(linear(x.reshape(1, -1), *self.fc))
-            h, c = torch.lstm_cell(x, (h0, c0), *self.lstm)
-            logits = linear(h, *self.actor).view(-1, NUM_ACTIONS)
+    def logits_agents(self, obs: torch.Tensor, agents: Sequence[int]) -> torch.Tensor:
+        """Fleet 0's agents ``agents`` see obs (n, V, V, C) uint8 -> logits (n, actions) with
+        "still" masked; their memory moves on (a centralized variant needs every agent, in
+        order). Call under ``torch.inference_mode``."""
+        if self._lean is None:
+            self.set_condition(None)
+        lean = (self._lean, self._lean_condition)
+        if self.variant.centralized:
+            logits, self.memory[:] = self.variant.lean_step(*lean, obs, self.memory)
         else:
-            n, v = obs.shape[0], obs.shape[1]
-            idx = obs[..., :4].long() + self.offsets
-            planes = torch.zeros(n, v, v, ONEHOT_PLANES)
-            planes.scatter_(3, idx, 1.0)
-            (w1, b1), (w2, b2) = self.conv
-            if self.table:  # the table gate is an extra input plane, not a multiplier
-                wanted = wanted_plane(planes.permute(0, 3, 1, 2), self.gate.expand(n, -1, -1))
-                planes = torch.cat([planes, wanted[..., None]], 3)
-            if self.gate_cells:
-                x = relu(linear(planes, *self.cells)).permute(0, 3, 1, 2)
-                if self.variant == "gated_attention" and not self.table:
-                    x = x * self.gate
-                x = relu(conv2d(relu(conv2d(x, w1, b1)), w2, b2))
-            else:
-                x = relu(conv2d(relu(conv2d(planes.permute(0, 3, 1, 2), w1, b1)), w2, b2))
-                if self.variant == "gated_attention":
-                    x = x * self.gate
-            x = x.flatten(1)
-            if self.variant == "concat":
-                x = torch.cat([x, self.extra.expand(n, -1)], 1)
-            x = relu(linear(x, *self.fc))
-            h, c = torch.lstm_cell(x, (h0, c0), *self.lstm)
-            a1w, a1b, a2w, a2b = self.actor
-            logits = linear(torch.tanh(linear(h, a1w, a1b)), a2w, a2b)
-        logits[:, STILL] = float("-inf")
-        return logits, torch.cat([h, c], 1)
+            index = torch.tensor(list(agents))
+            logits, memory = self.variant.lean_step(*lean, obs, self.memory.index_select(0, index))
+            self.memory.index_copy_(0, index, memory)
+        return logits.masked_fill(self.policy.masked_actions, float("-inf"))
+
+    def act_agents(self, obs: torch.Tensor, agents: Sequence[int]) -> list[int]:
+        """``logits_agents``, then one action per agent (the policy node's path)."""
+        with torch.inference_mode(), plain_kernels():
+            logits = self.logits_agents(obs, agents)
+            return self.choose(torch.softmax(logits, -1), logits).view(-1).tolist()

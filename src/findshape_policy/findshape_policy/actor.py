@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .acting import FleetActing
 from .loaded_policy import PolicyBundle
 
 
@@ -27,10 +28,10 @@ class PolicyActor:
 
             reader = Reader.load()
         self.reader = reader
-        self.table = tuple(bundle.condition_shape) == (2, 4) and bundle.config.uses_table
+        self.table = bundle.config.uses_table
         self.gater = None if self.table else bundle.gater()
         self.readings: dict[str, object] = {}  # instruction -> its Reading
-        self.memory: torch.Tensor | None = None
+        self.acting: FleetActing | None = None
         self.cond: torch.Tensor | None = None
 
     def condition(self, text: str) -> np.ndarray:
@@ -48,39 +49,29 @@ class PolicyActor:
         """Instructions the reader refused so far."""
         return [t for t, r in self.readings.items() if r.refused]
 
-    def _rows(self, worlds: np.ndarray, agents: int) -> np.ndarray:
-        if self.bundle.config.variant == "paper":
-            return worlds
-        return (worlds[:, None] * agents + np.arange(agents)).reshape(-1)
-
     def _set_condition(self, worlds: np.ndarray, world) -> None:
         for n in worlds:
             text = world.world_tasks[n].instruction
             self.cond[n] = torch.from_numpy(self.condition(text))
 
     def start(self, world) -> None:
-        shape = self.bundle.condition_shape
-        self.cond = torch.zeros((world.num_worlds, *shape))
-        self.memory = self.bundle.model.policy.initial_memory(
-            world.num_worlds, world.config.num_agents
+        self.cond = torch.zeros((world.num_worlds, *self.bundle.condition_shape))
+        self.acting = FleetActing(
+            self.bundle.model.policy,
+            world.num_worlds,
+            world.config.num_agents,
+            greedy=self.greedy,
+            seed=self.seed,
         )
-        self.generator = torch.Generator().manual_seed(self.seed)
         self._set_condition(np.arange(world.num_worlds), world)
 
     def restart(self, worlds: np.ndarray, world) -> None:
         worlds = np.asarray(worlds, dtype=np.int64)
-        self.memory[torch.from_numpy(self._rows(worlds, world.config.num_agents))] = 0.0
+        self.acting.reset(worlds)
         self._set_condition(worlds, world)
 
-    @torch.no_grad()
     def act(self, obs: np.ndarray, world) -> np.ndarray:
-        cond = None if self.bundle.config.variant == "blind" else self.cond
-        dist, _, self.memory = self.bundle.model.policy(torch.from_numpy(obs), cond, self.memory)
-        probs = dist.probs
-        if self.greedy:
-            return probs.argmax(-1).numpy()
-        flat = torch.multinomial(probs.reshape(-1, probs.shape[-1]), 1, generator=self.generator)
-        return flat.view(probs.shape[:-1]).numpy()
+        return self.acting.act(torch.from_numpy(obs), self.cond).numpy()
 
 
 def load_actor(path: str | Path = "default", greedy: bool = False, seed: int = 0) -> PolicyActor:

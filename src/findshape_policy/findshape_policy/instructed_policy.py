@@ -76,10 +76,7 @@ class InstructedPolicy(nn.Module):
         (K, *gate_shape), or for ``concat`` the mean of the real tokens (K, D)."""
         if self.gating is not None:
             return self.gating(hidden, mask)
-        if self.config.variant == "concat":
-            m = mask.to(hidden.dtype).unsqueeze(-1)
-            return (hidden * m).sum(1) / m.sum(1).clamp(min=1.0)
-        return None
+        return self.policy.variant.pooled(hidden, mask)
 
     def gating_config(self) -> dict | None:
         return None if self.gating is None else self.gating.config_dict()

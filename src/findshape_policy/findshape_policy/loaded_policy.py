@@ -5,12 +5,12 @@ text). ``findshape_policy.acting`` acts with it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from .acting import FleetActing
 from .checkpoint import Checkpoint, CheckpointError, load_checkpoint
 from .instructed_policy import InstructedPolicy, make_encoder
 
@@ -41,11 +41,18 @@ class PolicyBundle:
     @property
     def condition_shape(self) -> tuple[int, ...]:
         """Shape of what one instruction gives the policy (gate, or pooled embedding)."""
-        if self.config.uses_gate:
-            return tuple(self.config.gate_shape)
-        if self.config.variant == "concat":
-            return (self.config.text_dim,)
-        return (0,)
+        return tuple(self.config.kind.condition_shape)
+
+    def acting(
+        self, agents: int, fleets: int = 1, greedy: bool = False, seed: int = 0
+    ) -> FleetActing:
+        """This policy acting for ``fleets`` fleets of ``agents`` agents."""
+        if self.config.kind.centralized and agents != self.config.num_agents:
+            raise CheckpointError(
+                f"the {self.config.variant} model in {self.checkpoint.path} was trained for "
+                f"{self.config.num_agents} agents, not {agents}"
+            )
+        return FleetActing(self.model.policy, fleets, agents, greedy=greedy, seed=seed)
 
     def gater(self, encoder=None) -> InstructionConditioner:
         if self._gater is None:
@@ -77,43 +84,3 @@ class InstructionConditioner:
             self._cache.pop(next(iter(self._cache)))
         self._cache[key] = out
         return out
-
-
-class FleetRuntime:
-    """One fleet's acting loop state: LSTM memory per agent (or per fleet for ``paper``)."""
-
-    def __init__(
-        self, bundle: PolicyBundle, num_agents: int, greedy: bool = False, seed: int = 0
-    ) -> None:
-        if bundle.config.variant == "paper" and num_agents != bundle.config.num_agents:
-            raise CheckpointError(
-                f"the paper model in {bundle.checkpoint.path} was trained for "
-                f"{bundle.config.num_agents} agents, not {num_agents}"
-            )
-        self.bundle = bundle
-        self.num_agents = num_agents
-        self.greedy = greedy
-        self.generator = torch.Generator().manual_seed(seed)
-        self.memory = bundle.model.policy.initial_memory(1, num_agents)
-
-    def reset_memory(self, agents: Sequence[int] | None = None) -> None:
-        if agents is None or self.bundle.config.variant == "paper":
-            self.memory.zero_()
-        else:
-            self.memory[list(agents)] = 0.0
-
-    @torch.inference_mode()
-    def act(self, condition: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """condition: this instruction's gate/embedding; obs (A, V, V, C) uint8 -> (A,) actions."""
-        expected = self.bundle.condition_shape
-        cond = np.asarray(condition, dtype=np.float32)
-        if self.bundle.config.variant != "blind" and cond.shape != expected:
-            raise ValueError(f"condition has shape {cond.shape}; this policy expects {expected}")
-        o = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.uint8))[None]
-        c = None if self.bundle.config.variant == "blind" else torch.from_numpy(cond)[None]
-        dist, _, self.memory = self.bundle.model.policy(o, c, self.memory)
-        if self.greedy:
-            action = dist.probs.argmax(-1)
-        else:
-            action = torch.multinomial(dist.probs[0], 1, generator=self.generator).T
-        return action[0].numpy().astype(np.int64)

@@ -29,6 +29,7 @@ from findshape_sim.core import BatchedWorld
 from findshape_sim.coverage import Coverage
 from findshape_sim.instructions import load_instructions
 
+from .acting import FleetActing
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import TrainConfig
 from .distributed import Ranks
@@ -177,9 +178,10 @@ class Trainer:
     def _init_policy(self, path: str) -> None:
         ckpt = load_checkpoint(path, expect_variant=self.cfg.variant)
         ours, theirs = self.model.config.to_dict(), ckpt.model_config.to_dict()
-        # The gate is not taken over, so its input width may differ, except for concat, whose
-        # policy projects the instruction embedding itself.
-        skip = ("target_head",) if self.cfg.variant == "concat" else ("text_dim", "target_head")
+        # The gate is not taken over, so its input width may differ, except for a policy that
+        # reads the instruction embedding itself (concat).
+        reads_text = self.model.config.kind.reads == "embedding"
+        skip = ("target_head",) if reads_text else ("text_dim", "target_head")
         diff = [k for k in ours if k not in skip and ours[k] != theirs.get(k)]
         if diff:
             raise CheckpointError(
@@ -219,10 +221,7 @@ class Trainer:
 
     def _rows(self, worlds: torch.Tensor) -> torch.Tensor:
         """Memory rows of the given worlds."""
-        if self.model.config.variant == "paper":
-            return worlds
-        a = self.cfg.num_agents
-        return (worlds[:, None] * a + torch.arange(a, device=worlds.device)).reshape(-1)
+        return self.model.policy.variant.rows(worlds, self.cfg.num_agents)
 
     @torch.no_grad()
     def collect(
@@ -642,21 +641,18 @@ def action_probabilities(tr: Trainer, world_cfg, worlds: int = 16, steps: int = 
     Figures 4-5), acting with the current policy."""
     world = BatchedWorld(worlds, world_cfg, tr.instructions.tasks, seed=2024, parallel=False)
     obs = world.reset()
-    memory = tr.model.policy.initial_memory(worlds).to(tr.device)
+    policy = tr.model.policy
+    acting = FleetActing(policy, worlds, policy.cfg.num_agents, seed=0, device=tr.device)
     gates = GateTable(tr)
-    gen = torch.Generator(device="cpu").manual_seed(0)
     total = torch.zeros(NUM_ACTIONS)
     for _ in range(steps):
         task = torch.from_numpy(world.task_index).to(tr.device)
-        dist, _, memory = tr.model.policy(torch.from_numpy(obs).to(tr.device), gates[task], memory)
-        total += dist.probs.mean(dim=(0, 1)).cpu()
-        action = torch.multinomial(
-            dist.probs.reshape(-1, dist.probs.shape[-1]).cpu(), 1, generator=gen
-        ).view(worlds, -1)
-        obs, _, _, _, info = world.step(action.numpy())
+        probs = acting.step(torch.from_numpy(obs).to(tr.device), gates[task])
+        total += probs.mean(dim=(0, 1)).cpu()
+        obs, _, _, _, info = world.step(acting.choose(probs.cpu()).numpy())
         done = info["done_worlds"]
         if len(done):
-            memory[tr._rows(torch.from_numpy(done).to(tr.device))] = 0.0
+            acting.reset(done)
     return (total / steps).numpy()
 
 

@@ -28,7 +28,7 @@ Acting
 Which gate: the newest valid one on ``gating``; with ``follow_status`` (default) the gate
 whose instruction id is the sim status's ``instruction_id`` when the node has it, so a gate
 for an instruction the sim refused is not used. A gate is valid when its layout is the
-checkpoint's (``condition_labels`` and ``condition_shape``) and its values are finite.
+checkpoint's (its variant's ``condition_labels`` and ``condition_shape``) and its values are finite.
 
 Bad input on any topic (undecodable bytes, wrong layout, wrong sizes, out-of-range cell
 codes, stale stamps) is dropped with a rate-limited log line; the node keeps serving.
@@ -37,8 +37,8 @@ Every second it publishes its health on ``/diagnostics`` (``findshape_ros.diagno
 actions/s, the gate in use and its age, bad inputs; WARN while observations wait for a gate
 or bad input arrived in the last second.
 
-The acting path is ``findshape_policy.acting.LeanPolicy``: the model's forward pass
-without its value head, with oneDNN off and one torch thread by default (``threads``).
+The acting path is ``findshape_policy.acting.FleetActing.act_agents``: the variant's forward
+pass without its value head, with oneDNN off and one torch thread by default (``threads``).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ import re
 import struct
 import time
 from collections import OrderedDict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -56,8 +56,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
-from findshape_policy.acting import LeanPolicy, plain_kernels, set_torch_threads
-from findshape_policy.loaded_policy import FleetRuntime
+from findshape_policy.acting import set_torch_threads
 from findshape_sim.reading import kinds_table
 
 from . import ros_common as rc
@@ -123,17 +122,6 @@ def action_cdr(text: str) -> bytes:
     """A serialized std_msgs/String (publishing bytes skips rclpy's message conversion)."""
     data = text.encode()
     return _CDR_LE + _U32.pack(len(data) + 1) + data + b"\x00"
-
-
-def condition_labels(variant: str, shape: Sequence[int]) -> tuple[str, ...]:
-    """Dim labels of a gating message for a checkpoint's variant and condition shape."""
-    if len(shape) == 3:
-        return ("row", "col", "channel")
-    if len(shape) == 1:
-        return ("embedding",) if variant == "concat" else ("feature",)
-    if len(shape) == 2:
-        return rc.TABLE_LABELS
-    return tuple(f"dim{i}" for i in range(len(shape)))
 
 
 def load_bundle(checkpoint: str):
@@ -228,14 +216,11 @@ class PolicyNode(Node):
         self.bundle = load_bundle(g["checkpoint"])
         cfg = self.bundle.config
         self.num_agents = int(g["num_agents"]) or cfg.num_agents
-        self.runtime = FleetRuntime(
-            self.bundle, self.num_agents, greedy=g["greedy"], seed=g["seed"]
-        )
-        self.lean = LeanPolicy(self.bundle.model.policy)
-        self.paper = cfg.variant == "paper"
-        self.needs_gate = cfg.variant != "blind"
+        self.acting = self.bundle.acting(self.num_agents, greedy=g["greedy"], seed=g["seed"])
+        self.paper = cfg.kind.centralized  # acts on whole steps only
+        self.needs_gate = cfg.kind.reads != "nothing"
         self.gate_shape = tuple(self.bundle.condition_shape)
-        self.gate_labels = condition_labels(cfg.variant, self.gate_shape)
+        self.gate_labels = cfg.kind.condition_labels
         self.obs_shape = (cfg.view_size, cfg.view_size, cfg.num_channels)
         self.follow_status = bool(g["follow_status"])
         self.stale_reset = float(g["stale_reset"])
@@ -254,7 +239,7 @@ class PolicyNode(Node):
         if not self.needs_gate:
             self.active_gate = "none"
             self.gate_since = time.monotonic()
-            self.lean.set_condition(None)
+            self.acting.set_condition(None)
         # counters (tests and tools read them)
         self.actions_sent = 0
         self.forward_passes = 0
@@ -279,7 +264,7 @@ class PolicyNode(Node):
         self.diagnostics = Diagnostics(self, self._health)
         self.get_logger().info(
             f"policy ready: checkpoint {self.bundle.checkpoint.path} ({cfg.variant}), "
-            f"{a} agents, {'greedy' if self.runtime.greedy else 'sampling'}, "
+            f"{a} agents, {'greedy' if self.acting.greedy else 'sampling'}, "
             f"{torch.get_num_threads()} torch thread(s); waiting for "
             f"{self.resolve_topic_name(GATING.name) if self.needs_gate else 'observations'}"
         )
@@ -391,8 +376,8 @@ class PolicyNode(Node):
             gid = self.status_instruction
         if gid is None or gid == self.active_gate:
             return
-        self.lean.set_condition(self.gates[gid])
-        self.runtime.reset_memory()
+        self.acting.set_condition(self.gates[gid])
+        self.acting.reset_agents()
         self.get_logger().info(
             f"gate {gid} in use{'' if self.active_gate is None else ' (new)'}; memory reset"
         )
@@ -438,7 +423,7 @@ class PolicyNode(Node):
             self.answered[i] = None
             self.episode[i] = None
             self.stale_since[i] = None
-        self.runtime.reset_memory(list(agents))
+        self.acting.reset_agents(list(agents))
 
     # ---------------------------------------------------------------- observations
     def _obs_cb(self, agent: int) -> Callable[[bytes], None]:
@@ -551,25 +536,11 @@ class PolicyNode(Node):
         batch = [self.pending[i] for i in agents]
         for i in agents:
             self.pending[i] = None
-        rows = agents
         for i, (_, stamp) in zip(agents, batch, strict=True):
             if stamp is not None and stamp.episode != self.episode[i]:
-                self.runtime.reset_memory([i])  # a new episode (for paper: all of memory)
+                self.acting.reset_agents([i])  # a new episode (for paper: all of memory)
                 self.episode[i] = stamp.episode
-        rt = self.runtime
-        with torch.inference_mode(), plain_kernels():
-            obs = torch.from_numpy(np.stack([b[0] for b in batch]))
-            if self.paper:
-                logits, rt.memory[:] = self.lean.step(obs, rt.memory)
-            else:
-                index = torch.tensor(rows)
-                logits, memory = self.lean.step(obs, rt.memory.index_select(0, index))
-                rt.memory.index_copy_(0, index, memory)
-            if rt.greedy:
-                codes = logits.argmax(-1)
-            else:
-                codes = torch.multinomial(torch.softmax(logits, -1), 1, generator=rt.generator)
-            codes = codes.view(-1).tolist()
+        codes = self.acting.act_agents(torch.from_numpy(np.stack([b[0] for b in batch])), agents)
         self.forward_passes += 1
         for i, (_, stamp), code in zip(agents, batch, codes, strict=True):
             self.action_pubs[i].publish(action_cdr(rc.format_action(int(code), stamp)))
