@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import torch
 
-    from findshape_policy.train import peak_rss_mb
+    from findshape_policy.training_log import peak_rss_mb
 
     def train_args(variant: str, worlds: int) -> list[str]:
         return [

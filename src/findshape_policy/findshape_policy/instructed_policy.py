@@ -78,5 +78,40 @@ class InstructedPolicy(nn.Module):
             return self.gating(hidden, mask)
         return self.policy.variant.pooled(hidden, mask)
 
+    def conditioning_of(
+        self, hidden: torch.Tensor, mask: torch.Tensor, tasks: torch.Tensor
+    ) -> tuple[torch.Tensor | None, torch.Tensor]:
+        """Conditioning for the distinct instructions among ``tasks`` (indices into the token
+        states ``hidden``, ``mask``), and each entry's row among them. Only the instructions
+        in play are run through the gating module: attention over every instruction of the
+        set each minibatch would cost more than the policy itself."""
+        unique, inverse = torch.unique(tasks, return_inverse=True)
+        mask = mask[unique]
+        length = int(mask.sum(1).max())
+        return self.conditioning(hidden[unique, :length], mask[:, :length]), inverse
+
     def gating_config(self) -> dict | None:
         return None if self.gating is None else self.gating.config_dict()
+
+
+class GateTable:
+    """Conditioning of each instruction, computed (without gradients) on first use and kept
+    for one rollout, during which the gating weights do not change."""
+
+    def __init__(self, model: InstructedPolicy, hidden: torch.Tensor, mask: torch.Tensor) -> None:
+        self.model, self.hidden, self.mask = model, hidden, mask
+        self.rows: torch.Tensor | None = None
+        self.known = torch.zeros(len(hidden), dtype=torch.bool, device=hidden.device)
+
+    @torch.no_grad()
+    def __getitem__(self, tasks: torch.Tensor) -> torch.Tensor | None:
+        missing = torch.unique(tasks[~self.known[tasks]])
+        if len(missing):
+            cond, _ = self.model.conditioning_of(self.hidden, self.mask, missing)
+            if cond is None:
+                return None
+            if self.rows is None:
+                self.rows = cond.new_zeros((len(self.known), *cond.shape[1:]))
+            self.rows[missing] = cond
+            self.known[missing] = True
+        return None if self.rows is None else self.rows[tasks]

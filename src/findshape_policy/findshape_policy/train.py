@@ -8,9 +8,7 @@ it data-parallel (each rank its own worlds, gradients all-reduced).
 
 from __future__ import annotations
 
-import csv
 import json
-import math
 import os
 import signal
 import time
@@ -24,18 +22,19 @@ from torch import nn
 
 from findshape_language.gating import token_features
 from findshape_sim.baselines.common import target_table
-from findshape_sim.constants import BALL, BOX, CH_COLOR, CH_TYPE, NUM_ACTIONS
+from findshape_sim.constants import BALL, BOX, CH_COLOR, CH_TYPE
 from findshape_sim.core import BatchedWorld
 from findshape_sim.coverage import Coverage
 from findshape_sim.instructions import load_instructions
 
-from .acting import FleetActing
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import TrainConfig
 from .distributed import Ranks
-from .instructed_policy import InstructedPolicy, make_encoder, name_gate
+from .instructed_policy import GateTable, InstructedPolicy, make_encoder, name_gate
 from .model import TABLE_COLORS, TABLE_SHAPES, ModelConfig
 from .optim_state import load_optimizer, save_optimizer
+from .training_figures import action_probabilities, plot_action_probabilities, plot_learning_curve
+from .training_log import RunLogger, peak_rss_mb, progress_bar
 
 
 @dataclass
@@ -95,6 +94,28 @@ def fit_gate(
         loss.backward()
         opt.step()
     return float(loss.detach())
+
+
+_STOP = False
+
+
+def _request_stop(signum, frame) -> None:
+    """SIGTERM/SIGINT: finish the current update, then save and write the figures."""
+    global _STOP
+    if _STOP:
+        raise KeyboardInterrupt
+    _STOP = True
+    print(f"\nsignal {signum}: stopping after this update (again to abort)", flush=True)
+
+
+def train(cfg: TrainConfig) -> Path:
+    os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
+    previous = {s: signal.signal(s, _request_stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        return Trainer(cfg).run()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 class Trainer:
@@ -210,14 +231,7 @@ class Trainer:
 
     # ------------------------------------------------------------------ acting
     def conditioning(self, tasks: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
-        """Gates (or pooled embeddings) for the distinct instructions among ``tasks``, and
-        each entry's row among them. Only the instructions in play are run through the
-        gating module: attention over every instruction of the set each minibatch would
-        cost more than the policy itself."""
-        unique, inverse = torch.unique(tasks, return_inverse=True)
-        mask = self.mask[unique]
-        length = int(mask.sum(1).max())
-        return self.model.conditioning(self.hidden[unique, :length], mask[:, :length]), inverse
+        return self.model.conditioning_of(self.hidden, self.mask, tasks)
 
     def _rows(self, worlds: torch.Tensor) -> torch.Tensor:
         """Memory rows of the given worlds."""
@@ -234,7 +248,7 @@ class Trainer:
     ) -> tuple[Rollout, np.ndarray, torch.Tensor, torch.Tensor]:
         cfg, dev = self.cfg, self.device
         T, N, A = cfg.train_every_n_iters, world.num_worlds, cfg.num_agents
-        gates = GateTable(self)
+        gates = GateTable(self.model, self.hidden, self.mask)
         buf_obs = torch.empty((T, N, *obs.shape[1:]), dtype=torch.uint8, device=dev)
         buf = {
             k: torch.zeros((T, N, A), device=dev) for k in ("actions", "logp", "values", "rewards")
@@ -412,7 +426,7 @@ class Trainer:
         probe_before = action_probabilities(self, stages[-1][0]) if self.ranks.is_main else None
         logger = RunLogger(self.out, enabled=self.ranks.is_main, resume=cfg.resume)
         start_frames, t0 = self.frames, time.time()
-        bar = _progress(cfg, self.frames) if self.ranks.is_main else None
+        bar = progress_bar(cfg, self.frames) if self.ranks.is_main else None
         world_cfg = stages[-1][0]
         stage_end = 0
         for index, (world_cfg, budget) in enumerate(stages):
@@ -490,240 +504,3 @@ class Trainer:
 
     def _enough_episodes(self) -> bool:
         return self.cfg.num_episodes > 0 and self.episodes >= self.cfg.num_episodes
-
-
-class GateTable:
-    """Conditioning of each instruction, computed (without gradients) on first use and kept
-    for one rollout, during which the gating weights do not change."""
-
-    def __init__(self, trainer: Trainer) -> None:
-        self.trainer = trainer
-        self.rows: torch.Tensor | None = None
-        self.known = torch.zeros(len(trainer.texts), dtype=torch.bool, device=trainer.device)
-
-    @torch.no_grad()
-    def __getitem__(self, tasks: torch.Tensor) -> torch.Tensor | None:
-        missing = torch.unique(tasks[~self.known[tasks]])
-        if len(missing):
-            cond, _ = self.trainer.conditioning(missing)
-            if cond is None:
-                return None
-            if self.rows is None:
-                self.rows = cond.new_zeros((len(self.known), *cond.shape[1:]))
-            self.rows[missing] = cond
-            self.known[missing] = True
-        return None if self.rows is None else self.rows[tasks]
-
-
-def _progress(cfg: TrainConfig, start: int):
-    if not cfg.progress:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(
-        total=cfg.frames,
-        initial=start,
-        unit="frame",
-        unit_scale=True,
-        dynamic_ncols=True,
-        mininterval=1.0,
-    )
-
-
-def peak_rss_mb() -> float:
-    """Peak resident memory of this process (VmHWM), in MB."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) / 1024
-    except OSError:
-        pass
-    return float("nan")
-
-
-class RunLogger:
-    """progress.csv (one row per update) and TensorBoard scalars, named by area."""
-
-    COLUMNS = (
-        "update",
-        "frames",
-        "agent_frames",
-        "stage",
-        "charts/agent_fps",
-        "charts/success_rate",
-        "charts/episode_return",
-        "charts/episode_length",
-        "charts/precision",
-        "losses/policy",
-        "losses/value",
-        "losses/entropy",
-        "losses/target",
-        "losses/grad_norm",
-        "losses/clipfrac",
-        "charts/rss_mb",
-    )
-
-    def __init__(self, out: Path, enabled: bool, resume: bool) -> None:
-        self.enabled = enabled
-        self.writer = None
-        if not enabled:
-            return
-        path = out / "progress.csv"
-        fresh = not (resume and path.exists())
-        self.file = path.open("w" if fresh else "a", newline="")
-        self.csv = csv.writer(self.file)
-        if fresh:
-            self.csv.writerow(self.COLUMNS)
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-
-            self.writer = SummaryWriter(str(out / "tb"))
-        except ImportError:  # tensorboard is optional
-            self.writer = None
-
-    def row(self, tr: Trainer, stats: dict, losses: dict, fps: float, stage: int) -> dict:
-        a = tr.cfg.num_agents
-        return {
-            "update": tr.updates,
-            "frames": tr.frames,
-            "agent_frames": tr.frames * a,
-            "stage": stage,
-            "charts/agent_fps": fps * a,
-            "charts/success_rate": stats["success"],
-            "charts/episode_return": stats["return"],
-            "charts/episode_length": stats["length"],
-            "charts/precision": stats["precision"],
-            "losses/policy": losses["policy"],
-            "losses/value": losses["value"],
-            "losses/entropy": losses["entropy"],
-            "losses/target": losses["target"],
-            "losses/grad_norm": losses["grad_norm"],
-            "losses/clipfrac": losses["clipfrac"],
-            "charts/rss_mb": peak_rss_mb(),
-        }
-
-    def log(self, tr: Trainer, stats: dict, losses: dict, fps: float, stage: int) -> None:
-        if not self.enabled:
-            return
-        row = self.row(tr, stats, losses, fps, stage)
-        self.csv.writerow([_fmt(row[c]) for c in self.COLUMNS])
-        if tr.updates % 10 == 0:
-            self.file.flush()
-        if self.writer is not None:
-            for k, v in row.items():
-                if "/" in k and not (isinstance(v, float) and math.isnan(v)):
-                    self.writer.add_scalar(k, v, row["agent_frames"])
-
-    def line(self, tr: Trainer, stats: dict, losses: dict, fps: float, stage: int) -> str:
-        return (
-            f"U {tr.updates} | F {tr.frames * tr.cfg.num_agents:,}"
-            f" | AFPS {fps * tr.cfg.num_agents:.0f}"
-            f" | stage {stage} | success {stats['success']:.2f} | R {stats['return']:.0f}"
-            f" | len {stats['length']:.0f} | prec {stats['precision']:.2f}"
-            f" | pL {losses['policy']:.3f} vL {losses['value']:.3f} H {losses['entropy']:.2f}"
-            f" tL {losses['target']:.3f}"
-        )
-
-    def close(self) -> None:
-        if self.enabled:
-            self.file.close()
-            if self.writer is not None:
-                self.writer.close()
-
-
-def _fmt(v) -> str:
-    return f"{v:.6g}" if isinstance(v, float) else str(v)
-
-
-@torch.no_grad()
-def action_probabilities(tr: Trainer, world_cfg, worlds: int = 16, steps: int = 200) -> np.ndarray:
-    """Mean action probabilities over agents and steps of a fixed probe rollout (the paper's
-    Figures 4-5), acting with the current policy."""
-    world = BatchedWorld(worlds, world_cfg, tr.instructions.tasks, seed=2024, parallel=False)
-    obs = world.reset()
-    policy = tr.model.policy
-    acting = FleetActing(policy, worlds, policy.cfg.num_agents, seed=0, device=tr.device)
-    gates = GateTable(tr)
-    total = torch.zeros(NUM_ACTIONS)
-    for _ in range(steps):
-        task = torch.from_numpy(world.task_index).to(tr.device)
-        probs = acting.step(torch.from_numpy(obs).to(tr.device), gates[task])
-        total += probs.mean(dim=(0, 1)).cpu()
-        obs, _, _, _, info = world.step(acting.choose(probs.cpu()).numpy())
-        done = info["done_worlds"]
-        if len(done):
-            acting.reset(done)
-    return (total / steps).numpy()
-
-
-def plot_action_probabilities(before: np.ndarray, after: np.ndarray, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from findshape_sim.constants import ACTION_NAMES
-
-    names = ACTION_NAMES[1:]
-    x = np.arange(len(names))
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.bar(x - 0.2, before[1:], 0.4, label="before training")
-    ax.bar(x + 0.2, after[1:], 0.4, label="after training")
-    ax.set_xticks(x, names)
-    ax.set_ylabel("mean probability (over agents, steps)")
-    ax.set_title("Action probabilities ('still' masked)")
-    ax.legend()
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_learning_curve(csv_path: Path, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = list(csv.DictReader(csv_path.open()))
-    if not rows:
-        return
-    x = np.array([float(r["agent_frames"]) for r in rows]) / 1e6
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
-    for ax, key, label in (
-        (axes[0], "charts/success_rate", "success rate (training episodes)"),
-        (axes[1], "charts/episode_return", "team return (training reward)"),
-    ):
-        y = np.array([float(r[key]) for r in rows])
-        ax.plot(x, y)
-        ax.set_xlabel("agent frames (millions)")
-        ax.set_ylabel(label)
-        stages = [float(r["stage"]) for r in rows]
-        for i in range(1, len(stages)):
-            if stages[i] != stages[i - 1]:
-                ax.axvline(x[i], color="grey", ls="--", lw=0.8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-_STOP = False
-
-
-def _request_stop(signum, frame) -> None:
-    """SIGTERM/SIGINT: finish the current update, then save and write the figures."""
-    global _STOP
-    if _STOP:
-        raise KeyboardInterrupt
-    _STOP = True
-    print(f"\nsignal {signum}: stopping after this update (again to abort)", flush=True)
-
-
-def train(cfg: TrainConfig) -> Path:
-    os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
-    previous = {s: signal.signal(s, _request_stop) for s in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        return Trainer(cfg).run()
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
