@@ -513,6 +513,23 @@ class FleetRun:
             self._shutdown()
         return self.exit_code
 
+    def _drain_recorder(self, quiet_s: float = 0.3, limit_s: float = 3.0) -> None:
+        """Spin until the recorder has taken nothing new for ``quiet_s`` (at most ``limit_s``):
+        the nodes waited for it to acknowledge their last messages before they exited, and
+        on a loaded machine it may still hold some of them in its queues."""
+        end = time.monotonic() + limit_s
+        seen, quiet_since = -1, time.monotonic()
+        while time.monotonic() < end:
+            total = sum(self.recorder.counts.values())
+            if total != seen:
+                seen, quiet_since = total, time.monotonic()
+            elif time.monotonic() - quiet_since >= quiet_s:
+                return
+            try:
+                self._spin(0.05)
+            except Exception:
+                return
+
     def _spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while True:
@@ -715,6 +732,7 @@ class FleetRun:
             child.thread.join(timeout=1.0)
         self._spin(0.2)
         if self.recorder is not None:
+            self._drain_recorder()
             self.recorder.close()
             total = sum(self.recorder.counts.values())
             print(

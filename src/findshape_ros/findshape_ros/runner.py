@@ -138,6 +138,7 @@ def run_node(
         code = 2
     finally:
         if node is not None:
+            flush_publishers(node)
             close = getattr(node, "close", None)
             if callable(close):
                 try:
@@ -148,6 +149,26 @@ def run_node(
         if rclpy.ok():
             rclpy.try_shutdown()
     return code
+
+
+def flush_publishers(node, timeout_s: float = 1.0) -> bool:
+    """Wait (at most ``timeout_s`` in all) until every reliable subscriber has acknowledged
+    what ``node`` published: a node that exits right after publishing otherwise takes the
+    samples a loaded recorder has not fetched yet with it (a bag of a finished run then
+    missed the last observations). True when all were acknowledged."""
+    import time
+
+    from rclpy.duration import Duration
+
+    end = time.monotonic() + timeout_s
+    done = True
+    for pub in list(getattr(node, "publishers", ())):
+        left = end - time.monotonic()
+        try:
+            done = pub.wait_for_all_acked(Duration(seconds=max(left, 0.0))) and done
+        except Exception:  # a publisher already destroyed, or rclpy shutting down
+            done = False
+    return done
 
 
 def init_node_process(main: Callable[[], int | None]) -> None:

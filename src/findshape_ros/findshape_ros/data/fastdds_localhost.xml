@@ -20,6 +20,9 @@
       <transport_id>findshape_shm</transport_id>
       <type>SHM</type>
       <segment_size>16777216</segment_size>
+      <!-- 4096, not 512: a recorder starved of CPU overflowed its port's queue (each overflow
+           is a lost sample, repaired only at the writer's next heartbeat) -->
+      <port_queue_capacity>4096</port_queue_capacity>
     </transport_descriptor>
   </transport_descriptors>
   <participant profile_name="findshape_local" is_default_profile="true">
@@ -31,4 +34,16 @@
       <useBuiltinTransports>false</useBuiltinTransports>
     </rtps>
   </participant>
+  <!-- Reliable writers announce what they sent every 100 ms, not every 3 s: a sample lost on
+       the way (a full queue on a loaded machine) holds back every later one on its topic
+       until the reader hears a heartbeat, and a node that exits before then took them with
+       it (a bag of a finished run missed its last observations) -->
+  <data_writer profile_name="findshape_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>100000000</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
