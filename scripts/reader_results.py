@@ -30,9 +30,13 @@ SEEN = {
     "operator_b/mixed": "blind until scored once (82.1% exact, 3.8% misread); then seen",
     "operator_c/negation": "blind until scored once (85.1% exact, 6.0% misread); then seen",
     "operator_c/mixed": "blind until scored once (94.3% exact, 0.0% misread); then seen",
-    "operator_d/negation": "blind: scored once, by this command",
-    "operator_d/mixed": "blind: scored once, by this command",
-    "operator_d/lists": "blind: scored once, by this command",
+    "operator_d/negation": "blind until scored once (80.0% exact, 11.7% misread); then seen",
+    "operator_d/mixed": "blind until scored once (95.8% exact, 3.3% misread); then seen",
+    "operator_d/lists": "blind until scored once (95.0% exact, 2.5% misread); then seen",
+    **{
+        f"operator_e/{n}": "blind: scored once, by this command"
+        for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")
+    },
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 

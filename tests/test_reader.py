@@ -33,6 +33,29 @@ BOXES = {(c, "box") for c in ("red", "blue", "green", "yellow")}
 
 
 @pytest.mark.parametrize("tagged, kinds", [
+    # "other" with a noun ranges over that noun only
+    ("leave/NEG the/O yellow/YELLOW boxes/BOX alone/O and/AND take/POS all/O the/O "
+     "other/OTHER boxes/BOX", BOXES - {("yellow", "box")}),
+    ("collect/POS the/O red/RED balls/BALL and/AND ignore/NEG the/O other/OTHER balls/BALL",
+     {("red", "ball")}),
+    # a negation after what it negates
+    ("the/O rest/OTHER of/O the/O objects/THING can/O stay/NEG ;/AND just/O fetch/POS "
+     "the/O green/GREEN boxes/BOX", {("green", "box")}),
+    ("get/POS the/O red/RED balls/BALL ./AND everything/THING else/OTHER stays/NEG "
+     "where/O it/O is/O", {("red", "ball")}),
+    ("the/O boxes/BOX are/O not/NEG needed/O ,/AND collect/POS the/O balls/BALL", BALLS),
+    ("collect/POS everything/THING ,/AND but/O the/O boxes/BOX can/O stay/NEG", BALLS),
+    ("collect/POS the/O rest/OTHER -/AND everything/THING except/EXC the/O blue/BLUE "
+     "balls/BALL", set(KINDS) - {("blue", "ball")}),
+    # a noun right after "any shape" names it: "all the boxes" read with "all the"/THING
+    ("collect/POS all/THING the/THING boxes/BOX except/EXC red/RED", BOXES - {("red", "box")}),
+    # "ones" in a negation keeps its own scope
+    ("don't/NEG grab/POS any/O balls/BALL ./AND boxes/BOX only/O ,/POS but/EXC not/EXC the/O "
+     "blue/BLUE ones/ONES", BOXES - {("blue", "box")}),
+    # "ones" refers back across parts of what to collect
+    ("when/O you/O collect/POS the/O balls/BALL ,/AND don't/POS leave/POS out/POS the/O "
+     "yellow/YELLOW ones/ONES", BALLS),
+    ("ignore/NEG the/O boxes/BOX and/AND take/POS the/O red/RED ones/ONES", {("red", "ball")}),
     ("red/RED objects/THING and/AND blue/BLUE boxes/BOX",
      {("red", "ball"), ("red", "box"), ("blue", "box")}),
     ("every/O box/BOX that/REL is/REL red/RED", {("red", "box")}),

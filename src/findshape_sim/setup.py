@@ -18,6 +18,7 @@ setup(
             "data/instructions/operator_b/*.json",
             "data/instructions/operator_c/*.json",
             "data/instructions/operator_d/*.json",
+            "data/instructions/operator_e/*.json",
         ]
     },
     data_files=[

@@ -79,6 +79,7 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
     prev = ""
     negated = False  # a NON before the next colour
     for i, tag in enumerate(tags):
+        prev_tag = prev
         repeated, prev = tag == prev and not pending, tag
         if repeated and (tag in _SHAPE_OF or tag == "THING"):
             continue  # "all things", "boxes crates": one noun
@@ -106,6 +107,14 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
             fresh = False
             phrases[-1].colors.extend(pending)
             pending = []
+        elif (
+            tag in _SHAPE_OF
+            and prev_tag == "THING"
+            and not pending
+            and phrases[-1].shape is None
+            and not phrases[-1].colors
+        ):
+            phrases[-1].shape = _SHAPE_OF[tag]  # "all the boxes" read "all the"/THING
         elif tag in _SHAPE_OF or tag == "THING":
             phrases.append(_Phrase(pending, _SHAPE_OF.get(tag)))
             pending, rel, joined = [], False, False
@@ -215,15 +224,14 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
         )
     parts = _clauses(words, tags)
     named: dict[bool, set[tuple[str, str]]] = {True: set(), False: set()}
-    other = {True: False, False: False}
+    other: dict[bool, set[tuple[str, str]]] = {True: set(), False: set()}
     for part in parts:
-        other[part.positive] |= any(t == "OTHER" for seg in part.segments for _, t in seg.pairs)
+        for seg in part.segments:  # "the rest - everything except the blue balls"
+            taken = _phrase_kinds([t for _, t in seg.exclusion or ()])
+            other[part.positive] |= _other_scope([t for _, t in seg.pairs]) - taken
         named[part.positive] |= part.kinds()
-    wanted, unwanted = set(named[True]), set(named[False])
-    if other[True]:
-        wanted = set(KINDS)
-    if other[False]:
-        unwanted |= set(KINDS) - named[True]
+    wanted, unwanted = named[True] | other[True], set(named[False])
+    unwanted |= other[False] - named[True]
     if not wanted and unwanted:
         wanted = set(KINDS)
     kinds = wanted - unwanted
@@ -291,9 +299,19 @@ def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
     parts = [_Clause(True)]
     pairs = list(zip(words, tags, strict=True))
     prev = "O"
+    shape_seen: dict[bool, str] = {}  # the last shape named in clauses of each polarity
     for i, (word, tag) in enumerate(pairs):
         part = parts[-1]
         seg = part.segments[-1]
+        if tag == "NEG" and part.positive and _postposed(pairs, i, seg):
+            parts.append(_Clause(False, [_Segment(_split_last_phrases(seg))]))
+            prev = tag
+            continue
+        if tag == "ONES" and part.positive and _antecedent_elsewhere(pairs, i, seg):
+            tag = shape_seen.get(True, tag)  # "collect the balls; don't leave out the yellow
+            # ones": balls, named in another part of what to collect
+        if tag in _SHAPE_OF:
+            shape_seen[part.positive] = tag
         if word in _SENTENCE_ENDS and (not part.positive or seg.exclusion is not None):
             if not part.empty():  # "Not the boxes. Just the yellow balls."
                 parts.append(_Clause(True))
@@ -331,6 +349,44 @@ def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
         if tag != "O":
             prev = tag
     return parts
+
+
+def _postposed(pairs: Sequence[Pair], i: int, seg: _Segment) -> bool:
+    """The NEG at ``i`` comes after what it negates ("everything else can stay", "the boxes
+    are not needed"): the segment names something and no object follows the NEG (and the
+    verb it negates) before a verb, another negation or the end of a sentence."""
+    if seg.exclusion is not None or not any(
+        t in _OBJECT_TAGS or t == "OTHER" for _, t in seg.pairs
+    ):
+        return False
+    j = i + 1
+    while j < len(pairs) and pairs[j][1] in ("POS", "NEG"):
+        j += 1  # "not be collected", "don't pick up": the negated verb
+    for word, tag in pairs[j:]:
+        if tag in _OBJECT_TAGS or tag == "OTHER":
+            return False
+        if tag in ("POS", "NEG") or word in (*_SENTENCE_ENDS, ";"):
+            return True
+    return True
+
+
+def _split_last_phrases(seg: _Segment) -> list[Pair]:
+    """Take from ``seg`` the phrases after its last comma, semicolon, dash, sentence end or
+    PLUS (what a postposed negation negates) and return them."""
+    b = max((k for k, (w, t) in enumerate(seg.pairs)
+             if t == "PLUS" or (t == "AND" and w in (*_GROUP_BREAKS, *_SENTENCE_ENDS, "-"))),
+            default=-1)  # fmt: skip
+    taken, seg.pairs[:] = seg.pairs[b + 1 :], seg.pairs[: max(b, 0)]
+    return taken
+
+
+def _antecedent_elsewhere(pairs: Sequence[Pair], i: int, seg: _Segment) -> bool:
+    """The "ones" at ``i`` has no noun before it in its own segment (nor a relative naming
+    its shape after it): it refers back to a shape named in an earlier part."""
+    if seg.exclusion is not None:
+        return False  # "all balls and boxes except the green ones": ones of its scope
+    nxt = next((t for _, t in pairs[i + 1 :] if t != "O"), "")
+    return nxt != "REL" and not any(t in _NOUN_TAGS for _, t in seg.pairs)
 
 
 def _excluding_phrase_follows(pairs: Sequence[Pair], i: int) -> bool:
@@ -426,10 +482,31 @@ def _phrase_ends_at(tags: Sequence[str], b: int) -> bool:
     return k > 0 and tags[k - 1] in (*_NOUN_TAGS, "REL")
 
 
+def _other_nouns(tags: Sequence[str]) -> list[int]:
+    """Indices of the OTHERs and of the nouns that belong to them: "everything else", "the
+    rest of the objects", "all the other boxes"."""
+    out = []
+    for i, t in enumerate(tags):
+        before = t == "THING" and i + 1 < len(tags) and tags[i + 1] == "OTHER"
+        after = t in (*_SHAPE_OF, "THING") and i > 0 and tags[i - 1] == "OTHER"
+        if t == "OTHER" or before or after:
+            out.append(i)
+    return out
+
+
+def _other_scope(tags: Sequence[str]) -> set[tuple[str, str]]:
+    """The kinds an OTHER ranges over: every kind, or one shape ("the other boxes")."""
+    scope: set[tuple[str, str]] = set()
+    for i in _other_nouns(tags):
+        if tags[i] != "OTHER":
+            continue
+        noun = tags[i + 1] if i + 1 < len(tags) else ""
+        shapes = [_SHAPE_OF[noun]] if noun in _SHAPE_OF else list(SHAPES)
+        scope |= {k for k in KINDS if k[1] in shapes}
+    return scope
+
+
 def _without_other(tags: list[str]) -> list[str]:
-    """Tags without OTHER and the noun of "everything else" (it belongs to the OTHER)."""
-    return [
-        t
-        for i, t in enumerate(tags)
-        if t != "OTHER" and not (t == "THING" and i + 1 < len(tags) and tags[i + 1] == "OTHER")
-    ]
+    """Tags without OTHER and the nouns that belong to it (see _other_nouns)."""
+    drop = set(_other_nouns(tags))
+    return [t for i, t in enumerate(tags) if i not in drop]

@@ -69,7 +69,7 @@ DETERMINERS = (
 )  # fmt: skip
 JOINERS = (
     "and", "and", "and", ",", ", and", "or", "plus", "as well as", "&", "along with", ";",
-    "and also", "and then", "+", "/", "together with", ", also", "then", ".",
+    "and also", "and then", "+", "/", "together with", ", also", "then", "n", ".",
 )  # fmt: skip
 AND_ONLY = ("and", "and", "or", "&", "and", "or")  # inside an exclusion: no joiner that ends it
 PLUS_JOINERS = ("plus", ", plus", "as well as", ", as well as", "and also", ", and also",
@@ -123,6 +123,16 @@ NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "never mind", "forget", "forge
               "stay away from", "do not collect", "don't pick up", "don't grab", "do not take",
               "don't collect", "don't get", "never pick up", "don't bother with", "leave out",
               "pass on", "exclude", "omit", "leave")  # fmt: skip
+
+
+# Negations after what they negate: "the boxes can stay", "everything else stays put".
+POSTPOSED_NEGATIONS = (
+    (("can", "O"), ("stay", "NEG")), (("stays", "NEG"),), (("stay", "NEG"),),
+    (("can", "O"), ("stay", "NEG"), ("put", "O")), (("stays", "NEG"), ("where it is", "O")),
+    (("can", "O"), ("stay", "NEG"), ("where they are", "O")), (("can", "O"), ("wait", "NEG")),
+    (("is", "O"), ("not", "NEG"), ("needed", "O")), (("are", "O"), ("not", "NEG"), ("needed", "O")),
+    (("aren't", "NEG"), ("needed", "O")), (("are", "O"), ("off limits", "NEG")),
+)  # fmt: skip
 
 
 def neg_chunks(phrase: str) -> list[Chunk]:
@@ -371,6 +381,22 @@ class _Gen:
                 kinds,
                 "request",
             )
+        if r.random() < 0.04:  # "Balls: red and green. Boxes: yellow."
+            body, kinds = [], set()
+            for i, shape in enumerate(r.sample(SHAPES, self.pick((1, 2, 2)))):
+                cs = r.sample(COLORS, self.pick((1, 2, 2, 3)))
+                if i:
+                    body.append((self.pick((". ", "; ", ", ")), "AND"))
+                noun = (self.shape_word(shape, True), shape.upper())
+                body += [noun, (":", "REL"), *self.colors_chunks(cs)]
+                kinds |= _product(cs, [shape])
+            return self.frame(body, verb=r.random() < 0.4), kinds, "request"
+        if r.random() < 0.03:  # "anything that is both red and a box"
+            c, shape = self.pick(COLORS), self.pick(SHAPES)
+            body = [(self.pick(ALL_THINGS[:2]), "THING"), (self.pick(("that is", "that's")), "REL"),
+                    ("both", "O"), (self.color_word(c), c.upper()), ("and", "REL"), ("a", "O"),
+                    (self.shape_word(shape, False), shape.upper())]  # fmt: skip
+            return self.frame(body), {(c, shape)}, "request"
         if r.random() < 0.1:  # "don't forget the blue boxes", "don't leave any ... behind"
             verb = [(self.pick(DOUBLE_NEGATIVES), "POS")]
             if r.random() < 0.3:
@@ -529,8 +555,127 @@ class _Gen:
             kinds |= named - taken
         return self.frame(body, verb=r.random() < 0.85), kinds, "scoped_exclusion"
 
+    def _shape_phrase(self, colour: bool) -> tuple[list[Chunk], set, str]:
+        """ "the balls" / "the red boxes": (chunks, kinds, shape)."""
+        shape = self.pick(SHAPES)
+        cs = [self.pick(COLORS)] if colour else list(COLORS)
+        chunks = [(self.pick(("the", "all the", "")), "O")]
+        if colour:
+            chunks.append((self.color_word(cs[0]), cs[0].upper()))
+        chunks.append((self.shape_word(shape, True), shape.upper()))
+        return chunks, _product(cs, [shape]), shape
+
+    def negation_more(self) -> tuple[list[Chunk], set, str]:
+        """Negations that correct, come after what they negate, or range over one noun:
+        "not the red balls, the blue ones", "the rest can stay; just fetch the green boxes",
+        "leave the yellow boxes alone and take the other boxes", "no skipping the blue
+        boxes", "collect the balls, don't leave out the yellow ones"."""
+        r = self.r
+        frame = (self.pick(self.framings), "O")
+        end = (self.pick(SUFFIXES), "O")
+        form = r.random()
+        if form < 0.2:  # a correction: "not X, Y"; "it's not X I want, it's Y"
+            wanted = unwanted = set(KINDS)
+            while wanted & unwanted:  # "not the boxes, the red boxes" says nothing clear
+                neg, unwanted = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
+                pos, wanted = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
+            if r.random() < 0.2:  # "skip the balls, it's just boxes today"
+                sep = (self.pick((",", ";", " -")), "AND")
+                just = (self.pick(("just", "only")), "O")
+                when = (self.pick(("today", "this time", "")), "O")
+                body = [*neg_chunks(self.pick(NEG_IGNORE)), *neg, sep, ("it's", "POS"), just,
+                        *pos, when]  # fmt: skip
+            elif r.random() < 0.4:
+                want = self.pick(("i want", "we need", "i'm after", "you should get", "i need"))
+                body = [("it's", "O"), ("not", "NEG"), *neg, (want, "O"), (",", "AND"),
+                        ("it's", "POS"), *pos]  # fmt: skip
+            else:
+                sep = self.pick((",", " -", ";", ", i mean", ", only"))
+                body = [("not", "NEG"), *neg, (sep, "POS"), *pos]
+            return [frame, *body, end], wanted, "correction"
+        if form < 0.45:  # postposed: "X can stay; just fetch Y", "get Y. everything else stays"
+            words = list(self.pick(POSTPOSED_NEGATIONS))
+            pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
+            if r.random() < 0.45:
+                neg = [(self.pick(("everything", "anything")), "THING"), ("else", "OTHER")]
+                if r.random() < 0.5:
+                    neg = [(self.pick(("the", "all the")), "O"), ("rest", "OTHER")]
+                    if r.random() < 0.5:
+                        neg += [("of the", "O"), (self.pick(THINGS[:3]), "THING")]
+                unwanted: set = set(KINDS) - wanted
+                first = False
+            else:
+                neg, unwanted = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
+                first = r.random() < 0.5
+            sep = self.pick((". ", "; ", ", ", " - "))
+            if first:  # "X can stay; just fetch Y"
+                body = [*neg, *words, (sep, "AND"), (self.pick(("just", "only", "")), "O"),
+                        *self.verb(), *pos]  # fmt: skip
+            else:  # "get Y. everything else stays"
+                body = [*self.verb(), *pos, (sep, "AND"), *neg, *words]
+            kinds = wanted - unwanted if first or unwanted != set(KINDS) - wanted else wanted
+            return [frame, *body, end], kinds, "postposed_negation"
+        if form < 0.65:  # "leave the yellow boxes alone and take all the other boxes"
+            neg, unwanted, shape = self._shape_phrase(colour=True)
+            other = [(self.pick(("all the", "the", "")), "O"), ("other", "OTHER"),
+                     (self.shape_word(shape, True), shape.upper())]  # fmt: skip
+            if r.random() < 0.3:
+                noun = (self.shape_word(shape, True), shape.upper())
+                other = [(self.pick(("the", "all the")), "O"), ("rest", "OTHER"), ("of the", "O"),
+                         noun]  # fmt: skip
+            sep = (self.pick((" and", ",", ";", ". ", " but")), "AND")
+            scope = _product(list(COLORS), [shape])
+            if r.random() < 0.5:
+                alone = [("alone", "O")] if r.random() < 0.4 else []
+                body = [*neg_chunks(self.pick(NEG_IGNORE)), *neg, *alone, sep, *self.verb(),
+                        *other]  # fmt: skip
+                return [frame, *body, end], scope - unwanted, "exclusion"
+            body = [*self.verb(), *neg, sep, *neg_chunks(self.pick(NEG_IGNORE)), *other]
+            return [frame, *body, end], unwanted, "exclusion"
+        if form < 0.85:  # double negatives: "no skipping X", "leave nothing red behind"
+            pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
+            if r.random() < 0.35:
+                c = self.pick(COLORS)
+                body = [
+                    (self.pick(("leave nothing", "leave none of the")), "POS"),
+                    (self.color_word(c), c.upper()),
+                    (self.pick(("behind", "")), "O"),
+                ]
+                if body[0][0] == "leave none of the":
+                    body.insert(2, (self.pick(("objects", "things", "stuff")), "THING"))
+                wanted = _product([c], list(SHAPES))
+            else:
+                lead = self.pick(("no skipping", "you can't skip", "can't skip", "cannot skip",
+                                  "you cannot skip", "no leaving out", "don't you dare skip",
+                                  "make sure you don't miss", "don't leave out"))  # fmt: skip
+                body = [(lead, "POS"), *pos]
+            if r.random() < 0.3:
+                nothing_else = [
+                    ("don't", "NEG"),
+                    (self.pick(("pick up", "take", "grab")), "POS"),
+                    (self.pick(("anything", "everything")), "THING"),
+                    ("else", "OTHER"),
+                ]
+                body += [(self.pick((", and", ";", ".")), "AND"), *nothing_else]  # fmt: skip
+            return [frame, *body, end], wanted, "double_negative"
+        # "ones" across parts: "collect the balls, don't leave out the yellow ones"
+        first, kinds, shape = self._shape_phrase(colour=r.random() < 0.5)
+        c = self.pick(COLORS)
+        lead = self.pick((", and", ",", ";", ". ", " and"))
+        double = [(self.pick(DOUBLE_NEGATIVES), "POS")]
+        if r.random() < 0.3:
+            double = [("when you", "O"), *self.verb()]
+            body = [*double, *first, (",", "AND"), (self.pick(DOUBLE_NEGATIVES), "POS"),
+                    ("the", "O"), (self.color_word(c), c.upper()), ("ones", "ONES")]  # fmt: skip
+        else:
+            body = [*self.verb(), *first, (lead, "AND"), *double, ("the", "O"),
+                    (self.color_word(c), c.upper()), ("ones", "ONES")]  # fmt: skip
+        return [frame, *body, end], kinds | {(c, shape)}, "double_negative"
+
     def exclusion(self) -> tuple[list[Chunk], set, str]:
         r = self.r
+        if r.random() < 0.25:
+            return self.negation_more()
         if r.random() < 0.15:
             return self.everything_else()
         if r.random() < 0.35:
@@ -591,7 +736,8 @@ class _Gen:
                 )
             )
             tag = "NEG" if lead in ("not", "no") else None
-            if tag:
+            if tag:  # no comma: "not the red balls, the blue ones" is a correction
+                neg, unwanted = self.phrase_list(self.pick((1, 1, 2, 2, 3)), AND_ONLY)
                 chunks = [(self.pick(self.framings), "O"), (lead, "NEG"), *neg]
             else:
                 first, rest = lead.split(" ", 1)

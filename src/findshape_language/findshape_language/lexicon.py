@@ -66,7 +66,7 @@ THING_WORDS = (
 )  # fmt: skip
 ONES_WORDS = ("one", "ones")
 OTHER_WORDS = ("else", "rest", "others", "remainder", "everything else", "anything else",
-               "all the rest", "the rest", "all others")  # fmt: skip
+               "all the rest", "the rest", "all others", "other", "remaining")  # fmt: skip
 UNKNOWN_COLORS = (
     "purple", "violet", "orange", "pink", "white", "black", "brown", "grey", "gray", "silver",
     "magenta", "cyan", "teal", "turquoise", "beige", "indigo", "lavender", "maroon", "tan",
@@ -94,7 +94,8 @@ VERB_PHRASES = (
 NEG_PHRASES = (
     "not", "no", "ignore", "skip", "avoid", "leave", "exclude", "omit", "don't", "dont",
     "do not", "never", "forget", "forget about", "never mind", "stay away from", "leave out",
-    "pass on", "don't bother with", "do not bother with", "instead of",
+    "pass on", "don't bother with", "do not bother with", "instead of", "stay", "stays",
+    "stay put", "off limits",
 )  # fmt: skip
 EXC_PHRASES = (
     "except", "except for", "excepting", "excluding", "but", "but not", "without", "other than",
@@ -108,6 +109,8 @@ DOUBLE_NEGATIVES = (
       for v in ("forget", "forget about", "miss", "skip", "leave", "ignore", "overlook",
                 "pass up", "neglect", "leave out")),
     "leave no", "skip nothing", "miss nothing", "make sure to get", "nothing but",
+    "no skipping", "can't skip", "cannot skip", "leave nothing", "leave none",
+    "no leaving out", "don't you dare skip", "make sure you don't miss",
 )  # fmt: skip
 UNKNOWN_ACTIONS = (
     "paint", "kick", "push", "throw", "drop", "stack", "open", "close", "destroy", "break",

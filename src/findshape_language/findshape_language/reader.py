@@ -262,6 +262,12 @@ class Reader:
         return Reading(clean, kinds=tuple(sorted(comp.kinds)), refusal=comp.refusal,
                        confidence=confidence)  # fmt: skip
 
+    def tags(self, text: str) -> list[tuple[str, str]]:
+        """(word, most likely tag) of each word of ``text``: what the composer was given."""
+        ws = lx.words(normalize_instruction(text))
+        probs = self.probabilities([ws])[0] if ws else np.zeros((0, len(lx.TAGS)))
+        return [(w, lx.TAGS[int(i)]) for w, i in zip(ws, probs.argmax(1), strict=True)]
+
     def config_dict(self) -> dict:
         return {"encoder": {**self.encoder.config_dict(), "layers": self.encoder.layers},
                 "tagger": self.tagger.config_dict(),
