@@ -38,7 +38,7 @@ demo: setup
 test: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q --durations=15 tests
 
 # The suite ROUNDS times in a row with two busy loops loading both cores (issue 12's bar);
 # the loops are killed at the end, on failure and on Ctrl-C. Prints pass/fail per round and
