@@ -32,10 +32,10 @@ the new sim plays for the same reading. Goals that hear nothing for too long end
 
 from __future__ import annotations
 
+import contextlib
 import re
 import threading
 import time
-import unicodedata
 from dataclasses import dataclass, field
 
 from action_msgs.msg import GoalStatus
@@ -50,6 +50,7 @@ from std_srvs.srv import Trigger
 from findshape_interfaces.action import Collect
 from findshape_interfaces.msg import Episode, FleetStatus, Kind
 from findshape_interfaces.msg import Reading as ReadingMsg
+from findshape_language.text import InstructionTextError, normalize_instruction
 from findshape_sim.reading import Reading
 from findshape_sim.tasks import instruction_id
 
@@ -59,7 +60,6 @@ from .diagnostics import OK, WARN, Diagnostics
 from .params import TypedParameters, float_param
 from .runner import init_node_process, run_node
 
-_STRIP_CATEGORIES = frozenset({"Cc", "Cf", "Co", "Cs"})
 _UINT32 = 2**32 - 1
 _INT32 = 2**31 - 1
 
@@ -71,14 +71,12 @@ PREEMPTED, CANCELLED = R.REASON_PREEMPTED, R.REASON_CANCELLED
 # ----------------------------------------------------------------------------- ids
 def candidate_ids(text: str, max_chars: int = rc.MAX_INSTRUCTION_CHARS) -> frozenset[str]:
     """The ids the language node may give ``text``'s reading: ``instruction_id`` of the text
-    as it came, as the reader normalises it (NFKC, control and format characters dropped:
-    ``findshape_language.text``), and cut to the longest text it reads. Matching an id is
-    not reading: the node never decides what the text means."""
-    nfkc = unicodedata.normalize("NFKC", text)
-    clean = "".join(
-        ch for ch in nfkc if ch.isspace() or unicodedata.category(ch) not in _STRIP_CATEGORIES
-    )
-    forms = {text, nfkc, clean, text[:max_chars], clean[:max_chars], " ".join(clean.split())}
+    as it came, cut to the longest text it reads (a refusal of bad text), or as the reader
+    normalises it (``findshape_language.text.normalize_instruction``, the one normalisation).
+    Matching an id is not reading: the node never decides what the text means."""
+    forms = {text, text[:max_chars]}
+    with contextlib.suppress(InstructionTextError):  # else refused under the text as it came
+        forms.add(normalize_instruction(text))
     return frozenset(instruction_id(f) for f in forms)
 
 
