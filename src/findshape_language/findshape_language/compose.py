@@ -299,7 +299,7 @@ def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
     parts = [_Clause(True)]
     pairs = list(zip(words, tags, strict=True))
     prev = "O"
-    shape_seen: dict[bool, str] = {}  # the last shape named in clauses of each polarity
+    wanted_shape = ""  # the last shape named in a clause of what to collect
     for i, (word, tag) in enumerate(pairs):
         part = parts[-1]
         seg = part.segments[-1]
@@ -308,10 +308,10 @@ def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
             prev = tag
             continue
         if tag == "ONES" and part.positive and _antecedent_elsewhere(pairs, i, seg):
-            tag = shape_seen.get(True, tag)  # "collect the balls; don't leave out the yellow
+            tag = wanted_shape or tag  # "collect the balls; don't leave out the yellow
             # ones": balls, named in another part of what to collect
-        if tag in _SHAPE_OF:
-            shape_seen[part.positive] = tag
+        if tag in _SHAPE_OF and part.positive:
+            wanted_shape = tag
         if word in _SENTENCE_ENDS and (not part.positive or seg.exclusion is not None):
             if not part.empty():  # "Not the boxes. Just the yellow balls."
                 parts.append(_Clause(True))
