@@ -11,7 +11,8 @@ other, publishes ``--instruction`` (or waits for one on <namespace>/instruction)
 prints one line per finished episode and stops after ``--episodes`` (0: until Ctrl-C).
 ``--record DIR`` writes every suite topic to a rosbag2 bag (MCAP, metadata version 9, the
 publishers' offered QoS), ``--gif PATH`` the rendered frames of the run. Ctrl-C or SIGTERM
-stop everything cleanly: exit 0, the bag closed. Exit 1: a node failed or --timeout passed;
+stop everything cleanly: exit 0, the bag closed. ``--respawn`` starts a node that dies
+again (as launch's respawn does) and logs it. Exit 1: a node failed or --timeout passed;
 2: bad arguments; 3: --secure asked for DDS-Security and this middleware has none.
 
 Who can reach the fleet (docs/ros.md, "Security"): by default this machine only
@@ -60,6 +61,9 @@ MODULES = {
 }
 REQUIRES = {"collect": "findshape_interfaces"}  # a node's module needs this package too
 OWN_NODES = {"fleet", "recorder"}
+# --respawn gives up on a node that dies this often this fast (a crash loop, not a crash).
+RESPAWN_LIMIT = 5
+RESPAWN_WINDOW_S = 60.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -126,6 +130,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="log level of the nodes (their lines are shown prefixed)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument(
+        "--respawn",
+        action="store_true",
+        help="start a node again when it dies (as launch's respawn=True), and log it; "
+        f"a node that dies {RESPAWN_LIMIT} times within {RESPAWN_WINDOW_S:g} s stops the run",
+    )
+    p.add_argument(
+        "--respawn-delay",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="seconds between a node's exit and its new start (with --respawn)",
+    )
     p.add_argument(
         "--node-arg",
         action="append",
@@ -369,6 +386,9 @@ class FleetRun:
         self.last_refusal: str | None = None
         self.sent_run: str | None = None  # the sim's run_id when the instruction was sent
         self.heard = False  # a reading or refusal came back since it was sent
+        self.commands: dict[str, list[str]] = {}
+        self.deaths: dict[str, deque[float]] = {}  # --respawn: when each node died lately
+        self.respawn_at: dict[str, float] = {}  # --respawn: node -> when to start it again
 
     # ------------------------------------------------------------------ signals
     def _on_signal(self, signum, frame) -> None:
@@ -493,9 +513,9 @@ class FleetRun:
             subscription(self.client, RENDER, self._on_frame)
         self.started = time.monotonic()
         try:
-            commands = node_commands(args)
+            self.commands = node_commands(args)
             for name in names:
-                self.children[name] = Child(name, commands[name], dict(os.environ))
+                self.children[name] = Child(name, self.commands[name], dict(os.environ))
             self._wait_ready(names)
             if args.instruction:
                 self._send(args.instruction)
@@ -541,16 +561,45 @@ class FleetRun:
         if self.stop_reason is not None:
             print(f"\n{self.stop_reason}: stopping", flush=True)
             raise Stop
-        for child in self.children.values():
-            if not child.alive():
-                code = child.proc.returncode
-                print(f"error: the {child.name} node exited with code {code}", file=sys.stderr)
-                self.exit_code = 1
-                raise Stop
+        for name, child in self.children.items():
+            if name in self.respawn_at:
+                if time.monotonic() >= self.respawn_at[name]:
+                    del self.respawn_at[name]
+                    self.children[name] = Child(name, self.commands[name], dict(os.environ))
+                    print(f"respawn: started the {name} node again", flush=True)
+            elif not child.alive():
+                self._on_death(child)
         if self.args.timeout and time.monotonic() - self.started > self.args.timeout:
             print(f"error: --timeout {self.args.timeout:g} s passed", file=sys.stderr)
             self.exit_code = 1
             raise Stop
+
+    def _on_death(self, child: Child) -> None:
+        """A node exited while the run goes on: the run fails, or with --respawn the node
+        starts again after --respawn-delay (unless it is dying in a loop)."""
+        code = child.proc.returncode
+        if not self.args.respawn:
+            print(f"error: the {child.name} node exited with code {code}", file=sys.stderr)
+            self.exit_code = 1
+            raise Stop
+        now = time.monotonic()
+        deaths = self.deaths.setdefault(child.name, deque(maxlen=RESPAWN_LIMIT))
+        deaths.append(now)
+        if len(deaths) == RESPAWN_LIMIT and now - deaths[0] < RESPAWN_WINDOW_S:
+            print(
+                f"error: the {child.name} node exited {RESPAWN_LIMIT} times in "
+                f"{now - deaths[0]:.0f} s (last code {code}); not starting it again",
+                file=sys.stderr,
+            )
+            self.exit_code = 1
+            raise Stop
+        child.thread.join(timeout=1.0)  # its last lines first
+        print(
+            f"respawn: the {child.name} node exited with code {code}; starting it again in "
+            f"{self.args.respawn_delay:g} s",
+            flush=True,
+        )
+        self.respawn_at[child.name] = now + max(0.0, self.args.respawn_delay)
 
     # ------------------------------------------------------------------ discovery
     def _wait_ready(self, names: list[str]) -> None:

@@ -473,3 +473,62 @@ def test_trained_policy_reaches_success_on_an_easy_instruction(tmp_path):
         except subprocess.TimeoutExpired:
             proc.kill()
     assert proc.returncode == 0
+
+
+def test_respawn_starts_a_killed_node_again_and_the_run_goes_on(checkpoint):
+    """--respawn: the policy node killed (SIGKILL) mid-run is started again, logged, and the
+    episodes go on to the end without a new instruction."""
+    ns = fresh_namespace("e2e_respawn")
+    proc = _fleet(
+        ns,
+        *("--checkpoint", str(checkpoint), "--episodes", "3", "--max-steps", "20"),
+        *("--respawn", "--respawn-delay", "0.2", "--timeout", "150", "--quiet"),
+        *("--instruction", "collect the boxes"),
+    )
+    try:
+        _wait_line(proc, "episode 1/3", 120)
+        policy = [line for line in _children_of(ns) if "policy_node" in line]
+        assert len(policy) == 1, _children_of(ns)
+        os.kill(int(policy[0].split()[0]), signal.SIGKILL)
+        _wait_line(proc, "respawn: the policy node exited with code -9", 30)
+        _wait_line(proc, "respawn: started the policy node again", 30)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert "episode 3/3" in out and "Traceback" not in out, out
+    assert not _children_of(ns)
+
+
+class _DeadChild:
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.proc = type("Proc", (), {"returncode": 1})()
+        self.thread = type("Thread", (), {"join": lambda self, timeout=None: None})()
+
+
+def _fleet_run(*argv: str):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("fleet_script", FLEET)
+    fleet = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fleet)
+    return fleet, fleet.FleetRun(fleet.build_parser().parse_args(list(argv)))
+
+
+def test_a_dead_node_ends_the_run_unless_respawn_and_a_crash_loop_ends_it_anyway(capsys):
+    fleet, run = _fleet_run()
+    with pytest.raises(fleet.Stop):
+        run._on_death(_DeadChild("sim"))
+    assert run.exit_code == 1 and "the sim node exited with code 1" in capsys.readouterr().err
+
+    fleet, run = _fleet_run("--respawn", "--respawn-delay", "0.5")
+    for _ in range(fleet.RESPAWN_LIMIT - 1):
+        run._on_death(_DeadChild("policy"))
+        assert run.exit_code == 0 and "policy" in run.respawn_at
+    assert "starting it again in 0.5 s" in capsys.readouterr().out
+    with pytest.raises(fleet.Stop):
+        run._on_death(_DeadChild("policy"))
+    assert run.exit_code == 1
+    assert f"exited {fleet.RESPAWN_LIMIT} times" in capsys.readouterr().err
