@@ -168,3 +168,23 @@ def test_shipped_default_checkpoint_acts_identically_on_both_paths() -> None:
             assert torch.equal(dist_f.probs.argmax(-1), dist_p.probs.argmax(-1))
             action = torch.multinomial(dist_p.probs.view(-1, 5), 1, generator=gen)
             obs, *_ = world.step(action.view(fleets, -1).numpy())
+
+
+def test_numba_table_kernels_match_their_torch_expressions() -> None:
+    """The cell table's backward loops (CPU float32) against the torch expressions kept for
+    other devices."""
+    from findshape_policy import fast_kernels
+
+    torch.manual_seed(3)
+    m, v, rows, width = 5, 7, 40, 16
+    bags = torch.randint(0, rows, (m * (v - 2) ** 2, 9))
+    d_out = torch.randn(len(bags), width)
+    d_taps = torch.zeros(rows, width)
+    for tap in range(9):
+        d_taps.index_add_(0, bags[:, tap], d_out)
+    assert torch.allclose(fast_kernels.scatter_taps(bags, d_out, rows), d_taps, atol=1e-5)
+    marked = torch.rand(m, v, v) < 0.3
+    per_tap = torch.randn(rows, width)
+    want = fast_kernels._wanted_grad_torch(marked, bags, d_out, per_tap)
+    got = fast_kernels.wanted_grad(marked, bags, d_out, per_tap)
+    assert torch.allclose(got, want, atol=1e-4) and (got[~marked] == 0).all()

@@ -29,6 +29,8 @@ from torch.nn import functional
 
 from findshape_sim.constants import COLOR_NAMES
 
+from .fast_kernels import scatter_taps, wanted_grad
+
 # Code of a cell: ((type * 5 + colour) * 5 + agent_dir) * 2 + self, from channels 0..3.
 CODE_SIZES = (6, len(COLOR_NAMES), 5, 2)
 NUM_CODES = 6 * len(COLOR_NAMES) * 5 * 2
@@ -96,10 +98,7 @@ class _CellConv(torch.autograd.Function):
         bags, cols, pre, value, w1, w_taps = ctx.saved_tensors
         c1, k = ctx.sizes
         u = pre.shape[0]
-        d_taps = d_out.new_zeros(u * 9, c1)
-        for tap in range(9):
-            d_taps.index_add_(0, bags[:, tap], d_out)
-        d_taps = d_taps.view(u, 9 * c1)
+        d_taps = scatter_taps(bags, d_out, u * 9).view(u, 9 * c1)
         active = (pre > 0).to(pre.dtype)
         d_pre = (d_taps @ w_taps.t()) * active
         d_w_taps = torch.relu(pre).t() @ d_taps
@@ -110,7 +109,9 @@ class _CellConv(torch.autograd.Function):
         d_wanted = None
         if value is not None:
             d_w1[:, -1] = value @ d_pre
-            d_wanted = _wanted_grad(d_out, bags, active * w1[:, -1], w_taps, ctx.marked)
+            direction = active * w1[:, -1]  # d pre / d wanted of each key
+            per_tap = (direction @ w_taps).view(-1, c1)  # row key * 9 + tap
+            d_wanted = wanted_grad(ctx.marked, bags, d_out, per_tap)
         return None, d_wanted, d_w1, d_pre.sum(0), d_w2, d_out.sum(0), None, None
 
 
@@ -122,33 +123,6 @@ def _windows(x: torch.Tensor) -> torch.Tensor:
     pos = torch.arange(n, device=x.device)
     cells = (pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3
     return x.view(m, v * v).index_select(1, cells.flatten())
-
-
-def _wanted_grad(
-    d_out: torch.Tensor,
-    bags: torch.Tensor,
-    direction: torch.Tensor,
-    w_taps: torch.Tensor,
-    marked: torch.Tensor,
-) -> torch.Tensor:
-    """The gradient of each marked cell's wanted value (zero at the other cells, whose value
-    is the constant 0): the sum over the 9 taps of <d_out at the position that sees the cell
-    through that tap, (W_tap @ direction)[the cell's key]>, ``direction`` (U, K) being
-    d pre / d wanted of each key."""
-    m, v = marked.shape[:2]
-    n = v - 2
-    per_tap = (direction @ w_taps).view(-1, d_out.shape[1])  # row key * 9 + tap
-    d_wanted = d_out.new_zeros(m * v * v)
-    cell = marked.reshape(-1).nonzero().squeeze(1)
-    tap = torch.arange(9, device=cell.device)
-    row, y, x = cell // (v * v), cell // v % v, cell % v
-    py, px = y[:, None] - tap // 3, x[:, None] - tap % 3  # (S, 9) output positions
-    valid = (py >= 0) & (py < n) & (px >= 0) & (px < n)
-    pos = (row[:, None] * n + py.clamp(0, n - 1)) * n + px.clamp(0, n - 1)
-    entry = bags.view(-1)[pos * 9 + tap]  # the cell's key * 9 + tap
-    dots = (d_out[pos] * per_tap[entry]).sum(-1)
-    d_wanted[cell] = (dots * valid.to(dots.dtype)).sum(1)
-    return d_wanted.view(m, v, v)
 
 
 def table_encoder(
