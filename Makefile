@@ -10,7 +10,7 @@ SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py) scripts/build
 	$(INTERFACES)/package.xml $(INTERFACES)/CMakeLists.txt $(wildcard $(INTERFACES)/msg/*.msg) \
 	$(wildcard $(INTERFACES)/action/*.action)
 
-.PHONY: setup demo test stress-test lint train reader reader-results evaluate evaluate-language ablation bench bench-setup colcon clean
+.PHONY: setup demo test stress-test signal-test lint train reader reader-results evaluate evaluate-language ablation bench bench-setup colcon clean
 
 setup: $(STAMP)
 
@@ -57,6 +57,12 @@ stress-test: setup
 	done; \
 	printf "stress-test (2 busy loops):\n$$results"; \
 	test $$failed -eq 0
+
+# Every node signalled 20 times, alternating SIGINT/SIGTERM and loading/waiting/busy (issue
+# 12's bar; make test runs each state once), and the collect node's 10 per signal.
+signal-test: setup
+	FINDSHAPE_SIGNAL_REPEATS=20 $(PY) -m pytest -q tests/test_signals.py \
+		"tests/test_collect_action.py::test_signals_end_the_collect_node_quietly_in_any_state"
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -28,10 +28,10 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "sim_node = findshape_ros.sim_node:main",
-            "language_node = findshape_ros.language_node:main",
-            "policy_node = findshape_ros.policy_node:main",
-            "collect_node = findshape_ros.collect_node:main",
+            "sim_node = findshape_ros.entry:sim_node",
+            "language_node = findshape_ros.entry:language_node",
+            "policy_node = findshape_ros.entry:policy_node",
+            "collect_node = findshape_ros.entry:collect_node",
             "instruct = findshape_ros.tools.instruct:main",
             "echo = findshape_ros.tools.echo:main",
             "bag_to_gif = findshape_ros.tools.bag_to_gif:main",

@@ -32,6 +32,11 @@ the new sim plays for the same reading. Goals that hear nothing for too long end
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # a signal while the imports below load: exit 0, quietly
+    from findshape_ros.runner import exit_quietly_while_loading
+
+    exit_quietly_while_loading()
+
 import contextlib
 import re
 import threading

@@ -28,6 +28,11 @@ for 10 s after a refusal, ERROR if its reader thread died.
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # a signal while the imports below load: exit 0, quietly
+    from findshape_ros.runner import exit_quietly_while_loading
+
+    exit_quietly_while_loading()
+
 import threading
 import time
 

@@ -43,6 +43,11 @@ pass without its value head, with oneDNN off and one torch thread by default (``
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # a signal while the imports below load: exit 0, quietly
+    from findshape_ros.runner import exit_quietly_while_loading
+
+    exit_quietly_while_loading()
+
 import hashlib
 import re
 import struct

@@ -4,6 +4,9 @@ runs through it."""
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -171,6 +174,28 @@ def flush_publishers(node, timeout_s: float = 1.0) -> bool:
     return done
 
 
+def _exit_now(signum, frame) -> None:
+    raise SystemExit(0)
+
+
+def exit_quietly_while_loading() -> None:
+    """SIGINT/SIGTERM exit 0 at once, with no traceback: for a node process before its heavy
+    imports (rclpy, torch, numba), when nothing has started that needs stopping. A Ctrl-C
+    there printed a KeyboardInterrupt traceback from inside an import, and SIGTERM killed
+    the process (exit -15). ``init_node_process`` then installs the real handlers."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _exit_now)
+
+
+def run_node_module(module: str) -> None:
+    """A console script's body (``ros2 run findshape_ros sim_node``): quiet signals, then
+    import ``findshape_ros.<module>`` and run its ``main`` as ``init_node_process`` does."""
+    import importlib
+
+    exit_quietly_while_loading()
+    init_node_process(importlib.import_module(f"findshape_ros.{module}").main)
+
+
 def init_node_process(main: Callable[[], int | None]) -> None:
     """``if __name__ == "__main__": init_node_process(main)``: run ``main`` and exit with its
     code; Ctrl-C or SIGTERM exit 0, whenever they arrive (``install_stop_signals``)."""
@@ -179,7 +204,15 @@ def init_node_process(main: Callable[[], int | None]) -> None:
         code = main()
     except KeyboardInterrupt:
         code = 0
-    sys.exit(int(code or 0))
+    # The node is destroyed and rclpy shut down: what is left is the interpreter's teardown
+    # of torch, numba and the middleware's libraries, 0.7 s idle and over 2 s under load
+    # (past issue 12's 2 s from signal to exit). Nothing of ours needs it; flush and go.
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    with contextlib.suppress(Exception):  # C stdio too (the middleware's and rcutils' lines)
+        ctypes.CDLL(None).fflush(None)
+    os._exit(int(code or 0))
 
 
 def node_args(argv: Sequence[str] | None = None) -> list[str]:

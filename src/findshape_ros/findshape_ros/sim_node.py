@@ -22,6 +22,11 @@ move nothing and are logged at most once per second, naming the publisher's node
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # a signal while the imports below load: exit 0, quietly
+    from findshape_ros.runner import exit_quietly_while_loading
+
+    exit_quietly_while_loading()
+
 import json
 import os
 import time

@@ -1,0 +1,148 @@
+"""Every node exits 0 within 2 s of the first SIGINT or SIGTERM, with no traceback, in any
+state: loading (before its "ready" line), waiting (ready, nothing to do) and busy (the sim
+stepping, the language node reading a flood of instructions, the policy node answering a
+flood of observations). Signals and states alternate over the repetitions.
+
+``FINDSHAPE_SIGNAL_REPEATS`` sets the repetitions per node (default 3: each state once, in
+``make test``); ``make signal-test`` runs 20 per node. The collect node's own test
+(``tests/test_collect_action.py``) repeats it 10 times per signal; fleet.py's are in
+``tests/test_fleet_e2e.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import time
+
+import numpy as np
+import pytest
+from rosfleet_util import NodeProcess, assert_clean_exit, fresh_namespace, ros_context
+from std_msgs.msg import String, UInt8MultiArray
+
+from findshape_ros import ros_common as rc
+from findshape_ros.topics import INSTRUCTION, OBSERVATION
+
+REPEATS = int(os.environ.get("FINDSHAPE_SIGNAL_REPEATS", "3"))
+STATES = ("loading", "waiting", "busy")
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+AGENTS = 3
+EXIT_S = 2.0
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _ros():
+    yield from ros_context()
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    from findshape_policy.untrained import make_untrained_checkpoint
+
+    # blind: acts without a gate, so a flood of observations keeps it in its callbacks
+    return make_untrained_checkpoint(tmp_path_factory.mktemp("ckpt") / "blind", variant="blind")
+
+
+def _params(node: str, state: str, checkpoint) -> dict:
+    if node == "sim":
+        base = {"render": False, "num_agents": AGENTS, "action_timeout": 0.05}
+        if state == "busy":  # steps on its own: no policy, missing actions time out
+            base.update(step_mode="rate", step_hz=200.0, instruction="collect the red boxes")
+        return base
+    if node == "policy":
+        return {"checkpoint": str(checkpoint), "num_agents": AGENTS}
+    return {}
+
+
+def _keep_busy(node: str, operator, until: float) -> None:
+    """Work for the node until ``until``: instructions for the language node, observations
+    for the policy node (the sim is busy stepping by itself)."""
+    if node == "language":
+        pub = operator.create_publisher(String, INSTRUCTION.name, INSTRUCTION.profile())
+        texts = ["collect the red boxes", "grab every ball except the green ones"]
+        make = lambda i: String(data=f"{texts[i % 2]} {i}")  # noqa: E731
+    elif node == "policy":
+        pubs = [
+            operator.create_publisher(
+                UInt8MultiArray, OBSERVATION.for_agent(i), OBSERVATION.profile()
+            )
+            for i in range(AGENTS)
+        ]
+    else:
+        return
+    i = 0
+    while time.monotonic() < until:
+        if node == "language":
+            pub.publish(make(i))
+        else:
+            for p in pubs:
+                p.publish(rc.obs_to_msg(_obs(), rc.Stamp(0, i)))
+        i += 1
+        time.sleep(0.002)
+
+
+def _obs() -> np.ndarray:
+    obs = np.zeros((7, 7, 6), np.uint8)
+    obs[..., 0] = 1
+    obs[6, 3, 3] = 1
+    return obs
+
+
+@pytest.mark.parametrize("node", ["sim", "language", "policy"])
+def test_a_node_exits_quickly_and_quietly_on_a_signal_in_any_state(node, checkpoint):
+    import rclpy
+
+    rng = random.Random(node)
+    ns = fresh_namespace(f"sig_{node}")
+    operator = rclpy.create_node("signaller", namespace=ns)
+    hit: list[str] = []
+    try:
+        for i in range(REPEATS):
+            state, sig = STATES[i % len(STATES)], SIGNALS[(i // len(STATES) + i) % 2]
+            proc = NodeProcess(f"findshape_ros.{node}_node", ns, _params(node, state, checkpoint))
+            ready = f"{node} ready"
+            if state == "loading":
+                time.sleep(rng.uniform(0.2, 1.5))  # importing, loading weights or kernels
+                if ready in proc.output():
+                    state = "waiting"  # it was faster than that: counts as waiting
+            else:
+                end = time.monotonic() + 120
+                while ready not in proc.output() and proc.alive() and time.monotonic() < end:
+                    time.sleep(0.05)
+                assert ready in proc.output(), proc.output()[-3000:]
+                if state == "busy":
+                    _keep_busy(node, operator, time.monotonic() + 1.0)
+            hit.append(state)
+            t0 = time.monotonic()
+            code, out = proc.stop(sig, timeout=15)
+            took = time.monotonic() - t0
+            assert_clean_exit(code, out)
+            for noise in ("FATAL", "Exception in", "KeyboardInterrupt"):
+                assert noise not in out, (state, sig, out[-3000:])
+            assert took < EXIT_S, (state, signal.Signals(sig).name, took, out[-1500:])
+    finally:
+        operator.destroy_node()
+    assert set(hit) >= {"waiting", "busy"} or len(STATES) > REPEATS, hit
+
+
+@pytest.mark.parametrize("sig", SIGNALS, ids=["SIGINT", "SIGTERM"])
+def test_a_console_script_is_quiet_from_its_first_moment(sig):
+    """``ros2 run findshape_ros sim_node`` runs ``findshape_ros.entry``: a signal while the
+    node's module still imports exits 0 (SIGTERM there ended it with -15, SIGINT with a
+    KeyboardInterrupt traceback from inside an import)."""
+    import subprocess
+    import sys
+
+    ns = fresh_namespace("sig_entry")
+    code = "from findshape_ros.entry import sim_node; sim_node()"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, "--ros-args", "-r", f"__ns:={ns}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    time.sleep(0.3)
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=15)
+    assert_clean_exit(proc.returncode, out)
