@@ -11,6 +11,7 @@ flood of observations). Signals and states alternate over the repetitions.
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import signal
@@ -18,11 +19,12 @@ import time
 
 import numpy as np
 import pytest
-from rosfleet_util import NodeProcess, assert_clean_exit, fresh_namespace, ros_context
+from rosfleet_util import NodeProcess, assert_clean_exit, fresh_namespace, ros_context, spin_until
 from std_msgs.msg import String, UInt8MultiArray
 
 from findshape_ros import ros_common as rc
-from findshape_ros.topics import INSTRUCTION, OBSERVATION
+from findshape_ros.topics import INSTRUCTION, OBSERVATION, READING, STATUS
+from findshape_sim.reading import Reading
 
 REPEATS = int(os.environ.get("FINDSHAPE_SIGNAL_REPEATS", "3"))
 STATES = ("loading", "waiting", "busy")
@@ -47,8 +49,8 @@ def checkpoint(tmp_path_factory):
 def _params(node: str, state: str, checkpoint) -> dict:
     if node == "sim":
         base = {"render": False, "num_agents": AGENTS, "action_timeout": 0.05}
-        if state == "busy":  # steps on its own: no policy, missing actions time out
-            base.update(step_mode="rate", step_hz=200.0, instruction="collect the red boxes")
+        if state == "busy":  # steps on its own once it has a reading: no policy needed
+            base.update(step_mode="rate", rate_hz=200.0)
         return base
     if node == "policy":
         return {"checkpoint": str(checkpoint), "num_agents": AGENTS}
@@ -57,7 +59,21 @@ def _params(node: str, state: str, checkpoint) -> dict:
 
 def _keep_busy(node: str, operator, until: float) -> None:
     """Work for the node until ``until``: instructions for the language node, observations
-    for the policy node (the sim is busy stepping by itself)."""
+    for the policy node, a reading for the sim (which then steps at 200 Hz by itself; the
+    status must say so)."""
+    if node == "sim":
+        status: dict = {}
+        operator.create_subscription(
+            String, STATUS.name, lambda m: status.update(json.loads(m.data)), STATUS.profile()
+        )
+        pub = operator.create_publisher(String, READING.name, READING.profile())
+        pub.publish(
+            String(data=Reading("collect the red boxes", kinds=(("red", "box"),)).to_json())
+        )
+        stepping = spin_until([operator], lambda: status.get("step", 0) >= 20, 30)
+        assert stepping, status
+        spin_until([operator], lambda: False, max(0.0, until - time.monotonic()))
+        return
     if node == "language":
         pub = operator.create_publisher(String, INSTRUCTION.name, INSTRUCTION.profile())
         texts = ["collect the red boxes", "grab every ball except the green ones"]
@@ -69,8 +85,6 @@ def _keep_busy(node: str, operator, until: float) -> None:
             )
             for i in range(AGENTS)
         ]
-    else:
-        return
     i = 0
     while time.monotonic() < until:
         if node == "language":
