@@ -33,8 +33,13 @@ SEEN = {
     "operator_d/negation": "blind until scored once (80.0% exact, 11.7% misread); then seen",
     "operator_d/mixed": "blind until scored once (95.8% exact, 3.3% misread); then seen",
     "operator_d/lists": "blind until scored once (95.0% exact, 2.5% misread); then seen",
+    "operator_e/natural": "blind until scored once (90.0% exact, 7.5% misread); then seen",
+    "operator_e/synonyms_typos": "blind until scored once (95.0% exact, 2.5% misread); then seen",
+    "operator_e/negation": "blind until scored once (88.0% exact, 4.0% misread); then seen",
+    "operator_e/lists": "blind until scored once (90.0% exact, 5.0% misread); then seen",
+    "operator_e/refuse": "blind until scored once (100.0% refused, 0.0% misread); then seen",
     **{
-        f"operator_e/{n}": "blind: scored once, by this command"
+        f"operator_f/{n}": "blind: scored once, by this command"
         for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")
     },
     "paper": "our reconstruction of the paper's 20 sentences",
