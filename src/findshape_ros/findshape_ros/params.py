@@ -111,6 +111,7 @@ class TypedParameters:
         self.node = node
         self.on_change = on_change
         self._declared: dict[str, tuple[int, Any]] = {}  # name -> (type, descriptor)
+        self.defaults: dict[str, Any] = {}  # name -> the default declared (before overrides)
         self._refusal: str | None = None
         node.add_on_set_parameters_callback(self._check)
         node.add_post_set_parameters_callback(self._changed)
@@ -124,6 +125,7 @@ class TypedParameters:
         if ptype == ParameterType.PARAMETER_DOUBLE:
             descriptor.dynamic_typing = True  # let an integer through to _check (converted)
         self._declared[name] = (ptype, descriptor)
+        self.defaults[name] = default
         self._refusal = None
         try:
             self.node.declare_parameter(name, default, descriptor)
