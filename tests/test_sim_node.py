@@ -505,3 +505,41 @@ def test_instruction_flood(suite):
     assert sim.alive()
     text = "collect the red boxes"
     assert _send_and_wait(client, text, lambda: client.status["instruction"] == text, 10)
+
+
+def test_an_idle_sim_sleeps_and_a_reading_wakes_it():
+    """The 100 Hz service timer runs only while there is something to serve: waiting for a
+    reading it is cancelled (an idle sim's wake-ups cost 27% of a core), a reading wakes it
+    and the episode starts."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from findshape_ros.sim_node import SimNode
+    from findshape_ros.topics import READING
+    from findshape_sim.reading import Reading
+
+    ns = fresh_namespace("idle")
+    sim = SimNode(namespace=ns)
+    test = Node("idle_test", namespace=ns)
+    pub = test.create_publisher(String, READING.name, READING.profile())
+    exe = SingleThreadedExecutor()
+    for node in (sim, test):
+        exe.add_node(node)
+    try:
+        end = time.monotonic() + 30
+        while not sim._service_timer.is_canceled() and time.monotonic() < end:
+            exe.spin_once(timeout_sec=0.05)
+        assert sim._service_timer.is_canceled() and sim.state == rc.WAITING
+        while not pub.get_subscription_count() and time.monotonic() < end:
+            exe.spin_once(timeout_sec=0.05)
+        pub.publish(
+            String(data=Reading("collect the red boxes", kinds=(("red", "box"),)).to_json())
+        )
+        while sim.state != rc.RUNNING and time.monotonic() < end:
+            exe.spin_once(timeout_sec=0.05)
+        assert sim.state == rc.RUNNING and not sim._service_timer.is_canceled()
+    finally:
+        exe.shutdown()
+        if hasattr(sim, "close"):
+            sim.close()
+        sim.destroy_node()
+        test.destroy_node()

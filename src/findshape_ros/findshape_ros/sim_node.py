@@ -356,7 +356,10 @@ class SimNode(Node):
                 want_publisher_gid(sub)  # GidExecutor passes (raw, info with the GID)
 
         # ------------------------------------------------------------ timers
-        self.create_timer(0.01, self._guard(self._service))
+        # 100 Hz while there is something to serve (an episode, a reading to apply, a status
+        # to send); cancelled when idle and woken by every callback: an idle sim's 100
+        # wake-ups a second, each rebuilding the executor's wait set, cost 27% of a core.
+        self._service_timer = self.create_timer(0.01, self._guard(self._service))
         self.create_timer(1.0 / g["status_hz"], self._guard(self._heartbeat))
         if self.step_mode == "rate":
             self.create_timer(1.0 / g["rate_hz"], self._guard(self._rate_step))
@@ -430,6 +433,7 @@ class SimNode(Node):
             return None
 
     def _on_reading_raw(self, raw: bytes) -> None:
+        self._wake()
         reading = self._decode_reading(raw, READING.name)
         if reading is None:
             return
@@ -453,6 +457,7 @@ class SimNode(Node):
         self._pending = (task, reading)
 
     def _on_refused_raw(self, raw: bytes) -> None:
+        self._wake()
         reading = self._decode_reading(raw, REFUSED.name)
         if reading is not None:
             self._on_refusal(reading)
@@ -474,6 +479,7 @@ class SimNode(Node):
         )
 
     def _on_reset(self, request, response):
+        self._wake()
         if self.task is None:
             response.success = False
             response.message = "no task yet: publish an instruction first"
@@ -486,6 +492,7 @@ class SimNode(Node):
     def _on_stop(self, request, response):
         """Stop the fleet: the episode under way ends (not as a success) and the sim waits;
         the next new instruction, or ``reset``, starts it again."""
+        self._wake()
         if self.state != rc.RUNNING:
             response.success, response.message = False, f"nothing to stop ({self.state})"
             return response
@@ -580,6 +587,7 @@ class SimNode(Node):
     # ---------------------------------------------------------------- actions
     def _action_cb(self, agent: int) -> Callable[..., None]:
         def callback(raw: bytes) -> None:
+            self._wake()
             try:
                 self._on_action(agent, raw)
             except Exception as e:  # keep spinning whatever arrives
@@ -588,6 +596,7 @@ class SimNode(Node):
                 )
 
         def filtered(raw: bytes, info) -> None:
+            self._wake()
             try:
                 if self._admit(agent, raw, info):
                     self._on_action(agent, raw)
@@ -752,6 +761,23 @@ class SimNode(Node):
                     if period > 0 and now - self._republish_time >= period:
                         self._publish_observations(only_missing=True)
         self._publish_status_if_due()
+        if not self._has_work():
+            self._service_timer.cancel()
+
+    def _has_work(self) -> bool:
+        return bool(
+            self.state == rc.RUNNING
+            or self._pending is not None
+            or self._unattributed
+            or self._initial_instruction
+            or self._status_dirty
+            or self._status_key() != self._status_sent
+        )
+
+    def _wake(self) -> None:
+        """Something arrived: serve it within 10 ms (see the service timer)."""
+        if self._service_timer.is_canceled():
+            self._service_timer.reset()
 
     def _heartbeat(self) -> None:
         if time.monotonic() - self._status_time >= STATUS_PERIOD:
