@@ -31,9 +31,16 @@ Measures, each with real processes talking over Fast DDS on localhost:
 The checkpoint: ``--checkpoint``, else the shipped one, else an untrained one in a temporary
 folder with the real default encoder (latency does not depend on training).
 
-Bars (this project's 2-core machine): 3 agents median obs -> action <= 5 ms and lockstep
->= 100 steps/s; 30 agents lockstep >= 20 steps/s. The load average before and after each
-part is in the JSON; the machine is shared, so compare runs made under similar load.
+``--soak S`` then keeps the 3-agent fleet stepping for S more seconds and samples every
+process's resident memory (VmRSS) every 10 s: ``soak.rss_mb`` per process, and
+``soak.growth_mb``, the last sample minus the one a minute in (allocators and caches settle
+in the first minute).
+
+Bars (issue 12, this project's 2-core machine): 3 agents median obs -> action <= 3x the
+ping-pong round trip measured in the same run (``obs_to_action_vs_pingpong``) and lockstep
+>= 400 steps/s; 30 agents lockstep >= 120 steps/s; no process's RSS growing over the soak
+(<= 5 MB). The load average before and after each part is in the JSON; the machine is
+shared, so compare runs made under similar load.
 """
 
 from __future__ import annotations
@@ -73,9 +80,12 @@ os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 
 ROOT = Path(__file__).resolve().parents[1]
 BARS = {
-    "agents_3": {"obs_to_action_ms_median": ("<=", 5.0), "lockstep_steps_per_s": (">=", 100.0)},
-    "agents_30": {"lockstep_steps_per_s": (">=", 20.0)},
+    "agents_3": {"obs_to_action_vs_pingpong": ("<=", 3.0), "lockstep_steps_per_s": (">=", 400.0)},
+    "agents_30": {"lockstep_steps_per_s": (">=", 120.0)},
+    "soak": {"max_growth_mb": ("<=", 5.0)},
 }
+SOAK_SAMPLE_S = 10.0
+SOAK_SETTLE_S = 60.0
 FLEETS = {
     3: {"size": 20, "num_agents": 3, "num_balls": 10, "num_boxes": 10},
     30: {"size": 40, "num_agents": 30, "num_balls": 40, "num_boxes": 40},
@@ -298,7 +308,41 @@ class Probe:
         self.node.destroy_node()
 
 
-def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) -> dict:
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def soak(probe, procs: list, seconds: float) -> dict:
+    """RSS of every process (and this one) every SOAK_SAMPLE_S while the fleet steps."""
+    pids = {p.name: p.proc.pid for p in procs} | {"bench": os.getpid()}
+    series: dict[str, list[float]] = {name: [] for name in pids}
+    t0, s0 = time.perf_counter(), probe.steps_total
+    while True:
+        for name, pid in pids.items():
+            series[name].append(round(rss_mb(pid), 1))
+        left = seconds - (time.perf_counter() - t0)
+        if left <= 0:
+            break
+        probe.spin_for(min(SOAK_SAMPLE_S, left))
+    settled = min(int(SOAK_SETTLE_S // SOAK_SAMPLE_S), len(series["bench"]) - 1)
+    growth = {name: round(v[-1] - v[settled], 1) for name, v in series.items()}
+    return {
+        "seconds": seconds,
+        "steps": probe.steps_total - s0,
+        "sample_s": SOAK_SAMPLE_S,
+        "rss_mb": series,
+        "growth_mb": growth,
+        "max_growth_mb": max(growth.values()),
+        "load_after": load(),
+    }
+
+
+def bench_fleet(
+    n: int, checkpoint: str, seconds: float, k_instructions: int, soak_s: float = 0.0
+) -> dict:
     from std_msgs.msg import String
 
     from findshape_ros import ros_common as rc
@@ -394,6 +438,8 @@ def bench_fleet(n: int, checkpoint: str, seconds: float, k_instructions: int) ->
             instruction_to_gate_samples=len(fresh),
         )
         out["load_after"] = load()
+        if soak_s > 0:
+            out["soak"] = soak(probe, procs, soak_s)
         out["errors"] = [p.name for p in procs if not p.alive()]
     finally:
         probe.close()
@@ -417,7 +463,11 @@ def check_bars(results: dict) -> list[str]:
     lines = []
     for fleet, bars in BARS.items():
         for key, (op, bar) in bars.items():
-            value = results.get(fleet, {}).get(key)
+            value = (
+                results.get("agents_3", {}).get("soak", {}).get(key)
+                if fleet == "soak"
+                else results.get(fleet, {}).get(key)
+            )
             if value is None:
                 continue
             ok = value <= bar if op == "<=" else value >= bar
@@ -442,6 +492,9 @@ def main(argv: list[str] | None = None) -> int:
         help="new instructions timed for instruction -> gate",
     )
     p.add_argument("--pingpong-rounds", type=int, default=300)
+    p.add_argument(
+        "--soak", type=float, default=0.0, metavar="S", help="3 agents: S more seconds, RSS sampled"
+    )
     p.add_argument("--pong", metavar="NS", help=argparse.SUPPRESS)
     p.add_argument("--pong-executor", default="single", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -487,11 +540,17 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
             for n in fleets:
-                r = bench_fleet(n, ckpt, args.seconds, args.instructions)
+                r = bench_fleet(
+                    n, ckpt, args.seconds, args.instructions, args.soak if n == 3 else 0.0
+                )
+                r["obs_to_action_vs_pingpong"] = (
+                    r["obs_to_action_ms_median"] / results["pingpong_ms_median"]
+                )
                 results[f"agents_{n}"] = r
                 print(
                     f"agents_{n}: obs->action median {r['obs_to_action_ms_median']:.2f} ms, "
-                    f"p99 {r['obs_to_action_ms_p99']:.2f} ms; lockstep "
+                    f"p99 {r['obs_to_action_ms_p99']:.2f} ms "
+                    f"({r['obs_to_action_vs_pingpong']:.1f}x the ping-pong); lockstep "
                     f"{r['lockstep_steps_per_s']:.1f} steps/s; instruction->gate "
                     f"{r['instruction_to_gate_ms_median']:.1f} ms (cached "
                     f"{r['instruction_to_gate_cached_ms_median']:.1f} ms); load "
@@ -502,6 +561,10 @@ def main(argv: list[str] | None = None) -> int:
             rclpy.try_shutdown()
     results["machine"]["load_average_after"] = load()
     results["bars"] = check_bars(results)
+    soaked = results.get("agents_3", {}).get("soak")
+    if soaked:
+        print(f"soak: {soaked['seconds']:.0f} s, {soaked['steps']} steps; RSS growth after the "
+              f"first minute (MB): {soaked['growth_mb']}")  # fmt: skip
     for line in results["bars"]:
         print(line)
     if args.json:

@@ -36,6 +36,8 @@ def test_bench_ros_smoke(tmp_path):
         "20",
         "--checkpoint",
         str(ck),
+        "--soak",
+        "1.5",
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=170, cwd=ROOT)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
@@ -47,5 +49,9 @@ def test_bench_ros_smoke(tmp_path):
         assert all(math.isfinite(r[k]) and r[k] > 0 for k in FLEET_KEYS), (fleet, r)
         assert r["exit_codes"] == {"sim": 0, "language": 0, "policy": 0}, r["exit_codes"]
     assert results["agents_30"]["latency_agents_probed"] == [0, 15, 29]
+    soak = results["agents_3"]["soak"]
+    assert set(soak["rss_mb"]) == {"sim", "language", "policy", "bench"}
+    assert all(len(v) >= 2 and min(v) > 10 for v in soak["rss_mb"].values()), soak
+    assert math.isfinite(soak["max_growth_mb"]) and "soak" not in results["agents_30"]
     assert any(line.startswith(("PASS", "FAIL")) for line in results["bars"])
     assert "agents_3:" in proc.stdout and "Traceback" not in proc.stderr
