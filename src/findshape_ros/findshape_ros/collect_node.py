@@ -719,36 +719,5 @@ def main(args=None) -> int:
     return run_node(CollectNode, args, executor=_Executor)
 
 
-def run() -> None:
-    """``python -m findshape_ros.collect_node``: ``main`` under ``init_node_process``, then
-    the exit hooks (coverage's among them) and an immediate exit. The node is destroyed and
-    rclpy shut down by then; what is skipped is Python's finalization, which for the modules
-    ``findshape_sim`` imports (numba, llvmlite) costs about 0.4 s of CPU: 0.6-0.9 s from a
-    Ctrl-C to the exit on an idle machine and over 2 s at load 18 on two cores, against
-    0.12-0.15 s this way."""
-    import atexit
-    import os
-    import sys
-
-    try:
-        init_node_process(main)
-        code = 0
-    except SystemExit as e:
-        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    try:  # the DDS participant goes now, so the graph forgets this node at once
-        import gc
-
-        from rclpy.utilities import get_default_context
-
-        gc.collect()  # the executor and node objects that still hold the context
-        get_default_context().destroy()
-    except Exception:  # nothing to destroy (rclpy never started)
-        pass
-    atexit._run_exitfuncs()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
-
-
 if __name__ == "__main__":
-    run()
+    init_node_process(main)

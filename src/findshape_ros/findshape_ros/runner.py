@@ -204,15 +204,32 @@ def init_node_process(main: Callable[[], int | None]) -> None:
         code = main()
     except KeyboardInterrupt:
         code = 0
-    # The node is destroyed and rclpy shut down: what is left is the interpreter's teardown
-    # of torch, numba and the middleware's libraries, 0.7 s idle and over 2 s under load
-    # (past issue 12's 2 s from signal to exit). Nothing of ours needs it; flush and go.
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    exit_now(int(code or 0))
+
+
+def exit_now(code: int) -> None:
+    """End a node process whose node is destroyed and whose rclpy is shut down: its DDS
+    participant goes at once (the graph forgets the node), the exit hooks run (coverage's,
+    for one), the streams are flushed, and the interpreter's teardown of torch, numba and
+    the middleware's libraries is skipped: it took 0.7 s idle and over 2 s under load, past
+    issue 12's 2 s from a signal to the exit."""
+    import atexit
+    import gc
+
+    with contextlib.suppress(Exception):  # nothing to destroy when rclpy never started
+        from rclpy.utilities import get_default_context
+
+        gc.collect()  # the executor and node objects that still hold the context
+        get_default_context().destroy()
+    atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()
     with contextlib.suppress(Exception):  # C stdio too (the middleware's and rcutils' lines)
         ctypes.CDLL(None).fflush(None)
-    os._exit(int(code or 0))
+    os._exit(code)
 
 
 def node_args(argv: Sequence[str] | None = None) -> list[str]:
