@@ -175,7 +175,12 @@ def flush_publishers(node, timeout_s: float = 1.0) -> bool:
 
 
 def _exit_now(signum, frame) -> None:
-    raise SystemExit(0)
+    # Not an exception: raised inside a C extension's initialisation (numpy importing
+    # datetime through PyCapsule_Import) it came out as an ImportError and a traceback.
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(0)
 
 
 def exit_quietly_while_loading() -> None:
