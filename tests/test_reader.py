@@ -113,6 +113,36 @@ BOXES = {(c, "box") for c in ("red", "blue", "green", "yellow")}
      BOXES - {("red", "box")}),
     ("red/RED ,/AND blue/BLUE and/AND green/GREEN balls/BALL",
      {("red", "ball"), ("blue", "ball"), ("green", "ball")}),
+    # a second predicate on the same noun: either one
+    ("anything/THING that's/REL a/O box/BOX or/AND is/REL red/RED ,/AND pick/POS it/O up/POS",
+     BOXES | {("red", "ball")}),
+    ("everything/THING that/REL is/REL blue/BLUE or/AND is/REL a/O ball/BALL",
+     BALLS | {("blue", "box")}),
+    # ", and" is one joiner: a colour list set off by dashes stays on its noun
+    ("i/O want/POS the/O balls/BALL -/REL red/RED ,/AND green/GREEN ,/AND and/AND "
+     "yellow/YELLOW -/AND and/AND the/O blue/BLUE boxes/BOX",
+     BALLS - {("blue", "ball")} | {("blue", "box")}),
+    # "all the red stuff" read with "all the"/THING: one phrase
+    ("all/THING the/THING red/RED stuff/THING except/EXC the/O balls/BALL ,/AND and/AND "
+     "all/THING the/THING yellow/YELLOW stuff/THING except/EXC the/O boxes/BOX",
+     {("red", "box"), ("yellow", "ball")}),
+    # after a comma in an exclusion, what it cannot take from is added
+    ("get/POS all/O the/O balls/BALL except/EXC the/O red/RED one/ONES ,/AND and/AND the/O "
+     "blue/BLUE boxes/BOX", BALLS - {("red", "ball")} | {("blue", "box")}),
+    ("pick/POS up/POS the/O balls/BALL ,/AND all/O of/O them/O except/EXC green/GREEN ,/AND "
+     "and/AND the/O boxes/BOX ,/AND only/O the/O green/GREEN ones/ONES",
+     BALLS - {("green", "ball")} | {("green", "box")}),
+    ("everything/THING except/EXC the/O red/RED balls/BALL ,/AND and/AND the/O blue/BLUE "
+     "boxes/BOX", set(KINDS) - {("red", "ball"), ("blue", "box")}),
+    # "nothing else", "none of", "nothing red" negate; a pause is no sentence end
+    ("your/O job/O is/O the/O blue/BLUE balls/BALL ./AND nothing/NEG else/OTHER ./O",
+     {("blue", "ball")}),
+    ("nothing/NEG red/RED ,/AND nothing/NEG blue/BLUE ./AND everything/THING else/OTHER ,/O "
+     "yes/O", {k for k in KINDS if k[0] in ("green", "yellow")}),
+    ("none/NEG of/NEG the/O boxes/BOX ,/POS just/O the/O yellow/YELLOW balls/BALL",
+     {("yellow", "ball")}),
+    ("get/POS the/O balls/BALL and/AND do/NEG not/NEG \u2026/O take/POS the/O other/OTHER "
+     "objects/THING", BALLS),
 ])  # fmt: skip
 def test_composer_reads_structure(tagged, kinds):
     got = _compose(tagged)
@@ -127,6 +157,8 @@ def test_composer_reads_structure(tagged, kinds):
     ("go/O left/O", ["not a request"]),
     ("paint/UNK the/O red/RED boxes/BOX", ["'paint'"]),
     ("don't/NEG pick/NEG up/NEG anything/THING", ["nothing to collect"]),
+    ("nothing/NEG else/OTHER", ["nothing to collect"]),
+    ("pick/POS up/POS three/UNK red/RED balls/BALL", ["'three'"]),
 ])  # fmt: skip
 def test_composer_refuses_with_a_reason(tagged, words):
     got = _compose(tagged)
@@ -138,6 +170,8 @@ def test_composer_refuses_with_a_reason(tagged, words):
 def test_words_and_typo_hints():
     assert lx.words("Red-balls,green  BOXES!!") == ["red", "-", "balls", ",", "green", "boxes",
                                                     "!", "!"]  # fmt: skip
+    assert lx.words("collect...the \u2026 boxes \u2014 red\u2013blue") == [
+        "collect", "\u2026", "the", "\u2026", "boxes", "-", "red", "-", "blue"]  # fmt: skip
     assert lx.typo_class("yelow") == "YELLOW"
     assert lx.typo_class("bxoes") == "BOX"
     assert lx.typo_class("red") is None  # listed words are not typos
@@ -158,6 +192,14 @@ def test_corpus_checks_itself_and_keeps_held_out_parts_out_of_training():
     for e in train[:50]:  # the gold tags compose to the example's meaning
         got = compose(e.words, e.tags)
         assert got.refused == (e.kinds is None)
+
+
+def test_corpus_has_lists_and_refuses_counts():
+    train = generate(3000, seed=1, split="train")
+    counts = [e for e in train if e.category == "count"]
+    lists = [e for e in train if e.category == "list"]
+    assert counts and all(e.kinds is None and "UNK" in e.tags for e in counts)
+    assert lists and all(e.kinds for e in lists)  # "1. blue balls 2. ...", "six things: ..."
 
 
 def test_every_set_of_kinds_is_a_task_of_at_most_four_targets():

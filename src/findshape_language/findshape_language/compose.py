@@ -78,11 +78,23 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
     joined = False  # an AND came between the last phrase and the pending colours
     prev = ""
     negated = False  # a NON before the next colour
+    head: tuple[int, str | None] | None = None  # (phrase, its shape) a relative is on
     for i, tag in enumerate(tags):
         prev_tag = prev
         repeated, prev = tag == prev and not pending, tag
         if repeated and (tag in _SHAPE_OF or tag == "THING"):
             continue  # "all things", "boxes crates": one noun
+        if tag == "AND" and i + 1 < len(tags) and tags[i + 1] == "AND":
+            prev = prev_tag
+            continue  # ", and": one joiner
+        if tag == "REL":
+            if prev_tag == "AND" and head is not None and head[0] == len(phrases) - 1:
+                phrases.append(_Phrase([], head[1]))  # "anything that's a box or is red"
+            head = (len(phrases) - 1, phrases[-1].shape) if phrases else None
+        if _colours_of_bare_thing(tags, i, phrases, pending):
+            phrases[-1].colors, phrases[-1].shape = pending, _SHAPE_OF.get(tag)
+            pending = []  # "all the red stuff" read "all the"/THING
+            continue
         if tag == "NON":
             negated = True
             continue
@@ -156,6 +168,22 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
     return phrases
 
 
+def _colours_of_bare_thing(
+    tags: Sequence[str], i: int, phrases: Sequence[_Phrase], pending: Sequence[str]
+) -> bool:
+    """The noun at ``i`` follows colours that follow an any-shape noun with nothing of its
+    own ("all the red stuff" read "all the"/THING): the colours and the noun are its."""
+    if not pending or (tags[i] not in _SHAPE_OF and tags[i] != "THING") or not phrases:
+        return False
+    last = phrases[-1]
+    if last.colors or last.shape is not None or last.anaphor:
+        return False
+    k = i - 1
+    while k >= 0 and (tags[k] in _COLOR_OF or tags[k] == "NON"):
+        k -= 1
+    return k >= 0 and tags[k] == "THING"
+
+
 def _colour_list_follows(tags: Sequence[str], i: int) -> bool:
     """After the AND at ``i``: colours follow that no shape word takes ("red or blue")."""
     j = i + 1
@@ -227,7 +255,7 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     other: dict[bool, set[tuple[str, str]]] = {True: set(), False: set()}
     for part in parts:
         for seg in part.segments:  # "the rest - everything except the blue balls"
-            taken = _phrase_kinds([t for _, t in seg.exclusion or ()])
+            taken = seg.excluded()[0]
             other[part.positive] |= _other_scope([t for _, t in seg.pairs]) - taken
         named[part.positive] |= part.kinds()
     wanted, unwanted = named[True] | other[True], set(named[False])
@@ -256,19 +284,40 @@ class _Segment:
         tags = ["AND" if t == "PLUS" else t for _, t in self.pairs]
         if self.exclusion is None:
             return _phrase_kinds(tags), set()
-        taken = _phrase_kinds([t for _, t in self.exclusion])
-        if self.relative:  # from the last noun and its colours on
-            k = _last_phrase_start(self.pairs)
-            rest, scope = _phrase_kinds(tags[:k]), _phrase_kinds(tags[k:])
-        else:
-            b = _last_group_break(self.pairs)
-            rest, scope = _phrase_kinds(tags[: max(b, 0)]), _phrase_kinds(tags[b + 1 :])
+        rest, scope = self._split(tags)
+        taken, added = self.excluded()
         if scope & taken:
-            return rest | (scope - taken), set()
+            return rest | (scope - taken) | added, set()
         # an exclusion takes something: from the whole segment, else from the whole clause
         # ("all the balls plus the green boxes, but no red balls")
         whole = rest | scope
-        return (whole - taken, set()) if whole & taken else (whole, taken)
+        return ((whole - taken) | added, set()) if whole & taken else (whole, taken)
+
+    def _split(self, tags: list[str]) -> tuple[set[tuple[str, str]], set[tuple[str, str]]]:
+        """(what the phrases before the exclusion's scope name, what its scope names)."""
+        if self.relative:  # from the last noun and its colours on
+            k = _last_phrase_start(self.pairs)
+            return _phrase_kinds(tags[:k]), _phrase_kinds(tags[k:])
+        b = _last_group_break(self.pairs)
+        return _phrase_kinds(tags[: max(b, 0)]), _phrase_kinds(tags[b + 1 :])
+
+    def excluded(self) -> tuple[set[tuple[str, str]], set[tuple[str, str]]]:
+        """(what the exclusion takes, what it adds): the phrases after a comma in it that
+        name nothing of what it takes from are added, not excluded: "all the balls except
+        the red one, and the blue boxes"."""
+        tags = [t for _, t in self.exclusion or ()]
+        rest, scope = self._split(["AND" if t == "PLUS" else t for _, t in self.pairs])
+        basis = scope or rest
+        for b, (word, _) in enumerate(self.exclusion or ()):
+            first = next((t for t in tags[b:] if t != "AND"), "")
+            if word not in _GROUP_BREAKS or not (
+                _phrase_ends_at(tags, b) or first in _SHAPE_OF or first == "THING"
+            ):
+                continue  # not after a phrase: "except the red, blue ones"
+            head, tail = _phrase_kinds(tags[:b]), _phrase_kinds(tags[b:])
+            if head & basis and tail and not tail & basis:
+                return head, tail
+        return _phrase_kinds(tags), set()
 
 
 def _phrase_kinds(tags: list[str]) -> set[tuple[str, str]]:
@@ -360,7 +409,7 @@ def _postposed(pairs: Sequence[Pair], i: int, seg: _Segment) -> bool:
     ):
         return False
     j = i + 1
-    while j < len(pairs) and pairs[j][1] in ("POS", "NEG"):
+    while j < len(pairs) and (pairs[j][1] in ("POS", "NEG") or pairs[j][0] == "\u2026"):
         j += 1  # "not be collected", "don't pick up": the negated verb
     for word, tag in pairs[j:]:
         if tag in _OBJECT_TAGS or tag == "OTHER":

@@ -48,7 +48,33 @@ FRAMINGS = (
     "make sure you", "quickly", "everyone,", "agents,", "ok so", "okay team,", "fleet,",
     "now", "right,", "guys, can you", "task:", "next,", "first,", "you should",
     "i need every agent to", "all agents,", "hey, could you", "please go and",
+    "could you all", "can you all", "could you guys", "can you guys", "would you all",
+    "everyone, could you", "could everyone", "can everybody", "y'all,", "you guys,",
+    "squad,", "yo", "yo team,", "um,", "ok so um,", "so, like,", "everybody,", "folks,",
+    "alright squad,", "well,", "uh,", "yes, please", "ok, so", "hey folks, can you",
 )  # fmt: skip
+# Bare noun phrases after these say what to collect: "Squad, your job is the blue balls."
+BARE_FRAMINGS = ("your job is", "your task is", "squad, your job is", "the targets are",
+                 "today it's", "priority:", "targets:", "focus:", "mission:", "we want",
+                 "your mission is", "the goal is", "what i need is", "i'm after")  # fmt: skip
+# What a request may end with that adds nothing: "Nothing else." "That's all."
+CLOSERS = ((". ", "nothing else"), (", ", "nothing else"), (". ", "nothing else needed"),
+           (". ", "nothing more"), (". ", "only those"), (". ", "that's all"),
+           (", ", "that's all"), (". ", "that's it"), (" and ", "that's it"),
+           (". ", "just those"), (", ", "nothing else, thanks"))  # fmt: skip
+INTERJECTIONS = ("yes", "um", "uh", "like", "ok", "well", "yeah", "oh", "hmm", "erm")
+COUNTS = ("two", "three", "four", "five", "six", "seven", "eight", "ten", "twelve", "2", "3",
+          "4", "5", "6", "10", "a couple of", "a few", "several", "a dozen", "half of the",
+          "three of the", "two of the", "at least two", "exactly three", "only two",
+          "no more than three", "one or two", "a pair of", "20")  # fmt: skip
+NUMBER_WORDS = ("", "one", "two", "three", "four", "five", "six", "seven", "eight")
+LIST_NOUNS = ("things", "items", "kinds", "targets", "objects", "types")
+TEXTING = {"the": "da", "that": "dat", "are": "r", "you": "u", "them": "dem",
+           "those": "dem", "please": "pls", "your": "ur", "this": "dis", "these": "dese",
+           "thanks": "thx", "they": "dey", "okay": "k"}  # fmt: skip
+ALIKE = ("balls and boxes alike", "boxes and balls alike", "both balls and boxes",
+         "be they balls or boxes", "whether balls or boxes", "balls or boxes",
+         "of either shape", "any shape", "balls as well as boxes")  # fmt: skip
 SUFFIXES = (
     "", "", "", "", "", "please", "thanks", "asap", "now", "for me", "thank you!",
     "quickly", "as fast as you can", "on the map", "in the grid", "you can find", "too",
@@ -62,10 +88,11 @@ PRONOUNS = ("it", "them", "those", "all of them", "these", "em")
 TRAIN_VERBS = (
     *(v for v in lx.VERB_PHRASES if v not in ("want", "need", "like", "pick")),
     "get me", "bring me", "fetch me", "find me", "grab me", "collect for me", "bring us",
+    "i need", "i want", "we need", "i'd like", "focus on", "i need you to get",
 )  # fmt: skip
 DETERMINERS = (
     "", "", "the", "the", "all the", "all", "every", "each", "any", "some", "all of the",
-    "those", "both", "every single", "each of the", "any of the",
+    "those", "both", "every single", "each of the", "any of the", "them",
 )  # fmt: skip
 JOINERS = (
     "and", "and", "and", ",", ", and", "or", "plus", "as well as", "&", "along with", ";",
@@ -113,7 +140,8 @@ MODIFIERS = (
 )
 EXC_BEFORE = ("except", "except for", "but", "other than", "apart from", "aside from",
               "excluding", "but not", "save for", "minus", "not including", "besides",
-              "without", "barring", "excepting")  # fmt: skip
+              "without", "barring", "excepting", "not counting", "leaving out",
+              "with the exception of", "but none of", "leaving aside")  # fmt: skip
 REL_NEGATIONS = ("isn't", "aren't", "is not", "are not", "isnt", "arent")
 DOUBLE_NEGATIVES = ("don't forget", "don't forget about", "don't miss", "don't skip",
                     "do not forget", "never skip", "don't ignore", "don't overlook",
@@ -293,10 +321,14 @@ class _Gen:
             stop = (self.pick((",", ",", ";", *(".",) * self.stops)), "AND")
             chunks = [*det, noun, stop, (rel, tag), *self.colors_chunks(cs[:1])]
             return chunks, _product(cs[:1], shapes), shape, True
-        if form < 0.78:  # anything red / everything that is blue
+        if form < 0.78 and last and not self.plain and r.random() < 0.15:
+            return self._disjunction()
+        if form < 0.78:  # anything red / everything that is blue / whatever is green
             cs = post
-            thing = self.pick(("anything", "everything", "something", "all things"))
+            thing = self.pick(("anything", "everything", "something", "all things", "whatever"))
             mid = [(self.pick(RELATIVES[:4]), "REL")] if r.random() < 0.4 else []
+            if thing == "whatever":
+                mid = [(self.pick(("is", "is", "'s", "is colored")), "REL")]
             chunks = [(thing, "THING"), *mid, *self.colors_chunks(cs)]
             return chunks, _product(cs, list(SHAPES)), None, True
         if form < 0.80 and shape:  # everything that is a box / the red ones that are boxes
@@ -334,7 +366,46 @@ class _Gen:
             return chunks, _product(list(COLORS), shapes), shape, False
         if form < 0.97:  # everything
             return [(self.pick(ALL_THINGS), "THING")], set(KINDS), None, False
+        if shape and not self.plain and r.random() < 0.5:
+            return self._apposition(det, shape, last)
         return det + self.colors_chunks(cs) + [noun], _product(cs, shapes), shape, True
+
+    def _apposition(
+        self, det: list[Chunk], shape: str, last: bool
+    ) -> tuple[list[Chunk], set, str | None, bool]:
+        """ "the balls - red, green, and yellow - and ...": colours set off by dashes."""
+        cs = self.r.sample(COLORS, self.pick((2, 3, 3)))
+        opening, closing = self.pick((("-", "-"), ("-", "-"), ("(", ")"), ("-", ",")))
+        chunks = [*det, (self.shape_word(shape, True), shape.upper()), (opening, "REL")]
+        for i, c in enumerate(cs):
+            if i:
+                final = i == len(cs) - 1
+                sep = self.pick((", and", "and", ", or")) if final else ","
+                chunks.append((sep, "AND"))
+            chunks.append((self.color_word(c), c.upper()))
+        if not last or self.r.random() < 0.5:
+            chunks.append((closing, "AND"))
+        return chunks, _product(cs, [shape]), shape, True
+
+    def _disjunction(self) -> tuple[list[Chunk], set, str | None, bool]:
+        """ "anything that's a box or is red": either predicate (a colour or a shape)."""
+        head = self.pick(("anything", "everything", "any object", "all things", "whatever"))
+        chunks: list[Chunk] = [(head, "THING")]
+        kinds: set = set()
+        rels = (("that is", "that's", "which is"), ("is", "that is", "that's", "which is"))
+        for i in range(2):
+            if i:
+                chunks.append((self.pick(("or", "or", ", or", "or else")), "AND"))
+            chunks.append((self.pick(rels[i]), "REL"))
+            if self.r.random() < 0.5:
+                c = self.pick(COLORS)
+                chunks.append((self.color_word(c), c.upper()))
+                kinds |= _product([c], list(SHAPES))
+            else:
+                shape = self.pick(SHAPES)
+                chunks += [("a", "O"), (self.shape_word(shape, False), shape.upper())]
+                kinds |= _product(list(COLORS), [shape])
+        return chunks, kinds, None, True
 
     def phrase_list(self, n: int, joiners: tuple[str, ...] = JOINERS) -> tuple[list[Chunk], set]:
         """``n`` phrases joined by ``joiners`` (in a long list, mostly commas)."""
@@ -353,6 +424,9 @@ class _Gen:
                 chunks.append((j, joiner_tag(j)))
                 if j == ".":  # a new sentence: no ellipsis or "ones" across it
                     prev_shape, prev_colored = None, False
+                if joiners is JOINERS and self.r.random() < 0.05:  # "..., and, yes, the"
+                    comma = [(",", "AND")] if self.r.random() < 0.6 else []
+                    chunks += [*comma, (self.pick(INTERJECTIONS), "O"), *comma]
             c, k, prev_shape, prev_colored = self.phrase(
                 prev_shape, prev_colored, i == n - 1, plain=joiners is AND_ONLY
             )
@@ -375,12 +449,14 @@ class _Gen:
         self.stops = True  # only in requests: in a negation a sentence end ends it
         body, kinds = self.phrase_list(n)
         self.stops = False
-        if r.random() < 0.12:  # a bare noun phrase: "RED BALLS!!!"
-            return (
-                [*body, (self.pick((*SUFFIXES, "only", "only, please", "!!!")), "O")],
-                kinds,
-                "request",
-            )
+        if r.random() < 0.08:
+            return self.listed()
+        if r.random() < 0.03:
+            return self.alike()
+        if r.random() < 0.12:  # a bare noun phrase: "RED BALLS!!!", "your job is the red balls"
+            pre = [(self.pick(BARE_FRAMINGS), "O")] if r.random() < 0.3 else []
+            end = [(self.pick((*SUFFIXES, "only", "only, please", "!!!")), "O")]
+            return [*pre, *body, *(self.closer() if r.random() < 0.3 else end)], kinds, "request"
         if r.random() < 0.04:  # "Balls: red and green. Boxes: yellow."
             body, kinds = [], set()
             for i, shape in enumerate(r.sample(SHAPES, self.pick((1, 2, 2)))):
@@ -418,7 +494,55 @@ class _Gen:
             sep = (self.pick((" and", ", and", ",", ";", ". ", " but")), "AND")
             tail = [sep, (self.pick(DOUBLE_NEGATIVES), "POS"), *more]
             return self.frame(body + tail), kinds | extra, "double_negative"
+        if r.random() < 0.1:
+            return self.frame(body)[:-1] + self.closer(), kinds, "request"
         return self.frame(body), kinds, "request"
+
+    def closer(self) -> list[Chunk]:
+        """What ends a request and adds nothing: ". Nothing else." ", that's all"."""
+        sep, words = self.pick(CLOSERS)
+        if words.startswith("nothing else"):
+            rest = [(words[len("nothing else") :], "O")]
+            return [(sep, "AND"), ("nothing", "NEG"), ("else", "OTHER"), *rest]
+        return [(sep, "O"), (words, "O")]
+
+    def listed(self) -> tuple[list[Chunk], set, str]:
+        """A numbered or bulleted list, maybe announced with its length: "Team: 1. blue
+        balls 2. yellow boxes", "Six things: red balls, red boxes, ..."."""
+        r = self.r
+        n = self.pick((2, 3, 3, 4, 5, 6))
+        items = [self.phrase(None, False, i == n - 1) for i in range(n)]
+        kinds = set().union(*(k for _, k, *_ in items))
+        if r.random() < 0.4:  # "six things: a, b and c"
+            count = self.pick((NUMBER_WORDS[n], str(n), "these", "the following", "some"))
+            intro = [(f"{count} {self.pick(LIST_NOUNS)}", "O"), (":", "O")]
+            body: list[Chunk] = []
+            for i, (chunks, *_) in enumerate(items):
+                if i:
+                    j = self.pick((",", ", and", "and")) if i == n - 1 else ","
+                    body.append((j, "AND"))
+                body += chunks
+            return self.frame([*intro, *body], verb=r.random() < 0.3), kinds, "list"
+        marks = self.pick(((".",), (")",), ("-",), ("*",), ("•",)))
+        body = []
+        for i, (chunks, *_) in enumerate(items):
+            if marks[0] in ".)":
+                body += [(str(i + 1), "O"), (marks[0], "AND")]
+            else:
+                body.append((marks[0], "AND"))
+            body += chunks
+        intro = (self.pick(("team:", "list:", "targets:", "today:", "collect:", "")), "O")
+        verb = [*self.verb(), (":", "O")] if r.random() < 0.3 else []
+        return [intro, *verb, *body, (self.pick(SUFFIXES[:5]), "O")], kinds, "list"
+
+    def alike(self) -> tuple[list[Chunk], set, str]:
+        """ "the green ones, balls and boxes alike": a colour, whatever its shape."""
+        cs = self.r.sample(COLORS, self.pick((1, 1, 2)))
+        noun = self.pick(("ones", "ones", "objects", "things", "stuff"))
+        tag = "ONES" if noun == "ones" else "THING"
+        body = [("the", "O"), *self.colors_chunks(cs), (noun, tag), (",", "AND"),
+                (self.pick(ALIKE), "O")]  # fmt: skip
+        return self.frame(body), _product(cs, list(SHAPES)), "request"
 
     def everything_else(self) -> tuple[list[Chunk], set, str]:
         """ "leave X, take everything else" / "collect X and ignore the rest"."""
@@ -439,7 +563,8 @@ class _Gen:
                     if i:
                         items.append((self.pick((",", ", and", ";", "and")), "AND"))
                     phrase, kinds, *_ = self.phrase(None, False)
-                    items += [("no", "NEG"), *[c for c in phrase if c[0] not in DETERMINERS]]
+                    no = self.pick(("no", "no", "nothing", "none of the"))
+                    items += [(no, "NEG"), *[c for c in phrase if c[0] not in DETERMINERS]]
                     named |= kinds
                 lead: list[Chunk] = []
             else:
@@ -447,7 +572,10 @@ class _Gen:
                 if verb == "leave" and r.random() < 0.5:
                     items = [*items, ("alone", "O")]
             sep = (self.pick((" and", ",", ";", ". ", " but", " and then", " -")), "AND")
-            chunks = [frame, *lead, *items, sep, *self.verb(), *other]
+            verb = self.verb()
+            if sep[0] == ". " and r.random() < 0.4:  # "Nothing red. Everything else, yes."
+                verb, other = [], [*other, (self.pick((", yes", "", ", please", " is fine")), "O")]
+            chunks = [frame, *lead, *items, sep, *verb, *other]
             return [*chunks, (self.pick(SUFFIXES), "O")], set(KINDS) - named, "exclusion"
         chunks = [frame, *self.verb(), *items, sep, *neg_chunks(self.pick(NEG_IGNORE)), *other]
         return [*chunks, (self.pick(SUFFIXES), "O")], named, "exclusion"
@@ -521,14 +649,23 @@ class _Gen:
         with_exclusion[-1] = with_exclusion[-1] or not any(with_exclusion)
         body: list[Chunk] = []
         kinds: set = set()
+        said: set = set()  # what the phrases so far name, before their exclusions
+        added = False  # the last phrase was added after an exclusion: it is still in it
         for i, has_exclusion in enumerate(with_exclusion):
             last = i == n - 1
             phrase, named = self.plain_phrase(last)
             if i:
-                prev_exclusion = with_exclusion[i - 1]
+                prev_exclusion, added = with_exclusion[i - 1] or added, False
                 ends = next(t for _, t in reversed(body) if t != "O") in lx.COLOR_TAGS
                 starts = _first_tag(phrase) in lx.COLOR_TAGS
-                if prev_exclusion and (not has_exclusion or (ends and starts)):
+                noun = _first_tag(phrase) in (*lx.SHAPE_TAGS, "THING")
+                if (prev_exclusion and not has_exclusion and not named & said
+                        and (noun or not ends) and r.random() < 0.3):  # fmt: skip
+                    # "all the balls except the red one, and the blue boxes": what the
+                    # exclusion cannot take from is added
+                    body.append((self.pick((", and", ",", ", and", "; and")), "AND"))
+                    added = True
+                elif prev_exclusion and (not has_exclusion or (ends and starts)):
                     # the joiner must end the exclusion ("except red, plus green balls")
                     j = self.pick((*PLUS_JOINERS, ". ", ", and then", "; then"))
                     body.append((j, joiner_tag(j)))
@@ -553,6 +690,7 @@ class _Gen:
                 excl, taken, _ = self.excluded()
             body += phrase + excl
             kinds |= named - taken
+            said |= named
         return self.frame(body, verb=r.random() < 0.85), kinds, "scoped_exclusion"
 
     def _shape_phrase(self, colour: bool) -> tuple[list[Chunk], set, str]:
@@ -590,8 +728,14 @@ class _Gen:
                 body = [("it's", "O"), ("not", "NEG"), *neg, (want, "O"), (",", "AND"),
                         ("it's", "POS"), *pos]  # fmt: skip
             else:
-                sep = self.pick((",", " -", ";", ", i mean", ", only"))
-                body = [("not", "NEG"), *neg, (sep, "POS"), *pos]
+                sep = self.pick((",", " -", ";", ", i mean", ", only", ", just", " - just"))
+                lead = self.pick(("not", "not", "none of", "no", "nothing"))
+                if lead == "nothing":  # "nothing red, just the blue balls"
+                    c = self.pick(COLORS)
+                    neg, unwanted = [(self.color_word(c), c.upper())], _product([c], SHAPES)
+                    if wanted & unwanted:
+                        return self.negation_more()
+                body = [(lead, "NEG"), *neg, (sep, "POS"), *pos]
             return [frame, *body, end], wanted, "correction"
         if form < 0.45:  # postposed: "X can stay; just fetch Y", "get Y. everything else stays"
             words = list(self.pick(POSTPOSED_NEGATIONS))
@@ -617,8 +761,10 @@ class _Gen:
             return [frame, *body, end], kinds, "postposed_negation"
         if form < 0.65:  # "leave the yellow boxes alone and take all the other boxes"
             neg, unwanted, shape = self._shape_phrase(colour=True)
-            other = [(self.pick(("all the", "the", "")), "O"), ("other", "OTHER"),
-                     (self.shape_word(shape, True), shape.upper())]  # fmt: skip
+            plural = r.random() < 0.7  # "all the other boxes", "every other box"
+            det = self.pick(("all the", "the", "", "any") if plural else ("every", "each"))
+            other = [(det, "O"), ("other", "OTHER"),
+                     (self.shape_word(shape, plural), shape.upper())]  # fmt: skip
             if r.random() < 0.3:
                 noun = (self.shape_word(shape, True), shape.upper())
                 other = [(self.pick(("the", "all the")), "O"), ("rest", "OTHER"), ("of the", "O"),
@@ -693,12 +839,18 @@ class _Gen:
         elif form < 0.6:  # ignore X and collect Y
             pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
             sep = self.pick((" and", ",", ";", ". ", " and then", " but", " - just"))
+            lead = neg_chunks(self.pick(NEG_IGNORE))
+            if r.random() < 0.15:  # "None of the yellow stuff. Just the blue boxes."
+                lead = [(self.pick(("none of", "none of the", "no", "nothing")), "NEG")]
+            verb = self.verb()
+            if sep == ". " and r.random() < 0.4:
+                verb = [(self.pick(("just", "only", "")), "O")]
             chunks = [
                 (self.pick(self.framings), "O"),
-                *neg_chunks(self.pick(NEG_IGNORE)),
+                *lead,
                 *neg,
                 (sep, "AND"),
-                *self.verb(),
+                *verb,
                 *pos,
                 (self.pick(SUFFIXES), "O"),
             ]
@@ -808,6 +960,13 @@ class _Gen:
                 return chunks, "unknown_color"
             chunks[i] = (self.pick(lx.UNKNOWN_SHAPES), "UNK_SHAPE")
             return chunks, "unknown_shape"
+        if form < 0.66:  # a count: "pick up three red balls" (this world collects kinds)
+            shape = self.pick(SHAPES)
+            body = [(self.pick(COUNTS), "UNK"), (self.pick(("", "", "of the", "of those")), "O"),
+                    *self.colors_chunks(r.sample(COLORS, self.pick((1, 1, 2)))),
+                    (self.shape_word(shape, True), shape.upper())]  # fmt: skip
+            return [(self.pick(self.framings), "O"), *self.verb(), *body,
+                    (self.pick(SUFFIXES), "O")], "count"  # fmt: skip
         if form < 0.74:  # another action on objects
             body, _ = self.phrase_list(self.pick((1, 1, 2)))
             return [
@@ -863,11 +1022,14 @@ def _render(chunks: list[Chunk], r: random.Random) -> tuple[str, list[str], list
     """Chunks -> (text, words, tags) with casing, punctuation and typo noise."""
     typo_rate = r.choice((0.0, 0.0, 0.05, 0.1, 0.25))
     hyphen = r.random() < 0.08
+    texting = r.random() < 0.04  # "pick up da boxs dat r navy"
+    pauses = r.random() < 0.03  # "collect...the...blue...boxes..."
     pieces: list[str] = []
     ws: list[str] = []
     tags: list[str] = []
     for text, tag in chunks:
-        for w in lx.words(text):
+        chunk_words = lx.words(text)
+        for k, w in enumerate(chunk_words):
             if tag in _TYPO_TAGS and r.random() < typo_rate:
                 typo = _typo(w, r)
                 if tag == "POS" or lx.typo_class(typo) == tag:
@@ -880,9 +1042,16 @@ def _render(chunks: list[Chunk], r: random.Random) -> tuple[str, list[str], list
                 pieces.append("-")
                 ws.append("-")
                 tags.append("O")
+            w = TEXTING.get(w, w) if texting else w
+            if pieces and pieces[-1] == "..." and not w[0].isalnum():
+                del pieces[-1], ws[-1], tags[-1]  # a pause before a mark: one of them
             pieces.append(w)
             ws.append(w)
             tags.append(tag)
+            if pauses and k == len(chunk_words) - 1 and w[0].isalnum() and r.random() < 0.7:
+                pieces.append("...")
+                ws.append("\u2026")
+                tags.append("O")
     text = ""
     for p in pieces:
         if not text or p == "-" or text.endswith("-") or (not p[0].isalnum() and p not in "&+/("):

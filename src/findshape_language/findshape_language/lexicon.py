@@ -62,7 +62,8 @@ SHAPE_WORDS: dict[str, tuple[str, ...]] = {
 }  # fmt: skip
 THING_WORDS = (
     "object", "objects", "thing", "things", "item", "items", "stuff", "shape", "shapes",
-    "everything", "anything", "something", "piece", "pieces",
+    "everything", "anything", "something", "piece", "pieces", "whatever", "whatever's",
+    "all things",
 )  # fmt: skip
 ONES_WORDS = ("one", "ones")
 OTHER_WORDS = ("else", "rest", "others", "remainder", "everything else", "anything else",
@@ -88,19 +89,22 @@ VERB_PHRASES = (
     "nab", "snag", "acquire", "track down", "navigate to", "drive to", "approach",
     "pick out", "clear", "clean up", "sweep up", "capture", "harvest", "secure",
     "bring back", "go for", "head over to", "head towards", "go and find", "grab hold of",
-    "want", "need", "like", "going after", "go after", "collected", "picked up", "gathered",
+    "want", "need", "like", "going after", "focus on", "concentrate on", "target", "go after",
+    "get me", "bring me", "go after", "collected", "picked up", "gathered",
     "grabbed", "fetched", "retrieved", "brought back", "rounded up", "brought in",
 )  # fmt: skip
 NEG_PHRASES = (
     "not", "no", "ignore", "skip", "avoid", "leave", "exclude", "omit", "don't", "dont",
     "do not", "never", "forget", "forget about", "never mind", "stay away from", "leave out",
     "pass on", "don't bother with", "do not bother with", "instead of", "stay", "stays",
-    "stay put", "off limits",
+    "stay put", "off limits", "none of", "none", "nothing", "none of the", "no more",
 )  # fmt: skip
 EXC_PHRASES = (
     "except", "except for", "excepting", "excluding", "but", "but not", "without", "other than",
     "apart from", "aside from", "save for", "minus", "bar", "barring", "besides", "isn't",
     "aren't", "is not", "are not", "not including", "neither", "but no", "other then",
+    "not counting", "leaving out", "with the exception of", "exempting",
+    "leaving aside", "setting aside", "but none of",
 )  # fmt: skip
 NON_WORDS = ("non",)
 # A negated negative verb asks to collect: "don't forget the blue boxes".
@@ -129,6 +133,8 @@ REL_PHRASES = (
     "of colour", "with the color", "with the colour", "that look", "that happen to be",
     "with", "with a", "whose colour is", "whose color is", "that's", "thats",
     "that happens to be", "that happen to be", "which happen to be", "which happens to be",
+    "dat r", "dat are", "dat is", "dats", "that r", "which r", "they r", "dey r", "dey are",
+    "r",
 )  # fmt: skip
 QUESTION_PHRASES = (
     "how many", "how", "what", "where", "which", "is there", "are there", "do you see",
@@ -149,7 +155,14 @@ FILLER_WORDS = (
     "remaining", "nearby", "closest", "nearest", "visible", "loose", "scattered", "available",
     "spare", "lone", "individual", "leftover", "same", "both", "either", "u", "ya", "alone",
     "back", "base", "in any order", "in whatever order", "any order", "this time", "behind",
-    "grass", "sea", "ocean",
+    "grass", "sea", "ocean", "yes", "yeah", "yep", "um", "uh", "umm", "uhh", "er", "erm",
+    "hmm", "well", "yo", "aight", "y'all", "yall", "you all", "you guys", "everybody",
+    "squad", "gang", "people", "da", "teh", "tha", "dem", "dese", "dose", "ur",
+    "plz", "thx", "pls", "k", "kk", "priority", "top priority", "the priority", "focus",
+    "main", "important", "alike", "both alike", "that's all", "thats all", "that is all",
+    "that's it", "thats it", "only those", "just those", "only these", "just these",
+    "nothing more", "whatever their colour", "whatever their color", "targets",
+    "kinds", "kind", "sorts", "following", "items below", "goal", "goals",
     "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
@@ -190,12 +203,16 @@ def _entries() -> dict[tuple[str, ...], str]:
 
 
 _WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)?|[^\w\s]", re.UNICODE)
+_DASHES = re.compile(r"[\u2010-\u2015\u2212]")  # en/em dashes, minus: "-"
+_ELLIPSIS = re.compile(r"\.{2,}|\u2026+")  # "..." (NFKC's form of "…"): one word "…"
 
 
 def words(text: str) -> list[str]:
     """Lower-case words and punctuation marks, in order: "Red-balls, please!" ->
-    ["red", "-", "balls", ",", "please", "!"]."""
+    ["red", "-", "balls", ",", "please", "!"]; a dash of any length is "-", an ellipsis
+    ("...", "…") one word "…" (a pause, not a sentence end)."""
     text = text.lower().replace("\u2019", "'").replace("\u2018", "'")
+    text = _ELLIPSIS.sub(" \u2026 ", _DASHES.sub("-", text))
     return _WORD.findall(text)
 
 
