@@ -79,6 +79,11 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
     prev = ""
     negated = False  # a NON before the next colour
     head: tuple[int, str | None] | None = None  # (phrase, its shape) a relative is on
+    either: set[int] = set()  # the ORs, and the joiners right after one ("or else")
+    for i, t in enumerate(tags):
+        if t == "OR" or (t == "AND" and i - 1 in either):
+            either.add(i)
+    tags = ["AND" if t == "OR" else t for t in tags]
     for i, tag in enumerate(tags):
         prev_tag = prev
         repeated, prev = tag == prev and not pending, tag
@@ -88,7 +93,7 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
             prev = prev_tag
             continue  # ", and": one joiner
         if tag == "REL":
-            if prev_tag == "AND" and head is not None and head[0] == len(phrases) - 1:
+            if i - 1 in either and head is not None and head[0] == len(phrases) - 1:
                 phrases.append(_Phrase([], head[1]))  # "anything that's a box or is red"
             head = (len(phrases) - 1, phrases[-1].shape) if phrases else None
         if _colours_of_bare_thing(tags, i, phrases, pending):
@@ -281,7 +286,7 @@ class _Segment:
 
     def kinds(self) -> tuple[set[tuple[str, str]], set[tuple[str, str]]]:
         """(what the segment names, what its exclusion takes from the rest of the clause)."""
-        tags = ["AND" if t == "PLUS" else t for _, t in self.pairs]
+        tags = _tags(self.pairs)
         if self.exclusion is None:
             return _phrase_kinds(tags), set()
         rest, scope = self._split(tags)
@@ -305,8 +310,8 @@ class _Segment:
         """(what the exclusion takes, what it adds): the phrases after a comma in it that
         name nothing of what it takes from are added, not excluded: "all the balls except
         the red one, and the blue boxes"."""
-        tags = [t for _, t in self.exclusion or ()]
-        rest, scope = self._split(["AND" if t == "PLUS" else t for _, t in self.pairs])
+        tags = _tags(self.exclusion or ())
+        rest, scope = self._split(_tags(self.pairs))
         basis = scope or rest
         for b, (word, _) in enumerate(self.exclusion or ()):
             first = next((t for t in tags[b:] if t != "AND"), "")
@@ -318,6 +323,12 @@ class _Segment:
             if head & basis and tail and not tail & basis:
                 return head, tail
         return _phrase_kinds(tags), set()
+
+
+def _tags(pairs: Sequence[Pair]) -> list[str]:
+    """The tags of ``pairs`` for _bind: PLUS joins as AND does; an "or" is OR (a relative
+    after it is a second predicate: "anything that's a box or is red")."""
+    return ["AND" if t == "PLUS" else "OR" if t == "AND" and w == "or" else t for w, t in pairs]
 
 
 def _phrase_kinds(tags: list[str]) -> set[tuple[str, str]]:
