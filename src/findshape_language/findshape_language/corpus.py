@@ -56,7 +56,7 @@ FRAMINGS = (
 # Bare noun phrases after these say what to collect: "Squad, your job is the blue balls."
 BARE_FRAMINGS = ("your job is", "your task is", "squad, your job is", "the targets are",
                  "today it's", "priority:", "targets:", "focus:", "mission:", "we want",
-                 "your mission is", "the goal is", "what i need is", "i'm after")  # fmt: skip
+                 "your mission is", "the goal is", "i'm after")  # fmt: skip
 # What a request may end with that adds nothing: "Nothing else." "That's all."
 CLOSERS = ((". ", "nothing else"), (", ", "nothing else"), (". ", "nothing else needed"),
            (". ", "nothing more"), (". ", "only those"), (". ", "that's all"),
@@ -68,13 +68,10 @@ COUNTS = ("two", "three", "four", "five", "six", "seven", "eight", "ten", "twelv
           "three of the", "two of the", "at least two", "exactly three", "only two",
           "no more than three", "one or two", "a pair of", "20")  # fmt: skip
 NUMBER_WORDS = ("", "one", "two", "three", "four", "five", "six", "seven", "eight")
-LIST_NOUNS = ("things", "items", "kinds", "targets", "objects", "types")
+LIST_NOUNS = ("things", "items", "things", "objects")
 TEXTING = {"the": "da", "that": "dat", "are": "r", "you": "u", "them": "dem",
            "those": "dem", "please": "pls", "your": "ur", "this": "dis", "these": "dese",
            "thanks": "thx", "they": "dey", "okay": "k"}  # fmt: skip
-ALIKE = ("balls and boxes alike", "boxes and balls alike", "both balls and boxes",
-         "be they balls or boxes", "whether balls or boxes", "balls or boxes",
-         "of either shape", "any shape", "balls as well as boxes")  # fmt: skip
 SUFFIXES = (
     "", "", "", "", "", "please", "thanks", "asap", "now", "for me", "thank you!",
     "quickly", "as fast as you can", "on the map", "in the grid", "you can find", "too",
@@ -451,8 +448,6 @@ class _Gen:
         self.stops = False
         if r.random() < 0.08:
             return self.listed()
-        if r.random() < 0.03:
-            return self.alike()
         if r.random() < 0.12:  # a bare noun phrase: "RED BALLS!!!", "your job is the red balls"
             pre = [(self.pick(BARE_FRAMINGS), "O")] if r.random() < 0.3 else []
             end = [(self.pick((*SUFFIXES, "only", "only, please", "!!!")), "O")]
@@ -511,11 +506,13 @@ class _Gen:
         balls 2. yellow boxes", "Six things: red balls, red boxes, ..."."""
         r = self.r
         n = self.pick((2, 3, 3, 4, 5, 6))
-        items = [self.phrase(None, False, i == n - 1) for i in range(n)]
-        kinds = set().union(*(k for _, k, *_ in items))
-        if r.random() < 0.4:  # "six things: a, b and c"
+        if r.random() < 0.4:  # "six things: red balls, blue boxes and green balls"
+            items = [self._shape_phrase(colour=True) for _ in range(n)]
+            kinds = set().union(*(k for _, k, _ in items))
             count = self.pick((NUMBER_WORDS[n], str(n), "these", "the following", "some"))
-            intro = [(f"{count} {self.pick(LIST_NOUNS)}", "O"), (":", "O")]
+            noun = self.pick(LIST_NOUNS)
+            intro = [(count, "O"), (noun, "THING" if noun in lx.THING_WORDS else "O"),
+                     (":", "REL")]  # fmt: skip
             body: list[Chunk] = []
             for i, (chunks, *_) in enumerate(items):
                 if i:
@@ -523,6 +520,8 @@ class _Gen:
                     body.append((j, "AND"))
                 body += chunks
             return self.frame([*intro, *body], verb=r.random() < 0.3), kinds, "list"
+        items = [self.phrase(None, False, i == n - 1) for i in range(n)]
+        kinds = set().union(*(k for _, k, *_ in items))
         marks = self.pick(((".",), (")",), ("-",), ("*",), ("•",)))
         body = []
         for i, (chunks, *_) in enumerate(items):
@@ -531,18 +530,9 @@ class _Gen:
             else:
                 body.append((marks[0], "AND"))
             body += chunks
-        intro = (self.pick(("team:", "list:", "targets:", "today:", "collect:", "")), "O")
+        intro = (self.pick(("team:", "targets:", "today:", "")), "O")
         verb = [*self.verb(), (":", "O")] if r.random() < 0.3 else []
         return [intro, *verb, *body, (self.pick(SUFFIXES[:5]), "O")], kinds, "list"
-
-    def alike(self) -> tuple[list[Chunk], set, str]:
-        """ "the green ones, balls and boxes alike": a colour, whatever its shape."""
-        cs = self.r.sample(COLORS, self.pick((1, 1, 2)))
-        noun = self.pick(("ones", "ones", "objects", "things", "stuff"))
-        tag = "ONES" if noun == "ones" else "THING"
-        body = [("the", "O"), *self.colors_chunks(cs), (noun, tag), (",", "AND"),
-                (self.pick(ALIKE), "O")]  # fmt: skip
-        return self.frame(body), _product(cs, list(SHAPES)), "request"
 
     def everything_else(self) -> tuple[list[Chunk], set, str]:
         """ "leave X, take everything else" / "collect X and ignore the rest"."""
@@ -627,7 +617,8 @@ class _Gen:
         if form < 0.5:  # "... except the green ones": that colour, any shape
             cs = r.sample(COLORS, 1 + int(r.random() < 0.2))
             the = [("the", "O")] if r.random() < 0.7 else []
-            ones = [("ones", "ONES")] if the or r.random() < 0.5 else []
+            one = "one" if len(cs) == 1 and r.random() < 0.3 else "ones"  # "the red one"
+            ones = [(one, "ONES")] if the or r.random() < 0.5 else []
             return [word, *the, *self.colors_chunks(cs), *ones], _product(cs, list(SHAPES)), False
         chunks, kinds = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
         return [word, *chunks], kinds, False
@@ -1022,8 +1013,8 @@ def _render(chunks: list[Chunk], r: random.Random) -> tuple[str, list[str], list
     """Chunks -> (text, words, tags) with casing, punctuation and typo noise."""
     typo_rate = r.choice((0.0, 0.0, 0.05, 0.1, 0.25))
     hyphen = r.random() < 0.08
-    texting = r.random() < 0.04  # "pick up da boxs dat r navy"
-    pauses = r.random() < 0.03  # "collect...the...blue...boxes..."
+    texting = r.random() < 0.03  # "pick up da boxs dat r navy"
+    pauses = r.random() < 0.02  # "collect...the...blue...boxes..."
     pieces: list[str] = []
     ws: list[str] = []
     tags: list[str] = []

@@ -159,7 +159,7 @@ FILLER_WORDS = (
     "hmm", "well", "yo", "aight", "y'all", "yall", "you all", "you guys", "everybody",
     "squad", "gang", "people", "da", "teh", "tha", "dem", "dese", "dose", "ur",
     "plz", "thx", "pls", "k", "kk", "priority", "top priority", "the priority", "focus",
-    "main", "important", "alike", "both alike", "that's all", "thats all", "that is all",
+    "main", "important", "alike", "that's all", "thats all", "that is all",
     "that's it", "thats it", "only those", "just those", "only these", "just these",
     "nothing more", "whatever their colour", "whatever their color", "targets",
     "kinds", "kind", "sorts", "following", "items below", "goal", "goals",
