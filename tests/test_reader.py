@@ -118,6 +118,7 @@ BOXES = {(c, "box") for c in ("red", "blue", "green", "yellow")}
      BOXES | {("red", "ball")}),
     ("everything/THING that/REL is/REL blue/BLUE or/AND is/REL a/O ball/BALL",
      BALLS | {("blue", "box")}),
+    ("grab/POS the/O balls/BALL (/REL red/RED ones/ONES only/O )/AND", {("red", "ball")}),
     ("all/O the/O objects/THING that/REL are/REL balls/BALL and/AND are/REL yellow/YELLOW",
      {("yellow", "ball")}),  # "and": both
     # ", and" is one joiner: a colour list set off by dashes stays on its noun

@@ -138,7 +138,9 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
         elif tag == "ONES":
             last = phrases[-1] if phrases else None
             named = _names_shape_after(tags, i)  # "the green ones that are balls"
-            if named is None and last is not None and not last.colors and pending:
+            if rel and not pending and prev_tag in _COLOR_OF and named is None:
+                pass  # "the balls (red ones only)": the phrase just coloured
+            elif named is None and last is not None and not last.colors and pending:
                 last.colors.extend(pending)  # "the boxes, the green ones"
             else:  # "the red boxes and the blue ones"; "the red ones"
                 shape = named or (last.shape if last is not None else None)
