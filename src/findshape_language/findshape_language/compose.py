@@ -78,11 +78,28 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
     joined = False  # an AND came between the last phrase and the pending colours
     prev = ""
     negated = False  # a NON before the next colour
+    head: tuple[int, str | None] | None = None  # (phrase, its shape) a relative is on
+    either: set[int] = set()  # the ORs, and the joiners right after one ("or else")
+    for i, t in enumerate(tags):
+        if t == "OR" or (t == "AND" and i - 1 in either):
+            either.add(i)
+    tags = ["AND" if t == "OR" else t for t in tags]
     for i, tag in enumerate(tags):
         prev_tag = prev
         repeated, prev = tag == prev and not pending, tag
         if repeated and (tag in _SHAPE_OF or tag == "THING"):
             continue  # "all things", "boxes crates": one noun
+        if tag == "AND" and i + 1 < len(tags) and tags[i + 1] == "AND":
+            prev = prev_tag
+            continue  # ", and": one joiner
+        if tag == "REL":
+            if i - 1 in either and head is not None and head[0] == len(phrases) - 1:
+                phrases.append(_Phrase([], head[1]))  # "anything that's a box or is red"
+            head = (len(phrases) - 1, phrases[-1].shape) if phrases else None
+        if _colours_of_bare_thing(tags, i, phrases, pending):
+            phrases[-1].colors, phrases[-1].shape = pending, _SHAPE_OF.get(tag)
+            pending = []  # "all the red stuff" read "all the"/THING
+            continue
         if tag == "NON":
             negated = True
             continue
@@ -121,7 +138,9 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
         elif tag == "ONES":
             last = phrases[-1] if phrases else None
             named = _names_shape_after(tags, i)  # "the green ones that are balls"
-            if named is None and last is not None and not last.colors and pending:
+            if rel and not pending and prev_tag in _COLOR_OF and named is None:
+                pass  # "the balls (red ones only)": the phrase just coloured
+            elif named is None and last is not None and not last.colors and pending:
                 last.colors.extend(pending)  # "the boxes, the green ones"
             else:  # "the red boxes and the blue ones"; "the red ones"
                 shape = named or (last.shape if last is not None else None)
@@ -154,6 +173,22 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
         else:  # "red balls and blue" (ellipsis), or a colour alone ("collect red")
             phrases.append(_Phrase(pending, last.shape if last is not None else None))
     return phrases
+
+
+def _colours_of_bare_thing(
+    tags: Sequence[str], i: int, phrases: Sequence[_Phrase], pending: Sequence[str]
+) -> bool:
+    """The noun at ``i`` follows colours that follow an any-shape noun with nothing of its
+    own ("all the red stuff" read "all the"/THING): the colours and the noun are its."""
+    if not pending or (tags[i] not in _SHAPE_OF and tags[i] != "THING") or not phrases:
+        return False
+    last = phrases[-1]
+    if last.colors or last.shape is not None or last.anaphor:
+        return False
+    k = i - 1
+    while k >= 0 and (tags[k] in _COLOR_OF or tags[k] == "NON"):
+        k -= 1
+    return k >= 0 and tags[k] == "THING"
 
 
 def _colour_list_follows(tags: Sequence[str], i: int) -> bool:
@@ -227,7 +262,7 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     other: dict[bool, set[tuple[str, str]]] = {True: set(), False: set()}
     for part in parts:
         for seg in part.segments:  # "the rest - everything except the blue balls"
-            taken = _phrase_kinds([t for _, t in seg.exclusion or ()])
+            taken = seg.excluded()[0]
             other[part.positive] |= _other_scope([t for _, t in seg.pairs]) - taken
         named[part.positive] |= part.kinds()
     wanted, unwanted = named[True] | other[True], set(named[False])
@@ -253,22 +288,49 @@ class _Segment:
 
     def kinds(self) -> tuple[set[tuple[str, str]], set[tuple[str, str]]]:
         """(what the segment names, what its exclusion takes from the rest of the clause)."""
-        tags = ["AND" if t == "PLUS" else t for _, t in self.pairs]
+        tags = _tags(self.pairs)
         if self.exclusion is None:
             return _phrase_kinds(tags), set()
-        taken = _phrase_kinds([t for _, t in self.exclusion])
-        if self.relative:  # from the last noun and its colours on
-            k = _last_phrase_start(self.pairs)
-            rest, scope = _phrase_kinds(tags[:k]), _phrase_kinds(tags[k:])
-        else:
-            b = _last_group_break(self.pairs)
-            rest, scope = _phrase_kinds(tags[: max(b, 0)]), _phrase_kinds(tags[b + 1 :])
+        rest, scope = self._split(tags)
+        taken, added = self.excluded()
         if scope & taken:
-            return rest | (scope - taken), set()
+            return rest | (scope - taken) | added, set()
         # an exclusion takes something: from the whole segment, else from the whole clause
         # ("all the balls plus the green boxes, but no red balls")
         whole = rest | scope
-        return (whole - taken, set()) if whole & taken else (whole, taken)
+        return ((whole - taken) | added, set()) if whole & taken else (whole, taken)
+
+    def _split(self, tags: list[str]) -> tuple[set[tuple[str, str]], set[tuple[str, str]]]:
+        """(what the phrases before the exclusion's scope name, what its scope names)."""
+        if self.relative:  # from the last noun and its colours on
+            k = _last_phrase_start(self.pairs)
+            return _phrase_kinds(tags[:k]), _phrase_kinds(tags[k:])
+        b = _last_group_break(self.pairs)
+        return _phrase_kinds(tags[: max(b, 0)]), _phrase_kinds(tags[b + 1 :])
+
+    def excluded(self) -> tuple[set[tuple[str, str]], set[tuple[str, str]]]:
+        """(what the exclusion takes, what it adds): the phrases after a comma in it that
+        name nothing of what it takes from are added, not excluded: "all the balls except
+        the red one, and the blue boxes"."""
+        tags = _tags(self.exclusion or ())
+        rest, scope = self._split(_tags(self.pairs))
+        basis = scope or rest
+        for b, (word, _) in enumerate(self.exclusion or ()):
+            first = next((t for t in tags[b:] if t != "AND"), "")
+            if word not in _GROUP_BREAKS or not (
+                _phrase_ends_at(tags, b) or first in _SHAPE_OF or first == "THING"
+            ):
+                continue  # not after a phrase: "except the red, blue ones"
+            head, tail = _phrase_kinds(tags[:b]), _phrase_kinds(tags[b:])
+            if head & basis and tail and not tail & basis:
+                return head, tail
+        return _phrase_kinds(tags), set()
+
+
+def _tags(pairs: Sequence[Pair]) -> list[str]:
+    """The tags of ``pairs`` for _bind: PLUS joins as AND does; an "or" is OR (a relative
+    after it is a second predicate: "anything that's a box or is red")."""
+    return ["AND" if t == "PLUS" else "OR" if t == "AND" and w == "or" else t for w, t in pairs]
 
 
 def _phrase_kinds(tags: list[str]) -> set[tuple[str, str]]:
@@ -360,7 +422,7 @@ def _postposed(pairs: Sequence[Pair], i: int, seg: _Segment) -> bool:
     ):
         return False
     j = i + 1
-    while j < len(pairs) and pairs[j][1] in ("POS", "NEG"):
+    while j < len(pairs) and (pairs[j][1] in ("POS", "NEG") or pairs[j][0] == "\u2026"):
         j += 1  # "not be collected", "don't pick up": the negated verb
     for word, tag in pairs[j:]:
         if tag in _OBJECT_TAGS or tag == "OTHER":
