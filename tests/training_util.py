@@ -8,7 +8,18 @@ from pathlib import Path
 from findshape_policy.cli import parse_train_args
 from findshape_policy.train import Trainer
 
-TINY = ["--encoder", "tiny-random-bert-0", "--progress", "false", "--curriculum", "none"]
+# (a short probe rollout for the action-probability figure: the figure is checked, not its
+# figures)
+TINY = [
+    "--encoder",
+    "tiny-random-bert-0",
+    "--progress",
+    "false",
+    "--curriculum",
+    "none",
+    "--probe_steps",
+    "20",
+]
 # An easy level: one agent in a 3x3 room with one ball and one box.
 EASY = [
     "--size",

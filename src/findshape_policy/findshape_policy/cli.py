@@ -80,6 +80,7 @@ def validate(cfg: TrainConfig) -> list[str]:
         "num_agents",
         "threads",
         "checkpoint_every",
+        "probe_steps",
     ):
         if getattr(cfg, name) < 1:
             out.append(f"--{name} {getattr(cfg, name)} must be >= 1")

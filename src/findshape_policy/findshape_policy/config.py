@@ -54,6 +54,7 @@ class TrainConfig:
     seed: int = 42
     train_every_n_iters: int = 32  # environment steps per rollout = truncated-BPTT length
     prob_fig_path: str = ""  # action-probability figure (default: <out>/log_probs.png)
+    probe_steps: int = 200  # steps of that figure's probe rollout (16 worlds), before and after
     # --- world ------------------------------------------------------------------------
     size: int = 20
     num_balls: int = 10

@@ -423,7 +423,11 @@ class Trainer:
         self.out.mkdir(parents=True, exist_ok=True)
         stages = cfg.stages()
         fig_path = Path(cfg.prob_fig_path or self.out / "log_probs.png")
-        probe_before = action_probabilities(self, stages[-1][0]) if self.ranks.is_main else None
+        probe_before = (
+            action_probabilities(self, stages[-1][0], steps=cfg.probe_steps)
+            if self.ranks.is_main
+            else None
+        )
         logger = RunLogger(self.out, enabled=self.ranks.is_main, resume=cfg.resume)
         start_frames, t0 = self.frames, time.time()
         bar = progress_bar(cfg, self.frames) if self.ranks.is_main else None
@@ -481,7 +485,7 @@ class Trainer:
         if self.ranks.size > 1 and self.ranks.is_main:
             self.ranks.checksums(self.model)
         if self.ranks.is_main:
-            probe_after = action_probabilities(self, stages[-1][0])
+            probe_after = action_probabilities(self, stages[-1][0], steps=cfg.probe_steps)
             plot_action_probabilities(probe_before, probe_after, fig_path)
             plot_learning_curve(self.out / "progress.csv", self.out / "learning_curve.png")
             summary = {
