@@ -135,11 +135,10 @@ def test_init_from_takes_the_policy_not_the_gate_and_names_a_size_mismatch(
         _trainer(tmp_path, "c", "--init_from", source, "--hidden", "64")
 
 
-def test_probe_gate_prints_a_score_per_seed_and_refuses_bad_input(tmp_path: Path) -> None:
-    import subprocess
-    import sys
+def test_probe_gate_prints_a_score_per_seed_and_refuses_bad_input(tmp_path: Path, capsys) -> None:
+    from script_util import run_script
 
-    script = str(Path(__file__).resolve().parents[1] / "scripts" / "probe_gate.py")
+    # scripts/probe_gate.py's main in this process
     args = [
         "--encoder",
         "tiny-random-bert-0",
@@ -153,22 +152,12 @@ def test_probe_gate_prints_a_score_per_seed_and_refuses_bad_input(tmp_path: Path
         "0,1",
     ]
     for gating in ("binding", "attention"):
-        proc = subprocess.run(
-            [sys.executable, script, "--gating", gating, *args],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        assert proc.returncode == 0, proc.stderr
-        lines = proc.stdout.strip().splitlines()
+        code, out, err = run_script("probe_gate", ["--gating", gating, *args], capsys)
+        assert code == 0, err
+        lines = out.strip().splitlines()
         assert [line.split(":")[0] for line in lines] == ["seed 0", "seed 1", gating]
         score = float(lines[-1].rsplit(" ", 1)[1])
         assert 0.0 <= score <= 1.0
-    proc = subprocess.run(
-        [sys.executable, script, "--policy", str(tmp_path / "none")],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == 2 and len(lines) == 1 and "no checkpoint" in lines[0]
+    code, _, err = run_script("probe_gate", ["--policy", str(tmp_path / "none")], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "no checkpoint" in lines[0]

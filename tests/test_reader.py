@@ -5,9 +5,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,8 +15,6 @@ from findshape_language.corpus import HELDOUT_COLOR_WORDS, HELDOUT_COMBINATION, 
 from findshape_sim.instructions import InstructionFileError, load_instructions
 from findshape_sim.reading import KINDS, Reading, kinds_of_targets
 from findshape_sim.tasks import Task
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _compose(tagged: str):
@@ -253,21 +248,39 @@ def test_reader_caches_and_serves_after_bad_input(reader):
     assert first.kinds == (("red", "box"),)
 
 
-def test_read_cli_and_evaluate_language(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "findshape_language.read", "grab the red boxes",
-                          "--json"], capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout)["kinds"] == [["red", "box"]]
+@pytest.fixture
+def shipped_reader_loaded_once(reader, monkeypatch):
+    """The CLIs below run in this process (no fresh Python, no second load of the MiniLM
+    encoder): loading the shipped reader gives the module's ``reader``, which is what
+    ``load_reader()`` loaded; anything but the shipped reader is refused here."""
+    from findshape_language import reader as reader_module
+
+    def shipped(path=None, encoder=None, *args, **kwargs):
+        assert path is None and encoder is None, (path, encoder)  # the CLI's default
+        return reader
+
+    monkeypatch.setattr(reader_module, "load_reader", shipped)
+    monkeypatch.setattr(reader_module.Reader, "load", staticmethod(shipped))
+    return reader
+
+
+def test_read_cli_and_evaluate_language(tmp_path, capsys, shipped_reader_loaded_once):
+    from script_util import run_script
+
+    from findshape_language import read
+
+    capsys.readouterr()
+    assert read.main(["grab the red boxes", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["kinds"] == [["red", "box"]]
     f = tmp_path / "set.json"
     f.write_text(json.dumps([
         {"instruction": "grab the red boxes", "targets": [{"shape": "box", "color": "red"}]},
         {"instruction": "pick up the triangles", "expect": "refuse"},
     ]))  # fmt: skip
     j = tmp_path / "lang.json"
-    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate_language.py"),
-                          "--instructions", str(f), "--json", str(j)],
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert out.returncode == 0, out.stderr
+    code, _, err = run_script("evaluate_language", ["--instructions", str(f), "--json", str(j)],
+                              capsys)  # fmt: skip
+    assert code == 0, err
     data = json.loads(j.read_text())
     assert set(data["overall"]) == {"entries", "exact_match", "refused_when_expected",
                                     "false_refusals", "misread"}  # fmt: skip
@@ -275,10 +288,9 @@ def test_read_cli_and_evaluate_language(tmp_path):
     assert data["overall"]["refused_when_expected"] == 1.0
     row = data["per_instruction"][0]
     assert set(row) >= {"instruction", "expected", "reading", "refused", "reason", "correct"}
-    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate_language.py"),
-                          "--instructions", str(tmp_path / "nope.json")],
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+    code, _, err = run_script("evaluate_language", ["--instructions", str(tmp_path / "nope.json")],
+                              capsys)  # fmt: skip
+    assert code == 2 and len(err.strip().splitlines()) == 1
 
 
 def test_policy_table_from_status_kinds():
@@ -289,7 +301,11 @@ def test_policy_table_from_status_kinds():
     assert np.array_equal(kinds_table([list(k) for k in r.kinds]), r.table())
 
 
-def test_evaluate_plays_any_wording_and_skips_refusal_entries(tmp_path):
+def test_evaluate_plays_any_wording_and_skips_refusal_entries(
+    tmp_path, capsys, shipped_reader_loaded_once
+):
+    from script_util import run_script
+
     f = tmp_path / "set.json"
     f.write_text(json.dumps([
         {"instruction": "Everything except the green balls, thanks team",
@@ -298,11 +314,11 @@ def test_evaluate_plays_any_wording_and_skips_refusal_entries(tmp_path):
         {"instruction": "go left", "expect": "refuse"},
     ]))  # fmt: skip
     j = tmp_path / "eval.json"
-    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--policy",
-                          "default", "--instructions", str(f), "--episodes", "3", "--json",
-                          str(j)], capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert out.returncode == 0, out.stderr[-2000:]
+    code, out, err = run_script("evaluate", ["--policy", "default", "--instructions", str(f),
+                                             "--episodes", "3", "--json", str(j)],
+                                capsys)  # fmt: skip
+    assert code == 0, err[-2000:]
     data = json.loads(j.read_text())
     assert data["skipped_refusal_entries"] == 1 and data["reader_refused"] == []
     assert data["overall"]["episodes"] == 3
-    assert "skipped 1 'expect: refuse' entries" in out.stdout
+    assert "skipped 1 'expect: refuse' entries" in out

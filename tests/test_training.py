@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from script_util import load_script, run_script
 from training_util import EASY, TINY, easy_instructions, easy_trainer
 
 from findshape_policy.cli import parse_train_args
@@ -70,7 +71,7 @@ def test_resume_continues_from_the_checkpoint(tmp_path: Path) -> None:
     assert (tmp_path / "run" / "checkpoint" / "optimizer.safetensors").is_file()
 
 
-def test_bad_flags_exit_with_one_line() -> None:
+def test_bad_flags_exit_with_one_line(capsys) -> None:
     from findshape_language.gating import GATING_KINDS
     from findshape_policy import config, model
 
@@ -87,16 +88,13 @@ def test_bad_flags_exit_with_one_line() -> None:
         ["--gating", "grammar"],
         ["--gating", "binding", "--variant", "concat"],
     ):
-        proc = subprocess.run(
-            [sys.executable, str(ROOT / "scripts" / "train.py"), *args],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        assert proc.returncode == 2, args
-        lines = proc.stderr.strip().splitlines()
-        assert len(lines) == 1 and "error" in lines[0], proc.stderr
-        assert "Traceback" not in proc.stderr
+        # scripts/train.py's main in this process: anything but its exit status 2 and one
+        # line on stderr (an exception, which would be a traceback) fails the test
+        code, _, err = run_script("train", args, capsys)
+        assert code == 2, args
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "error" in lines[0], err
+        assert "Traceback" not in err
 
 
 def _free_port() -> int:
@@ -208,11 +206,25 @@ def test_target_head_labels_follow_the_instruction_and_its_loss_falls(tmp_path: 
     assert target_loss() < 0.5 * before
 
 
-def test_ablation_trains_each_variant_at_one_budget_and_writes_the_table(tmp_path: Path) -> None:
+def test_ablation_trains_each_variant_at_one_budget_and_writes_the_table(
+    tmp_path: Path, capsys, monkeypatch
+) -> None:
+    # scripts/ablation.py's main in this process, and the scripts/train.py command it runs
+    # per variant too: train.py's main with that command's arguments, its exit status
+    # returned as the process's would be (two fresh Pythons importing torch and
+    # transformers cost more than the training)
+    ablation = load_script("ablation")
+    train = load_script("train")
+    commands: list[list[str]] = []
+
+    def call(cmd: list[str]) -> int:
+        assert cmd[:2] == [sys.executable, str(ROOT / "scripts" / "train.py")], cmd
+        commands.append(cmd)
+        return train.main(cmd[2:])
+
+    monkeypatch.setattr(ablation.subprocess, "call", call)
     doc = tmp_path / "ablation.md"
-    cmd = [
-        sys.executable,
-        str(ROOT / "scripts" / "ablation.py"),
+    argv = [
         "--frames",
         "32",
         "--episodes",
@@ -230,9 +242,13 @@ def test_ablation_trains_each_variant_at_one_budget_and_writes_the_table(tmp_pat
         "4",
         "--train_every_n_iters",
         "4",
+        "--probe_steps",
+        "20",
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    code, out, err = run_script("ablation", argv, capsys, module=ablation)
+    assert code == 0, err[-2000:]
+    assert [cmd[cmd.index("--variant") + 1] for cmd in commands] == ["gated_attention", "blind"]
+    assert out.count("+ ") == 2  # both variants trained
     table = doc.read_text()
     assert "| `gated_attention` |" in table and "| `blind` |" in table
     assert "| random baseline |" in table
@@ -241,43 +257,33 @@ def test_ablation_trains_each_variant_at_one_budget_and_writes_the_table(tmp_pat
     for variant in result["variants"].values():
         assert variant["summary"]["frames"] >= 32 and variant["overall"]["episodes"] == 6
     # A finished variant is not trained again.
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0 and "+ " not in again.stdout
+    code, out, _ = run_script("ablation", argv, capsys, module=ablation)
+    assert code == 0 and "+ " not in out and len(commands) == 2
 
 
-def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path) -> None:
+def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path, capsys) -> None:
     from findshape_policy.untrained import make_untrained_checkpoint
 
+    # scripts/results.py's main in this process (its table and --reuse are under test)
     ckpt = make_untrained_checkpoint(tmp_path / "ckpt")
     out = tmp_path / "results.md"
-    cmd = [
-        sys.executable,
-        str(ROOT / "scripts" / "results.py"),
-        "--policy",
-        str(ckpt),
-        "--episodes",
-        "2",
-        "--out",
-        str(out),
-    ]
-    first = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert first.returncode == 0, first.stderr[-2000:]
+    argv = ["--policy", str(ckpt), "--episodes", "2", "--out", str(out)]
+    code, _, err = run_script("results", argv, capsys)
+    assert code == 0, err[-2000:]
     table = out.read_text()
     assert table.count("\n| ") == 5 and "not trained yet" in table  # header + 4 splits
-    again = subprocess.run(
-        [*cmd, "--compositional", str(ckpt), "--reuse"], capture_output=True, text=True, timeout=600
-    )
-    assert again.returncode == 0, again.stderr[-2000:]
-    lines = [line for line in again.stdout.splitlines() if line.startswith(("seen", "the", "un"))]
+    code, stdout, err = run_script("results", [*argv, "--compositional", str(ckpt), "--reuse"],
+                                   capsys)  # fmt: skip
+    assert code == 0, err[-2000:]
+    lines = [line for line in stdout.splitlines() if line.startswith(("seen", "the", "un"))]
     evaluated = [line for line in lines if "(kept)" not in line]
     assert len(lines) == 16 and len(evaluated) == 1 and "unseen target" in evaluated[0]
     assert "not trained yet" not in out.read_text()
     # New weights at the same path: their cells are evaluated again, the baselines kept.
     make_untrained_checkpoint(tmp_path / "ckpt", seed=1)
-    third = subprocess.run(
-        [*cmd, "--compositional", str(ckpt), "--reuse"], capture_output=True, text=True, timeout=600
-    )
-    assert third.returncode == 0, third.stderr[-2000:]
-    lines = [line for line in third.stdout.splitlines() if line.startswith(("seen", "the", "un"))]
+    code, stdout, err = run_script("results", [*argv, "--compositional", str(ckpt), "--reuse"],
+                                   capsys)  # fmt: skip
+    assert code == 0, err[-2000:]
+    lines = [line for line in stdout.splitlines() if line.startswith(("seen", "the", "un"))]
     evaluated = [line for line in lines if "(kept)" not in line]
     assert len(evaluated) == 4 and all(" ours " in line for line in evaluated)
