@@ -251,6 +251,15 @@ class PolicyNode(Node):
         subscription(self, GATING, self._guard(self._on_gate), raw=True)
         self.reads_text = self.needs_gate and self.gate_labels != rc.TABLE_LABELS
         if self.reads_text:  # a gate that reads text: from each reading's plain sentence
+            # the text encoder now, before "policy ready": built on the first reading, its
+            # import and weights (3-5 s of CPU, 20-40 s under load) held up every callback,
+            # observations and status included, and the sim waited on actions all along
+            from findshape_language.text import EncoderNotFoundError
+
+            try:
+                self.bundle.gater()
+            except EncoderNotFoundError as e:  # a start-up error: one line, exit 2
+                raise ValueError(f"the checkpoint's text encoder: {e}") from None
             subscription(self, READING, self._guard(self._on_reading), raw=True)
         if self.follow_status:
             subscription(self, STATUS, self._guard(self._on_status), raw=True)
