@@ -35,10 +35,13 @@ $(STAMP): $(SETUP_FILES)
 demo: setup
 	@$(PY) scripts/demo.py
 
+# Two pytest-xdist workers, a file each at a time (--dist loadfile: a module's fixtures, such
+# as a started node suite, are set up once); tests/conftest.py gives each worker its own
+# ROS_DOMAIN_ID.
 test: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(PY) -m pytest -q --durations=15 tests
+	$(PY) -m pytest -q -n 2 --dist loadfile --durations=15 tests
 
 # The suite ROUNDS times in a row with two busy loops loading both cores (issue 12's bar);
 # the loops are killed at the end, on failure and on Ctrl-C. Prints pass/fail per round and
