@@ -41,6 +41,7 @@ from findshape_sim.reading import Reading
 
 A = 3
 TEXT = "collect the red boxes"
+READY_S = 150.0  # a policy process's start-up: a few s idle, 30-50 s with two busy loops
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -482,6 +483,10 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
         gate_pub.publish(rc.gating_to_msg(_gate(), ("feature",), instruction=TEXT))
         assert spin_until([test], lambda: instr.get_subscription_count() >= 1, 30), sim.output()
         instr.publish(String(data=Reading(TEXT, kinds=(("red", "box"),)).to_json()))
+        # start-up (torch, the weights, the text encoder) is not what is timed here
+        assert spin_until([test], lambda: "policy ready" in policy.output(), READY_S), (
+            policy.output()[-2000:]
+        )
         assert spin_until([test], lambda: status.get("step", 0) >= 20, 40), (
             status,
             policy.output()[-2000:],
@@ -494,6 +499,9 @@ def test_killed_and_restarted_mid_episode_resumes(checkpoints):
         spin_until([test], lambda: False, 1.0)
         assert status["step"] == frozen  # no actions, no timeout: the sim waits
         restarted = NodeProcess("findshape_ros.policy_node", ns, params)
+        assert spin_until([test], lambda: "policy ready" in restarted.output(), READY_S), (
+            restarted.output()[-2000:]
+        )
         assert spin_until([test], lambda: status.get("step", 0) >= frozen + 20, 40), (
             status,
             restarted.output()[-2000:],
