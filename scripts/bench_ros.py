@@ -82,7 +82,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BARS = {
     "agents_3": {"obs_to_action_vs_pingpong": ("<=", 3.0), "lockstep_steps_per_s": (">=", 400.0)},
     "agents_30": {"lockstep_steps_per_s": (">=", 120.0)},
-    "soak": {"max_growth_mb": ("<=", 5.0)},
+    "agents_3.soak": {"max_growth_mb": ("<=", 5.0)},
 }
 SOAK_SAMPLE_S = 10.0
 SOAK_SETTLE_S = 60.0
@@ -461,18 +461,17 @@ def default_checkpoint(tmp: Path) -> tuple[str, str]:
 
 def check_bars(results: dict) -> list[str]:
     lines = []
-    for fleet, bars in BARS.items():
+    for path, bars in BARS.items():  # a path of keys into the results: "agents_3.soak"
+        part = results
+        for name in path.split("."):
+            part = part.get(name, {})
         for key, (op, bar) in bars.items():
-            value = (
-                results.get("agents_3", {}).get("soak", {}).get(key)
-                if fleet == "soak"
-                else results.get(fleet, {}).get(key)
-            )
+            value = part.get(key)
             if value is None:
                 continue
             ok = value <= bar if op == "<=" else value >= bar
             lines.append(
-                f"{'PASS' if ok else 'FAIL'} {fleet}.{key} = {value:.2f} (bar {op} {bar:g})"
+                f"{'PASS' if ok else 'FAIL'} {path}.{key} = {value:.2f} (bar {op} {bar:g})"
             )
     return lines
 

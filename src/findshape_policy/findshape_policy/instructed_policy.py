@@ -106,8 +106,8 @@ class GateTable:
     @torch.no_grad()
     def __getitem__(self, tasks: torch.Tensor) -> torch.Tensor | None:
         known = self.known[tasks]
-        missing = None if bool(known.all()) else torch.unique(tasks[~known])
-        if missing is not None:  # (a unique of nothing cost 1 ms of a 10 ms collection step)
+        if not bool(known.all()):  # (a unique of nothing cost 1 ms of a 10 ms collection step)
+            missing = torch.unique(tasks[~known])
             cond, _ = self.model.conditioning_of(self.hidden, self.mask, missing)
             if cond is None:
                 return None

@@ -174,12 +174,19 @@ def flush_publishers(node, timeout_s: float = 1.0) -> bool:
     return done
 
 
-def _exit_now(signum, frame) -> None:
+def _flush_streams() -> None:
+    """Python's stdout and stderr, then C stdio (the middleware's and rcutils' lines)."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)
+
+
+def _exit_while_loading(signum, frame) -> None:
     # Not an exception: raised inside a C extension's initialisation (numpy importing
     # datetime through PyCapsule_Import) it came out as an ImportError and a traceback.
-    with contextlib.suppress(Exception):
-        sys.stdout.flush()
-        sys.stderr.flush()
+    _flush_streams()
     os._exit(0)
 
 
@@ -189,7 +196,7 @@ def exit_quietly_while_loading() -> None:
     there printed a KeyboardInterrupt traceback from inside an import, and SIGTERM killed
     the process (exit -15). ``init_node_process`` then installs the real handlers."""
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, _exit_now)
+        signal.signal(sig, _exit_while_loading)
 
 
 def run_node_module(module: str) -> None:
@@ -229,11 +236,7 @@ def exit_now(code: int) -> None:
         gc.collect()  # the executor and node objects that still hold the context
         get_default_context().destroy()
     atexit._run_exitfuncs()
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    with contextlib.suppress(Exception):  # C stdio too (the middleware's and rcutils' lines)
-        ctypes.CDLL(None).fflush(None)
+    _flush_streams()
     os._exit(code)
 
 
