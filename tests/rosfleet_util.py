@@ -186,6 +186,28 @@ def local_language(namespace: str, **params) -> LocalLanguage:
     return LocalLanguage(namespace, params)
 
 
+def handles_signal(pid: int, sig: int = signal.SIGTERM) -> bool:
+    """The process has a handler for ``sig`` (its /proc status's caught-signal mask)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    mask = next((line.split()[1] for line in status.splitlines() if line.startswith("SigCgt")), "0")
+    return bool(int(mask, 16) >> (int(sig) - 1) & 1)
+
+
+def wait_for_signal_handler(proc: subprocess.Popen, timeout: float = 60.0) -> None:
+    """Until the process runs its own first lines (its SIGTERM handler is set): before that
+    no program can exit 0 on a signal. On a fresh clone under load, Python compiling the
+    module's source took long enough for a SIGINT to end it with a KeyboardInterrupt from
+    inside runpy, and a SIGTERM with -15. (SIGINT is caught from the interpreter's start,
+    by its default handler, so SIGTERM is the sign.)"""
+    end = time.monotonic() + timeout
+    while not handles_signal(proc.pid, signal.SIGTERM) and proc.poll() is None:
+        assert time.monotonic() < end, f"the process set no SIGTERM handler in {timeout} s"
+        time.sleep(0.01)
+
+
 def assert_clean_exit(code: int, out: str) -> None:
     assert code == 0, out[-3000:]
     assert "Traceback" not in out, out[-3000:]

@@ -19,7 +19,14 @@ import time
 
 import numpy as np
 import pytest
-from rosfleet_util import NodeProcess, assert_clean_exit, fresh_namespace, ros_context, spin_until
+from rosfleet_util import (
+    NodeProcess,
+    assert_clean_exit,
+    fresh_namespace,
+    ros_context,
+    spin_until,
+    wait_for_signal_handler,
+)
 from std_msgs.msg import String, UInt8MultiArray
 
 from findshape_ros import ros_common as rc
@@ -117,7 +124,8 @@ def test_a_node_exits_quickly_and_quietly_on_a_signal_in_any_state(node, checkpo
             proc = NodeProcess(f"findshape_ros.{node}_node", ns, _params(node, state, checkpoint))
             ready = f"{node} ready"
             if state == "loading":
-                time.sleep(rng.uniform(0.2, 1.5))  # importing, loading weights or kernels
+                wait_for_signal_handler(proc.proc)  # the interpreter is up
+                time.sleep(rng.uniform(0.0, 1.3))  # importing, loading weights or kernels
                 if ready in proc.output():
                     state = "waiting"  # it was faster than that: counts as waiting
             else:
@@ -156,7 +164,50 @@ def test_a_console_script_is_quiet_from_its_first_moment(sig):
         stderr=subprocess.STDOUT,
         text=True,
     )
-    time.sleep(0.3)
+    wait_for_signal_handler(proc)  # our first lines ran: the imports have begun
+    time.sleep(0.1)
     proc.send_signal(sig)
     out, _ = proc.communicate(timeout=15)
     assert_clean_exit(proc.returncode, out)
+
+
+SLOW_NODE = """
+import time
+from rclpy.node import Node
+from findshape_ros.runner import init_node_process, run_node
+
+class Slow(Node):
+    def __init__(self):
+        super().__init__("slow")
+        self.create_timer(0.05, self.work)
+
+    def work(self):
+        print("working", flush=True)
+        time.sleep(60)  # a callback that does not return soon (numba compiling, say)
+
+init_node_process(lambda: run_node(Slow))
+"""
+
+
+def test_a_signal_during_a_long_callback_still_exits_within_the_bar():
+    """The orderly exit waits for the callback under way; the process's exit deadline
+    (runner.EXIT_GRACE_S) ends it anyway: on a fresh clone the sim compiled its kernels in
+    a callback for over 6 s under load, and a signal then took until the kill."""
+    import subprocess
+    import sys
+
+    ns = fresh_namespace("sig_slow")
+    for sig in SIGNALS:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", SLOW_NODE, "--ros-args", "-r", f"__ns:={ns}"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        assert proc.stdout.readline().strip() == "working"
+        t0 = time.monotonic()
+        proc.send_signal(sig)
+        out, _ = proc.communicate(timeout=15)
+        took = time.monotonic() - t0
+        assert_clean_exit(proc.returncode, out)
+        assert took < EXIT_S, (signal.Signals(sig).name, took, out)

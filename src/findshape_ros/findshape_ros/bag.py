@@ -388,4 +388,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    init_node_process(main)
+    init_node_process(main, exit_grace_s=None)  # the bag must be closed whole

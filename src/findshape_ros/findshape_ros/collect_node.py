@@ -704,8 +704,8 @@ class CollectNode(Node):
         with self._cv:
             goal = self._goal
             self._cv.notify_all()
-        if goal is not None:
-            goal.done.wait(2.0)
+        if goal is not None:  # within the process's exit grace (runner.EXIT_GRACE_S)
+            goal.done.wait(0.8)
 
 
 class _Executor(MultiThreadedExecutor):

@@ -46,12 +46,41 @@ class _Stop:
 
     spinning = False  # inside spin_until_stopped
     signal: str | None = None  # the first signal, once one arrived
+    armed = False  # the exit deadline's thread is waiting (_arm_exit_deadline)
 
 
 def _on_stop_signal(signum, frame) -> None:
     _Stop.signal = _Stop.signal or signal.Signals(signum).name
     if not _Stop.spinning:  # loading or cleaning up: stop right there, exit 0
         raise KeyboardInterrupt
+
+
+EXIT_GRACE_S = 1.5  # from a signal to a forced exit, if the orderly one has not ended
+
+
+def _arm_exit_deadline(grace_s: float) -> None:
+    """A thread that ends the process ``grace_s`` after the first SIGINT/SIGTERM if the
+    orderly exit has not: a callback busy in one long C call (numba compiling the world's
+    kernels on a fresh clone: 6 s and more under load) holds the main thread, and Python runs
+    a signal handler only between bytecodes. The C-level handler writes the signal to the
+    wakeup fd at once, whatever the main thread does."""
+    import threading
+    import time
+
+    if _Stop.armed:
+        return
+    r, w = os.pipe()
+    os.set_blocking(w, False)
+    signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+    _Stop.armed = True
+
+    def deadline() -> None:
+        os.read(r, 1)
+        time.sleep(grace_s)
+        _flush_streams()
+        os._exit(0)
+
+    threading.Thread(target=deadline, name="exit-deadline", daemon=True).start()
 
 
 def install_stop_signals() -> None:
@@ -140,8 +169,8 @@ def run_node(
         print(f"error: {e}", file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
-            flush_publishers(node)
+        if node is not None:  # after a signal, less of the grace before the forced exit
+            flush_publishers(node, 0.5 if _Stop.signal else 1.0)
             close = getattr(node, "close", None)
             if callable(close):
                 try:
@@ -208,10 +237,16 @@ def run_node_module(module: str) -> None:
     init_node_process(importlib.import_module(f"findshape_ros.{module}").main)
 
 
-def init_node_process(main: Callable[[], int | None]) -> None:
+def init_node_process(
+    main: Callable[[], int | None], exit_grace_s: float | None = EXIT_GRACE_S
+) -> None:
     """``if __name__ == "__main__": init_node_process(main)``: run ``main`` and exit with its
-    code; Ctrl-C or SIGTERM exit 0, whenever they arrive (``install_stop_signals``)."""
+    code; Ctrl-C or SIGTERM exit 0, whenever they arrive (``install_stop_signals``), and at
+    the latest ``exit_grace_s`` after the signal (None: no deadline, for a process whose
+    clean-up must finish, such as a bag's)."""
     install_stop_signals()
+    if exit_grace_s is not None:
+        _arm_exit_deadline(exit_grace_s)
     try:
         code = main()
     except KeyboardInterrupt:
