@@ -74,6 +74,16 @@ def test_each_package_is_installed(install, package):
         assert not list((install / package / "lib").glob(f"{package}/*"))
 
 
+def test_every_instruction_set_is_installed(install):
+    """The data files a non-editable install carries: every instruction set (operator_f was
+    left out of setup.py's package_data, so an installed evaluation could not find it)."""
+    data = ROOT / "src" / "findshape_sim" / "findshape_sim" / "data"
+    installed = _site(install, "findshape_sim") / "findshape_sim" / "data"
+    shipped = sorted(p.relative_to(data) for p in data.rglob("*.json"))
+    assert shipped
+    assert [p for p in shipped if not (installed / p).is_file()] == []
+
+
 def test_installed_sim_node_runs(install):
     """The installed entry point starts the node from the installed package (a bad
     parameter makes it stop at once with one line: no DDS traffic needed)."""

@@ -14,11 +14,7 @@ setup(
         PACKAGE: [
             "data/*",
             "data/instructions/*.json",
-            "data/instructions/operator/*.json",
-            "data/instructions/operator_b/*.json",
-            "data/instructions/operator_c/*.json",
-            "data/instructions/operator_d/*.json",
-            "data/instructions/operator_e/*.json",
+            "data/instructions/operator*/*.json",  # every operator set (operator_f was missed)
         ]
     },
     data_files=[
