@@ -38,8 +38,13 @@ SEEN = {
     "operator_e/negation": "blind until scored once (88.0% exact, 4.0% misread); then seen",
     "operator_e/lists": "blind until scored once (90.0% exact, 5.0% misread); then seen",
     "operator_e/refuse": "blind until scored once (100.0% refused, 0.0% misread); then seen",
+    "operator_f/natural": "blind until scored once (80.0% exact, 7.5% misread); then seen",
+    "operator_f/synonyms_typos": "blind until scored once (97.5% exact, 2.5% misread); then seen",
+    "operator_f/negation": "blind until scored once (86.0% exact, 6.0% misread); then seen",
+    "operator_f/lists": "blind until scored once (90.0% exact, 2.5% misread); then seen",
+    "operator_f/refuse": "blind until scored once (90.0% refused, 10.0% misread); then seen",
     **{
-        f"operator_f/{n}": "blind: scored once, by this command"
+        f"operator_g/{n}": "blind: scored once, by this command"
         for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")
     },
     "paper": "our reconstruction of the paper's 20 sentences",

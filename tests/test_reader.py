@@ -141,6 +141,26 @@ BOXES = {(c, "box") for c in ("red", "blue", "green", "yellow")}
      {("yellow", "ball")}),
     ("get/POS the/O balls/BALL and/AND do/NEG not/NEG \u2026/O take/POS the/O other/OTHER "
      "objects/THING", BALLS),
+    # a bare shape right after "and" shares the colour before it; after "the" it does not
+    ("yellow/YELLOW balls/BALL and/AND boxes/BOX ,/AND and/AND the/O blue/BLUE balls/BALL",
+     {("yellow", "ball"), ("yellow", "box"), ("blue", "ball")}),
+    ("red/RED and/AND blue/BLUE balls/BALL or/AND boxes/BOX",
+     {(c, s) for c in ("red", "blue") for s in ("ball", "box")}),
+    ("the/O yellow/YELLOW balls/BALL and/AND the/O boxes/BOX", BOXES | {("yellow", "ball")}),
+    ("yellow/YELLOW balls/BALL and/AND boxes/BOX that/REL are/REL red/RED",
+     {("yellow", "ball"), ("red", "box")}),
+    ("everything/THING except/EXC red/RED balls/BALL and/AND boxes/BOX",
+     {k for k in KINDS if k[0] != "red"}),
+    # ... and the shapes set off after a coloured any-shape noun name its shapes
+    ("the/O blue/BLUE items/THING ,/AND both/O balls/BALL and/AND boxes/BOX",
+     {("blue", "ball"), ("blue", "box")}),
+    ("all/O the/O yellow/YELLOW stuff/THING ,/AND balls/BALL and/AND boxes/BOX",
+     {("yellow", "ball"), ("yellow", "box")}),
+    # a self-correction: what follows the last one counts
+    ("grab/POS the/O red/RED balls/BALL -/O no/UNDO wait/UNDO ,/UNDO not/NEG the/O red/RED "
+     "balls/BALL ,/POS the/O blue/BLUE ones/ONES", {("blue", "ball")}),
+    ("collect/POS the/O blue/BLUE boxes/BOX ./O actually/UNDO no/UNDO ,/UNDO make/UNDO "
+     "that/UNDO the/O yellow/YELLOW boxes/BOX instead/O", {("yellow", "box")}),
 ])  # fmt: skip
 def test_composer_reads_structure(tagged, kinds):
     got = _compose(tagged)
@@ -156,7 +176,10 @@ def test_composer_reads_structure(tagged, kinds):
     ("paint/UNK the/O red/RED boxes/BOX", ["'paint'"]),
     ("don't/NEG pick/NEG up/NEG anything/THING", ["nothing to collect"]),
     ("nothing/NEG else/OTHER", ["nothing to collect"]),
-    ("pick/POS up/POS three/UNK red/RED balls/BALL", ["'three'"]),
+    ("pick/POS up/POS three/UNK red/RED balls/BALL", ["'three'", "number"]),
+    ("collect/POS the/O small/UNK green/GREEN balls/BALL", ["'small'", "size"]),
+    ("grab/POS the/O ball/BALL closest/UNK to/O agent/O 2/UNK", ["'closest', '2'", "agent"]),
+    ("red/RED balls/BALL -/O scratch/UNDO that/UNDO", ["not a request"]),
 ])  # fmt: skip
 def test_composer_refuses_with_a_reason(tagged, words):
     got = _compose(tagged)
@@ -261,6 +284,11 @@ def reader():
     ("GRAB THE BLU BALLZ!!", {("blue", "ball")}),
     ("fetch the crimson cubes", {("red", "box")}),
     ("everything except the green balls", set(KINDS) - {("green", "ball")}),
+    ("Collect the blue boxes. Actually no, make that the yellow boxes instead.",
+     {("yellow", "box")}),
+    ("Yellow balls and boxes, and the blue balls too.",
+     {("yellow", "ball"), ("yellow", "box"), ("blue", "ball")}),
+    ("First, grab the red balls, then the blue boxes.", {("red", "ball"), ("blue", "box")}),
 ])  # fmt: skip
 def test_shipped_reader_reads_operator_language(reader, text, kinds):
     r = reader.read(text)
@@ -278,6 +306,9 @@ def test_shipped_reader_reads_operator_language(reader, text, kinds):
     ("x" * 600, "too long"),
     ("collect the red \ufffd\ufffd boxes", "UTF-8"),
     ("recoge las pelotas rojas", ""),
+    ("Collect the small green balls.", "'small'"),
+    ("Grab the first blue box you see.", "'first'"),
+    ("Get the box in the top-left corner.", "'corner'"),
 ])  # fmt: skip
 def test_shipped_reader_refuses_with_a_reason(reader, text, named):
     r = reader.read(text)

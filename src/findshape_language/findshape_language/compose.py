@@ -42,6 +42,8 @@ from dataclasses import dataclass, field
 from findshape_sim.constants import COLORS, SHAPES
 from findshape_sim.reading import KINDS
 
+from .lexicon import SELECTOR_WORDS
+
 _COLOR_OF = {c.upper(): c for c in COLORS}
 _SHAPE_OF = {s.upper(): s for s in SHAPES}
 _SENTENCE_ENDS = (".", "!")
@@ -49,6 +51,11 @@ _GROUP_BREAKS = (",", ";")
 _NOUN_TAGS = (*_SHAPE_OF, "THING", "ONES")
 _OBJECT_TAGS = (*_COLOR_OF, *_NOUN_TAGS)
 WORLD_COLORS = ", ".join(COLORS[:-1]) + " and " + COLORS[-1]
+_ORDINALS = ("first", "second", "third", "fourth", "fifth", "last", "next", "one", "two",
+             "three", "four", "five", "six", "seven", "eight", "nine", "ten", "twelve",
+             "twenty", "dozen", "couple", "few", "several", "half", "pair", "left",
+             "right")  # fmt: skip
+_SELECTING = frozenset((*SELECTOR_WORDS, *_ORDINALS))
 
 
 @dataclass(frozen=True)
@@ -229,6 +236,10 @@ def _quoted(words: Sequence[str], tags: Sequence[str], wanted: str) -> str:
 
 def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     """The task the tagged words ask for, or why they are refused."""
+    if "UNDO" in tags:  # "red balls - no wait, the blue ones": the last word counts
+        k = len(tags) - list(reversed(tags)).index("UNDO")
+        words, tags = words[k:], tags[k:]
+    words, tags = _shared_colours(words, tags)
     if "UNK_COLOR" in tags:
         return Composition(
             refusal=f"I don't know the colour {_quoted(words, tags, 'UNK_COLOR')}"
@@ -253,6 +264,13 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
             "collect, e.g. 'collect the red boxes'"
         )
     if "UNK" in tags:
+        unknown = [w for w, t in zip(words, tags, strict=True) if t == "UNK"]
+        if any(w in _SELECTING or w.isdigit() for w in unknown):
+            return Composition(
+                refusal=f"I can't choose objects by {_quoted(words, tags, 'UNK')}: a task "
+                "is every ball or box of the colours named, whatever its size, place, "
+                "number or agent"
+            )
         return Composition(
             refusal=f"I don't understand {_quoted(words, tags, 'UNK')} here: "
             "I can only collect balls and boxes by colour"
@@ -276,6 +294,49 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
 
 
 Pair = tuple[str, str]  # (word, tag)
+_DISTRIBUTING = ("and", "or", "&", "n")
+
+
+def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Copies of the colours inserted before a bare shape that shares them: right after
+    "and" ("or", "&") after a coloured shape ("yellow balls and boxes"), or after a comma or
+    dash after a coloured any-shape noun ("all the blue stuff, both balls and boxes"). Not
+    when the shape has colours of its own after it ("... and boxes that are red")."""
+    ws: list[str] = []
+    ts: list[str] = []
+    for i, (w, t) in enumerate(zip(words, tags, strict=True)):
+        if t in _SHAPE_OF and not _coloured_after(tags, i):
+            # the last three words before it, past "both" and a hyphen ("yellow-balls")
+            seen = [k for k in range(len(ts)) if not _passed_over(ws, ts, k)]
+            if len(seen) >= 3:
+                c, noun, joiner = seen[-3:]
+                after_shape = ws[joiner] in _DISTRIBUTING and ts[noun] in _SHAPE_OF
+                after_thing = ws[joiner] in (",", "-") and ts[noun] == "THING"
+                if (
+                    ts[c] in _COLOR_OF
+                    and ts[joiner] == "AND"
+                    and ((after_shape and ts[noun] != t) or after_thing)
+                ):
+                    run = range(_colour_run_start(ts, c + 1), c + 1)
+                    ws += [ws[k] for k in run]
+                    ts += [ts[k] for k in run]
+        ws.append(w)
+        ts.append(t)
+    return ws, ts
+
+
+def _passed_over(ws: Sequence[str], ts: Sequence[str], k: int) -> bool:
+    """A hyphen ("yellow-balls"), a pause, or "both" after a comma or dash ("..., both
+    balls")."""
+    if ts[k] != "O":
+        return False
+    return ws[k] in ("-", "\u2026") or (ws[k] == "both" and k > 0 and ws[k - 1] in (",", "-"))
+
+
+def _coloured_after(tags: Sequence[str], i: int) -> bool:
+    """Colours of its own follow the noun at ``i``: a relative ("boxes that are red")."""
+    rest = [t for t in tags[i + 1 :] if t != "O"]
+    return bool(rest) and (rest[0] == "REL" or rest[0] in _COLOR_OF)
 
 
 @dataclass
@@ -362,6 +423,7 @@ def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
     pairs = list(zip(words, tags, strict=True))
     prev = "O"
     wanted_shape = ""  # the last shape named in a clause of what to collect
+    corrected_shape = ""  # the one coloured shape named in a clause of what not to collect
     for i, (word, tag) in enumerate(pairs):
         part = parts[-1]
         seg = part.segments[-1]
@@ -370,10 +432,14 @@ def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
             prev = tag
             continue
         if tag == "ONES" and part.positive and _antecedent_elsewhere(pairs, i, seg):
-            tag = wanted_shape or tag  # "collect the balls; don't leave out the yellow
-            # ones": balls, named in another part of what to collect
+            tag = wanted_shape or corrected_shape or tag  # "collect the balls; don't leave
+            # out the yellow ones": balls, named in another part of what to collect; "not
+            # the red balls, the blue ones": balls, a coloured shape corrected
         if tag in _SHAPE_OF and part.positive:
             wanted_shape = tag
+        elif tag in _SHAPE_OF:
+            coloured = prev in _COLOR_OF
+            corrected_shape = tag if coloured and not corrected_shape else ""
         if word in _SENTENCE_ENDS and (not part.positive or seg.exclusion is not None):
             if not part.empty():  # "Not the boxes. Just the yellow balls."
                 parts.append(_Clause(True))

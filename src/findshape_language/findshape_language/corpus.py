@@ -99,6 +99,74 @@ AND_ONLY = ("and", "and", "or", "&", "and", "or")  # inside an exclusion: no joi
 PLUS_JOINERS = ("plus", ", plus", "as well as", ", as well as", "and also", ", and also",
                 "along with", "together with", ", also")  # fmt: skip
 
+# What operators say around a request that changes nothing: when, where, why, how politely.
+CONTEXT_LEADS = (
+    "before end of shift,", "when you've got a minute,", "when you get a chance,",
+    "by the end of the day,", "before lunch,", "first thing this morning,", "for this run,",
+    "on this run,", "this afternoon,", "for today's run,", "over at the depot,",
+    "down in the warehouse,", "out on the floor,", "while you're out there,", "if possible,",
+    "when you're free,", "as soon as you can,", "no rush, but", "when you have a sec,",
+    "for the next round,", "at the loading dock,", "on your way back,", "for the customer,",
+    "for inventory,", "for the audit,", "once you're charged,", "in this session,",
+)  # fmt: skip
+CONTEXT_TAILS = (
+    "before end of shift", "before the end of the shift", "by noon", "before lunch",
+    "for this run", "for the next delivery", "at the depot", "for the warehouse",
+    "for inventory", "when you've got a minute", "when you get a chance", "today",
+    "this morning", "in this round", "by tonight", "before we close", "for the client",
+    "for the order", "on this shift", "as soon as possible", "whenever you're free",
+    "while you're out there", "if that's ok", "if you don't mind", "if you can",
+)  # fmt: skip
+POLITE_ENDS = (
+    "that'd be great", "that would be great", "that would be awesome", "much appreciated",
+    "cheers", "you're a star", "thanks a lot", "thanks in advance", "that'd be lovely",
+    "appreciate it", "nice one", "good luck", "over", "over and out", "copy?", "roger",
+)  # fmt: skip
+REASONS = (
+    "customer's waiting on them", "the client needs them", "we're running low",
+    "they're needed for the inventory", "the truck leaves at five", "we're behind schedule",
+    "the boss wants them", "they're for the next order", "we need them for the audit",
+    "the shelves are empty", "it's for a delivery", "someone's waiting",
+)  # fmt: skip
+SHORT_ON = ("we're short on", "we're low on", "we've run out of", "we need more", "running low on")
+HELDOUT_CONTEXT = ("ahead of the inspection", "before the night crew arrives",
+                   "for the quarterly count")  # fmt: skip
+LIST_HEADERS = (
+    "collection list:", "shopping list:", "shopping list for today:", "pick list:",
+    "to-do:", "todo list:", "checklist:", "today's list:", "the list:", "list for this run:",
+    "manifest:", "orders for today:", "here's the list:", "targets for today:", "your list:",
+    "pickup list:", "the order is:", "wish list:", "items to collect:", "on the list:",
+)  # fmt: skip
+# Self-corrections: what follows takes the place of what came before.
+UNDO_SAYINGS = (
+    "no wait", "wait, no", "scratch that", "actually scratch that", "strike that",
+    "actually no", "actually, make that", "make that", "no, i meant", "sorry, i meant",
+    "i mean", "correction:", "change that to", "on second thought", "wait, actually",
+    "hang on, make that", "no sorry,", "oops, i meant", "my bad,", "let me rephrase:",
+    "change of plan:", "new plan:", "cancel that,", "forget that,", "no actually",
+)  # fmt: skip
+HELDOUT_UNDO = ("belay that", "disregard that,", "i misspoke,")
+# Choices a task cannot express (a task is every object of some kinds): refused.
+SIZES = ("small", "smaller", "smallest", "big", "bigger", "biggest", "large", "largest",
+         "tiny", "huge", "little", "heaviest", "lightest", "giant", "massive", "mini")  # fmt: skip
+PLACES = (
+    (("in the", "O"), ("top", "UNK"), ("-", "O"), ("left", "UNK"), ("corner", "UNK")),
+    (("in the", "O"), ("bottom", "UNK"), ("right", "UNK"), ("corner", "UNK")),
+    (("in the", "O"), ("corner", "UNK")), (("in the", "O"), ("middle", "UNK")),
+    (("at the", "O"), ("top", "UNK")), (("at the", "O"), ("bottom", "UNK")),
+    (("on the", "O"), ("left", "UNK")), (("on the", "O"), ("right", "UNK"), ("side", "UNK")),
+    (("near the", "O"), ("centre", "UNK")), (("along the", "O"), ("edge", "UNK")),
+    (("closest to", "UNK"), ("you", "O")),
+    (("nearest to", "UNK"), ("agent", "O"), ("2", "UNK")),
+    (("closest to", "UNK"), ("agent", "O"), ("one", "UNK")),
+    (("farthest from", "UNK"), ("you", "O")),
+    (("next to", "UNK"), ("agent", "O"), ("3", "UNK")),
+    (("on the", "O"), ("far", "UNK"), ("left", "UNK")),
+    (("in the", "O"), ("north", "UNK"), ("corner", "UNK")), (("to your", "O"), ("left", "UNK")),
+)  # fmt: skip
+RANKS = ("first", "last", "second", "third", "closest", "nearest", "next")
+RANK_TAILS = ("you see", "you find", "you come across", "in view", "", "", "on the left")
+
 
 def joiner_tag(joiner: str) -> str:
     """PLUS for joiners the lexicon lists as adding a phrase (they end an exclusion)."""
@@ -107,7 +175,8 @@ def joiner_tag(joiner: str) -> str:
 
 RELATIVES = ("that are", "which are", "that is", "which is", "in", "colored", "coloured",
              "painted", "that look", "with a", "whose colour is", "with the colour",
-             "that's", "that are all", ":", ":")  # fmt: skip
+             "that's", "that are all", ":", ":", "that happen to be", "that happens to be",
+             "which happen to be")  # fmt: skip
 THINGS = ("objects", "things", "items", "stuff", "object", "thing", "shapes", "pieces")
 ALL_THINGS = ("everything", "anything", "all objects", "all the things", "every object",
               "all items", "all the stuff", "every item")  # fmt: skip
@@ -147,7 +216,7 @@ DOUBLE_NEGATIVES = ("don't forget", "don't forget about", "don't miss", "don't s
 NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "never mind", "forget", "forget about",
               "stay away from", "do not collect", "don't pick up", "don't grab", "do not take",
               "don't collect", "don't get", "never pick up", "don't bother with", "leave out",
-              "pass on", "exclude", "omit", "leave")  # fmt: skip
+              "pass on", "exclude", "omit", "leave", "hold off on")  # fmt: skip
 
 
 # Negations after what they negate: "the boxes can stay", "everything else stays put".
@@ -226,6 +295,8 @@ class _Gen:
                        for c in COLORS}  # fmt: skip
         self.verbs = TRAIN_VERBS + (HELDOUT_VERBS if self.held else ())
         self.framings = FRAMINGS + (HELDOUT_FRAMINGS if self.held else ())
+        self.context_tails = CONTEXT_TAILS + (HELDOUT_CONTEXT if self.held else ())
+        self.undo = UNDO_SAYINGS + (HELDOUT_UNDO if self.held else ())
         self.plain = False  # no commas in colour lists (see phrase)
         self.stops = False  # a sentence end may narrow a phrase ("the balls. the red ones.")
 
@@ -408,7 +479,7 @@ class _Gen:
         """``n`` phrases joined by ``joiners`` (in a long list, mostly commas)."""
         chunks: list[Chunk] = []
         kinds: set = set()
-        prev_shape, prev_colored = None, False
+        prev_shape, prev_colored, prev_kinds = None, False, set()
         inner = tuple(j for j in (",", ",", "and", ";", "plus") if j in joiners) or joiners
         for i in range(n):
             if i:
@@ -424,12 +495,42 @@ class _Gen:
                 if joiners is JOINERS and self.r.random() < 0.05:  # "..., and, yes, the"
                     comma = [(",", "AND")] if self.r.random() < 0.6 else []
                     chunks += [*comma, (self.pick(INTERJECTIONS), "O"), *comma]
-            c, k, prev_shape, prev_colored = self.phrase(
+            c, k, shape, colored = self.phrase(
                 prev_shape, prev_colored, i == n - 1, plain=joiners is AND_ONLY
             )
+            if i:
+                c, k = self._shared_colours(chunks, c, k, prev_kinds)
             chunks += c
             kinds |= k
+            prev_shape, prev_colored, prev_kinds = shape, colored, k
         return chunks, kinds
+
+    def _shared_colours(
+        self, before: list[Chunk], c: list[Chunk], k: set, prev_kinds: set
+    ) -> tuple[list[Chunk], set]:
+        """A bare shape right after "and" after one coloured shape ("yellow balls and
+        boxes"), or after a comma after a coloured any-shape noun ("the blue stuff, both
+        balls and boxes"), has that colour: say so (the noun alone), or put "the" before
+        it (then it is every colour)."""
+        if len(before) < 3:
+            return c, k
+        joiner, noun, colour = before[-1], before[-2], before[-3]
+        j = lx.words(joiner[0])
+        said = [ch for ch in c if lx.words(ch[0])]
+        if said[:1] == [("both", "O")] and j in ([","], ["-"]):
+            said = said[1:]
+        if not said or said[0][1] not in lx.SHAPE_TAGS:
+            return c, k
+        after_shape = len(j) == 1 and j[0] in ("and", "or", "&", "n") and noun[1] in lx.SHAPE_TAGS
+        after_thing = j in ([","], ["-"]) and noun[1] == "THING"
+        if not (after_shape or after_thing) or colour[1] not in lx.COLOR_TAGS:
+            return c, k
+        colours = {col for col, _ in prev_kinds}
+        shape = said[0][1].lower()
+        same = after_shape and noun[1] == said[0][1]
+        if len(colours) != 1 or same or self.r.random() < 0.5:
+            return [("the", "O"), *c], k
+        return [SHARED, said[0]], _product(colours, [shape])
 
     def verb(self) -> list[Chunk]:
         v = self.pick(self.verbs)
@@ -448,6 +549,8 @@ class _Gen:
         self.stops = False
         if r.random() < 0.08:
             return self.listed()
+        if r.random() < 0.14:
+            return self.spoken()
         if r.random() < 0.12:  # a bare noun phrase: "RED BALLS!!!", "your job is the red balls"
             pre = [(self.pick(BARE_FRAMINGS), "O")] if r.random() < 0.3 else []
             end = [(self.pick((*SUFFIXES, "only", "only, please", "!!!")), "O")]
@@ -492,6 +595,113 @@ class _Gen:
         if r.random() < 0.1:
             return self.frame(body)[:-1] + self.closer(), kinds, "request"
         return self.frame(body), kinds, "request"
+
+    def spoken(self) -> tuple[list[Chunk], set, str]:
+        """Requests as operators say them around the words that matter: when, where and why
+        ("before end of shift", "at the depot", "customer's waiting on them"), politeness
+        ("if you could ..., that'd be great"), self-corrections ("red balls - no wait, the
+        blue ones"), list headers and "(1) ... (2) ...", "no green ball gets left behind",
+        and a colour's things named after it ("all the blue stuff, both balls and boxes")."""
+        r = self.r
+        body, kinds = self.phrase_list(self.pick((1, 1, 2, 2, 3)))
+        frame = (self.pick(self.framings), "O")
+        form = r.random()
+        if form < 0.1:  # terse: "Red box. Green ball. Blue ball." / "- green box - red ball"
+            n = self.pick((2, 2, 3, 4))
+            sep = self.pick((",", ".", ";", "\n-", " -", "\n", " /", "!"))
+            out: list[Chunk] = [("-", "AND")] if sep in ("\n-", " -") and r.random() < 0.6 else []
+            kinds = set()
+            for i in range(n):
+                c, shape = self.pick(COLORS), self.pick(SHAPES)
+                if i:
+                    out.append((sep, "AND"))
+                out += [(self.color_word(c), c.upper()),
+                        (self.shape_word(shape, r.random() < 0.5), shape.upper())]  # fmt: skip
+                kinds.add((c, shape))
+            verb = [*self.verb(), (self.pick((":", "", "")), "O")] if r.random() < 0.3 else []
+            return (
+                [*verb, *out, (self.pick(("", ".", "!", " please", ", thanks")), "O")],
+                kinds,
+                "terse_list",
+            )
+        if form < 0.35:  # self-correction: only what follows the last one counts
+            first, _ = self.phrase_list(self.pick((1, 1, 2)))
+            sep = (self.pick((" -", ",", ".", "…", "... ", ";", "")), "O")
+            verb = self.verb() if r.random() < 0.85 else []
+            again = self.verb() if r.random() < 0.3 else []
+            instead = [(self.pick(("instead", "instead", "please", "")), "O")]
+            if r.random() < 0.2:  # "no wait, not the red balls, the blue ones"
+                neg, unwanted = self.phrase_list(1, AND_ONLY)
+                if unwanted & kinds:
+                    return self.spoken()
+                body = [("not", "NEG"), *neg, (",", "POS"), *body]
+            chunks = [frame, *verb, *first, sep, (self.pick(self.undo), "UNDO"), *again, *body,
+                      *instead]  # fmt: skip
+            return chunks, kinds, "self_correction"
+        if form < 0.53:  # when / where, before or after
+            if r.random() < 0.5:
+                return [(self.pick(CONTEXT_LEADS), "O"), *self.verb(), *body,
+                        (self.pick(SUFFIXES), "O")], kinds, "context"  # fmt: skip
+            return [frame, *self.verb(), *body, (self.pick(self.context_tails), "O"),
+                    (self.pick(SUFFIXES), "O")], kinds, "context"  # fmt: skip
+        if form < 0.62:  # why, as a sentence of its own or a "we're short on X, so ..."
+            if r.random() < 0.5:
+                sep = (self.pick((". ", "? ", "! ", " - ", ", ")), "O")
+                return [frame, *self.verb(), *body, sep, (self.pick(REASONS), "O"),
+                        (self.pick(("", ".", "!")), "O")], kinds, "reason"  # fmt: skip
+            so = (self.pick((", so please", ", so", ", could you", ". please", "- please")), "O")
+            back = (self.pick(("those", "them", "them all", "those up", "em")), "O")
+            return [(self.pick(SHORT_ON), "O"), *body, so, *self.verb(), back,
+                    (self.pick(SUFFIXES), "O")], kinds, "reason"  # fmt: skip
+        if form < 0.74:  # politeness around it
+            if r.random() < 0.5:
+                lead = (
+                    self.pick(("if you could", "if you can", "if you'd", "if you guys could")),
+                    "O",
+                )
+                return [lead, *self.verb(), *body, (self.pick(POLITE_ENDS), "O"),
+                        (self.pick(("", ".", "!")), "O")], kinds, "polite"  # fmt: skip
+            sep = (self.pick((", ", ". ", " - ", "! ")), "O")
+            return [frame, *self.verb(), *body, sep, (self.pick(POLITE_ENDS), "O")], kinds, "polite"
+        if form < 0.86:  # a list header, bullets or "(1) ..."
+            n = self.pick((2, 3, 3, 4))
+            items = [self.phrase(None, False, i == n - 1) for i in range(n)]
+            kinds = set().union(*(k for _, k, *_ in items))
+            numbered = r.random() < 0.5
+            out: list[Chunk] = [(self.pick(LIST_HEADERS), "O")]
+            if r.random() < 0.3:
+                out = [*self.verb(), *out[:0]] if r.random() < 0.5 else [*self.verb()]
+            for i, (chunks, *_) in enumerate(items):
+                if numbered:  # the numbers separate the items as commas would
+                    mark = self.pick(("({})", "{})", "#{}", "{}.", "{}:"))
+                    lead = self.pick((", ", "", "; ")) if i else ""
+                    out.append((lead + mark.format(i + 1), "AND"))
+                else:
+                    out.append((self.pick(("\n-", "\n*", "\n•", "-", ",")) if i or r.random() < 0.6
+                                else "", "AND"))  # fmt: skip
+                out += chunks
+            return [*out, (self.pick(SUFFIXES[:6]), "O")], kinds, "list"
+        if form < 0.93:  # "make sure no green ball gets left behind"
+            c, shape = self.pick(COLORS), self.pick(SHAPES)
+            lead = [(self.pick(("make sure", "see that", "", "please make sure")), "O"),
+                    ("no", "POS")]  # fmt: skip
+            tail = (self.pick(("gets left behind", "is left behind", "left behind",
+                               "gets missed", "is missed", "gets overlooked")), "O")  # fmt: skip
+            return [*lead, (self.color_word(c), c.upper()),
+                    (self.shape_word(shape, False), shape.upper()), tail,
+                    (self.pick(SUFFIXES), "O")], {(c, shape)}, "double_negative"  # fmt: skip
+        # "all the blue stuff, both balls and boxes"
+        cs = r.sample(COLORS, self.pick((1, 1, 2)))
+        thing = (self.pick(THINGS), "THING")
+        shapes = list(SHAPES) if r.random() < 0.5 else list(reversed(SHAPES))
+        names = [(self.shape_word(x, True), x.upper()) for x in shapes]
+        both = [("both", "O")] if r.random() < 0.5 else []
+        sep = (self.pick((",", "-", ",")), "AND")
+        joiner = (self.pick(("and", "or", "&")), "AND")
+        chunks = [frame, *self.verb(), (self.pick(("all the", "the", "every", "")), "O"),
+                  *self.colors_chunks(cs), thing, sep, *both, SHARED, names[0], joiner, names[1],
+                  (self.pick(SUFFIXES), "O")]  # fmt: skip
+        return chunks, _product(cs, list(SHAPES)), "apposition"
 
     def closer(self) -> list[Chunk]:
         """What ends a request and adds nothing: ". Nothing else." ", that's all"."""
@@ -726,6 +936,11 @@ class _Gen:
                     neg, unwanted = [(self.color_word(c), c.upper())], _product([c], SHAPES)
                     if wanted & unwanted:
                         return self.negation_more()
+                ones = _coloured_shape(neg)
+                if ones and r.random() < 0.3:  # "not the red balls, the blue ones"
+                    c = self.pick([c for c in COLORS if (c, ones) not in unwanted])
+                    pos = [("the", "O"), (self.color_word(c), c.upper()), ("ones", "ONES")]
+                    wanted = {(c, ones)}
                 body = [(lead, "NEG"), *neg, (sep, "POS"), *pos]
             return [frame, *body, end], wanted, "correction"
         if form < 0.45:  # postposed: "X can stay; just fetch Y", "get Y. everything else stays"
@@ -920,6 +1135,34 @@ class _Gen:
         kinds = wanted - unwanted
         return chunks, kinds, "exclusion"
 
+    def selector(self) -> list[Chunk]:
+        """ "the small green balls", "the box in the top-left corner", "the first blue box
+        you see", "agent 2, grab the red balls", "only one red box"."""
+        r = self.r
+        c, shape = self.pick(COLORS), self.pick(SHAPES)
+        colour = [(self.color_word(c), c.upper())] if r.random() < 0.7 else []
+        noun = (self.shape_word(shape, r.random() < 0.5), shape.upper())
+        frame, verb = (self.pick(self.framings), "O"), self.verb()
+        form = r.random()
+        if form < 0.25:
+            det = (self.pick(("the", "all the", "any", "every", "")), "O")
+            return [frame, *verb, det, (self.pick(SIZES), "UNK"), *colour, noun,
+                    (self.pick(SUFFIXES), "O")]  # fmt: skip
+        if form < 0.55:
+            return [frame, *verb, ("the", "O"), *colour, noun, *self.pick(PLACES),
+                    (self.pick(SUFFIXES), "O")]  # fmt: skip
+        if form < 0.75:
+            tail = (self.pick(RANK_TAILS), "O")
+            return [frame, *verb, ("the", "O"), (self.pick(RANKS), "UNK"), *colour, noun, tail]
+        if form < 0.9:
+            who = (self.pick(("agent", "robot", "unit", "bot")), "O")
+            number = (self.pick(("1", "2", "3", "one", "two", "three", "7")), "UNK")
+            body, _ = self.phrase_list(self.pick((1, 1, 2)))
+            return [who, number, (self.pick((",", ":", "", "-")), "O"), *verb, *body,
+                    (self.pick(SUFFIXES), "O")]  # fmt: skip
+        return [frame, *verb, (self.pick(("only one", "just one", "exactly one")), "UNK"),
+                *colour, noun, (self.pick(SUFFIXES), "O")]  # fmt: skip
+
     def refusal(self) -> tuple[list[Chunk], str]:
         r = self.r
         form = r.random()
@@ -939,7 +1182,9 @@ class _Gen:
             return [(self.pick(FOREIGN), "UNK")], "foreign"
         if form < 0.62:  # an out-of-world colour or shape in an otherwise good request
             chunks, _, _ = self.request()
-            spots = [i for i, (_, t) in enumerate(chunks) if t in lx.COLOR_TAGS + lx.SHAPE_TAGS]
+            undone = max((i for i, (_, t) in enumerate(chunks) if t == "UNDO"), default=-1)
+            spots = [i for i, (_, t) in enumerate(chunks)
+                     if t in lx.COLOR_TAGS + lx.SHAPE_TAGS and i > undone]  # fmt: skip
             if not spots:
                 return [
                     (self.pick(("collect the", "grab the")), "POS"),
@@ -958,6 +1203,8 @@ class _Gen:
                     (self.shape_word(shape, True), shape.upper())]  # fmt: skip
             return [(self.pick(self.framings), "O"), *self.verb(), *body,
                     (self.pick(SUFFIXES), "O")], "count"  # fmt: skip
+        if form < 0.70:  # a choice of objects a task cannot express: size, place, rank
+            return self.selector(), "selector"
         if form < 0.74:  # another action on objects
             body, _ = self.phrase_list(self.pick((1, 1, 2)))
             return [
@@ -981,6 +1228,39 @@ class _Gen:
         if obj == "any of them":
             return [*neg_chunks(lead), ("any of", "O"), ("them", "O")], "nothing_left"
         return [(self.pick(self.framings), "O"), *neg_chunks(lead), (obj, tag)], "nothing_left"
+
+
+SHARED = ("", "SHARED")  # marks a bare shape meant to share the colour before it
+
+
+def _break_shared_colours(chunks: list[Chunk]) -> list[Chunk]:
+    """ "the" before every bare shape the composer would give the colour before it ("yellow
+    balls and boxes", "the red stuff, boxes") that the generator did not mean so (not after
+    ``SHARED``): other sites join phrases too, and a bare shape there is every colour."""
+    out: list[Chunk] = []
+    for chunk in chunks:
+        said = [(i, c) for i, c in enumerate(out) if lx.words(c[0]) and c != ("-", "O")]
+        if chunk[1] in lx.SHAPE_TAGS and out[-1:] != [SHARED]:
+            if said and said[-1][1] == ("both", "O") and len(said) > 1:
+                said = said[:-1]
+            if len(said) >= 3:
+                (_, colour), (_, noun), (_, joiner) = said[-3:]
+                j = lx.words(joiner[0])
+                distributing = (j[-1:][0] in ("and", "or", "&", "n") and len(j) == 1
+                                and noun[1] in lx.SHAPE_TAGS) or (
+                    j in ([","], ["-"]) and noun[1] == "THING")  # fmt: skip
+                if distributing and colour[1] in lx.COLOR_TAGS and joiner[1] == "AND":
+                    out.append(("the", "O"))
+        out.append(chunk)
+    return [c for c in out if c != SHARED]
+
+
+def _coloured_shape(chunks: list[Chunk]) -> str | None:
+    """The shape of a phrase that is one colour right before one shape word, else None."""
+    said = [t for text, t in chunks if t != "O" and lx.words(text)]
+    if len(said) == 2 and said[0] in lx.COLOR_TAGS and said[1] in lx.SHAPE_TAGS:
+        return said[1].lower()
+    return None
 
 
 def _first_tag(chunks: list[Chunk]) -> str:
@@ -1025,7 +1305,7 @@ def _render(chunks: list[Chunk], r: random.Random) -> tuple[str, list[str], list
                 typo = _typo(w, r)
                 if tag == "POS" or lx.typo_class(typo) == tag:
                     w = typo
-            elif tag == "O" and r.random() < typo_rate / 2 and len(w) >= 3:
+            elif tag == "O" and r.random() < typo_rate / 2 and len(w) >= 3 and w != "both":
                 typo = _typo(w, r) if len(w) > 3 else w[1] + w[0] + w[2:]  # "teh"
                 if lx.typo_class(typo) == "FILLER":
                     w = typo
@@ -1082,7 +1362,7 @@ def generate(
             chunks, kinds, category = g.exclusion() if u < refuse_share + 0.25 else g.request()
             if not kinds:
                 kinds, category = None, "nothing_left"
-        text, ws, tags = _render(chunks, r)
+        text, ws, tags = _render(_break_shared_colours(chunks), r)
         if not ws or text in seen:
             continue
         if kinds is not None and split == "train" and set(kinds) >= HELDOUT_COMBINATION:

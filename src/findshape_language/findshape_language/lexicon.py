@@ -33,13 +33,15 @@ from findshape_sim.constants import COLORS, SHAPES
 #   POS        starts what to collect ("collect", "pick up", "find", "go to", "but" after "not",
 #              "don't forget", "don't leave ... behind")
 #   Q          a question ("how many", "where", "is there")
+#   UNDO       takes back what came before it: "red balls - no wait, blue balls",
+#              "scratch that", "actually, make that", "I meant"
 #   UNK_COLOR  a colour this world does not have;  UNK_SHAPE: an object it does not have
 #   UNK        any other word that asks for something this world cannot do or has not got
 COLOR_TAGS = tuple(c.upper() for c in COLORS)
 SHAPE_TAGS = tuple(s.upper() for s in SHAPES)
 TAGS = (
     "O", *COLOR_TAGS, *SHAPE_TAGS, "THING", "ONES", "OTHER", "AND", "PLUS", "REL", "NEG", "EXC",
-    "NON", "POS", "Q", "UNK_COLOR", "UNK_SHAPE", "UNK",
+    "NON", "POS", "Q", "UNDO", "UNK_COLOR", "UNK_SHAPE", "UNK",
 )  # fmt: skip
 TAG_INDEX = {t: i for i, t in enumerate(TAGS)}
 
@@ -97,6 +99,7 @@ NEG_PHRASES = (
     "not", "no", "ignore", "skip", "avoid", "leave", "exclude", "omit", "don't", "dont",
     "do not", "never", "forget", "forget about", "never mind", "stay away from", "leave out",
     "pass on", "don't bother with", "do not bother with", "instead of", "stay", "stays",
+    "hold off on", "hold off", "hold back on",
     "stay put", "off limits", "none of", "none", "nothing", "none of the", "no more",
 )  # fmt: skip
 EXC_PHRASES = (
@@ -115,6 +118,21 @@ DOUBLE_NEGATIVES = (
     "leave no", "skip nothing", "miss nothing", "make sure to get", "nothing but",
     "no skipping", "can't skip", "cannot skip", "leave nothing", "leave none",
     "no leaving out", "don't you dare skip", "make sure you don't miss",
+)  # fmt: skip
+# A choice this world's tasks cannot express: by size, position, nearness or agent ("the
+# small balls", "the box in the corner", "the ball closest to agent 2"). A task is every
+# object of some kinds, so these are refused rather than widened to the whole kind.
+SELECTOR_WORDS = (
+    "small", "smaller", "smallest", "big", "bigger", "biggest", "large", "larger", "largest",
+    "tiny", "huge", "little", "closest", "nearest", "farthest", "furthest", "corner",
+    "corners", "middle", "centre", "center", "bottom", "top", "edge", "heaviest", "lightest",
+)  # fmt: skip
+UNDO_PHRASES = (
+    "no wait", "wait no", "scratch that", "strike that", "actually no", "no actually",
+    "make that", "i meant", "i mean", "sorry i meant", "correction", "change that to",
+    "on second thought", "on second thoughts", "cancel that", "forget that", "my bad",
+    "oops", "sorry, make that", "let me rephrase", "change of plan",
+    "change of plans", "new plan", "wait, actually", "hang on", "no, sorry",
 )  # fmt: skip
 UNKNOWN_ACTIONS = (
     "paint", "kick", "push", "throw", "drop", "stack", "open", "close", "destroy", "break",
@@ -149,10 +167,10 @@ FILLER_WORDS = (
     "these", "that", "this", "there", "here", "around", "on", "field", "map", "grid", "world",
     "area", "board", "your", "our", "my", "mind", "is", "are", "be", "it", "them", "their",
     "its", "with", "at", "all", "every", "shade", "colour", "color", "coloured", "colored",
-    "light", "dark", "bright", "pale", "deep", "sky", "royal", "forest", "baby", "little",
-    "small", "big", "large", "so", "let's", "lets", "like", "want", "need", "start",
+    "light", "dark", "bright", "pale", "deep", "sky", "royal", "forest", "baby", "so",
+    "let's", "lets", "like", "want", "need", "start",
     "begin", "mission", "task", "job", "next", "first", "then", "finally", "really", "very",
-    "remaining", "nearby", "closest", "nearest", "visible", "loose", "scattered", "available",
+    "remaining", "nearby", "visible", "loose", "scattered", "available",
     "spare", "lone", "individual", "leftover", "same", "both", "either", "u", "ya", "alone",
     "back", "base", "in any order", "in whatever order", "any order", "this time", "behind",
     "grass", "sea", "ocean", "yes", "yeah", "yep", "um", "uh", "umm", "uhh", "er", "erm",
@@ -161,7 +179,7 @@ FILLER_WORDS = (
     "plz", "thx", "pls", "k", "kk", "priority", "top priority", "the priority", "focus",
     "main", "important", "alike", "that's all", "thats all", "that is all",
     "that's it", "thats it", "only those", "just those", "only these", "just these",
-    "nothing more", "whatever their colour", "whatever their color", "targets",
+    "instead", "nothing more", "whatever their colour", "whatever their color", "targets",
     "kinds", "kind", "sorts", "following", "items below", "goal", "goals",
     "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
@@ -190,6 +208,8 @@ def _entries() -> dict[tuple[str, ...], str]:
     add(NON_WORDS, "NON")
     add(DOUBLE_NEGATIVES, "POS")
     add(UNKNOWN_ACTIONS, "UNK")
+    add(SELECTOR_WORDS, "UNK")
+    add(UNDO_PHRASES, "UNDO")
     add(ONES_WORDS, "ONES")
     add(OTHER_WORDS, "OTHER")
     add(THING_WORDS, "THING")
