@@ -32,6 +32,18 @@ def fresh_namespace(prefix: str = "t") -> str:
     return f"/{prefix}_{uuid.uuid4().hex[:8]}"
 
 
+def node_environment() -> dict[str, str]:
+    """A node process's environment: the DDS profile ``scripts/fleet.py`` gives local runs
+    (loopback and shared memory, heartbeats every 100 ms), so the tests' nodes talk as a
+    user's do, unless the environment names a profile of its own."""
+    from findshape_ros.dds_security import LOOPBACK_PROFILE, PROFILE_VARIABLES
+
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    if not any(env.get(v) for v in PROFILE_VARIABLES):
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(LOOPBACK_PROFILE)
+    return env
+
+
 class NodeProcess:
     """``python -m MODULE --ros-args -r __ns:=NS -p k:=v ...`` with its output in a file."""
 
@@ -58,7 +70,7 @@ class NodeProcess:
             stdout=self.log,
             stderr=subprocess.STDOUT,
             cwd=ROOT,
-            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+            env=node_environment(),
         )
         NodeProcess.started.append(self)
 
