@@ -147,7 +147,7 @@ def run_node(
         args=list(sys.argv if args is None else args),
         signal_handler_options=SignalHandlerOptions.NO,
     )
-    node = None
+    node = exe = None
     code = 0
     try:
         node = make_node()
@@ -177,10 +177,23 @@ def run_node(
                     close()
                 except Exception as e:  # never mask the exit with a close error
                     print(f"warning: close failed: {e}", file=sys.stderr)
+            if exe is not None:  # its guard conditions go while the context lives
+                with contextlib.suppress(Exception):
+                    exe.shutdown(timeout_sec=0.2)
             node.destroy_node()
+        if _Stop.armed:  # a node process (init_node_process), not a caller's own process
+            _quiet_teardown()
         if rclpy.ok():
             rclpy.try_shutdown()
     return code
+
+
+def _quiet_teardown() -> None:
+    """No "Exception ignored in ..." from destructors of rclpy objects once the node process
+    is ending: under load a collect node's executor, still held by a goal's thread, was
+    finalised after the context's shutdown and printed an InvalidHandle traceback from
+    ``Executor.__del__`` into fleet.py's output (three fleet tests failed on it)."""
+    sys.unraisablehook = lambda _: None
 
 
 def flush_publishers(node, timeout_s: float = 1.0) -> bool:
@@ -268,6 +281,7 @@ def exit_now(code: int) -> None:
     with contextlib.suppress(Exception):  # nothing to destroy when rclpy never started
         from rclpy.utilities import get_default_context
 
+        _quiet_teardown()
         gc.collect()  # the executor and node objects that still hold the context
         get_default_context().destroy()
     atexit._run_exitfuncs()
