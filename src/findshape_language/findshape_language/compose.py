@@ -294,7 +294,7 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
 
 
 Pair = tuple[str, str]  # (word, tag)
-_DISTRIBUTING = ("and", "or", "&", "n")
+SHARING_JOINERS = ("and", "or", "&", "n")  # "yellow balls and boxes": both yellow
 
 
 def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -310,7 +310,7 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
             seen = [k for k in range(len(ts)) if not _passed_over(ws, ts, k)]
             if len(seen) >= 3:
                 c, noun, joiner = seen[-3:]
-                after_shape = ws[joiner] in _DISTRIBUTING and ts[noun] in _SHAPE_OF
+                after_shape = ws[joiner] in SHARING_JOINERS and ts[noun] in _SHAPE_OF
                 after_thing = ws[joiner] in (",", "-") and ts[noun] == "THING"
                 if (
                     ts[c] in _COLOR_OF

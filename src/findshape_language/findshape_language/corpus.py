@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from findshape_sim.constants import COLORS, SHAPES
 
 from . import lexicon as lx
-from .compose import KINDS, compose
+from .compose import KINDS, SHARING_JOINERS, compose
 
 Chunk = tuple[str, str]  # (text, tag of each of its words)
 
@@ -519,15 +519,11 @@ class _Gen:
         said = [ch for ch in c if lx.words(ch[0])]
         if said[:1] == [("both", "O")] and j in ([","], ["-"]):
             said = said[1:]
-        if not said or said[0][1] not in lx.SHAPE_TAGS:
-            return c, k
-        after_shape = len(j) == 1 and j[0] in ("and", "or", "&", "n") and noun[1] in lx.SHAPE_TAGS
-        after_thing = j in ([","], ["-"]) and noun[1] == "THING"
-        if not (after_shape or after_thing) or colour[1] not in lx.COLOR_TAGS:
+        if not said or said[0][1] not in lx.SHAPE_TAGS or not _shares_colour(colour, noun, joiner):
             return c, k
         colours = {col for col, _ in prev_kinds}
         shape = said[0][1].lower()
-        same = after_shape and noun[1] == said[0][1]
+        same = noun[1] == said[0][1]
         if len(colours) != 1 or same or self.r.random() < 0.5:
             return [("the", "O"), *c], k
         return [SHARED, said[0]], _product(colours, [shape])
@@ -1233,6 +1229,16 @@ class _Gen:
 SHARED = ("", "SHARED")  # marks a bare shape meant to share the colour before it
 
 
+def _shares_colour(colour: Chunk, noun: Chunk, joiner: Chunk) -> bool:
+    """The composer gives a bare shape after these three chunks the colour: "yellow balls
+    and" (a shape, then one of compose.SHARING_JOINERS), "the red stuff," (any shape, then a
+    comma or dash)."""
+    j = lx.words(joiner[0])
+    after_shape = len(j) == 1 and j[0] in SHARING_JOINERS and noun[1] in lx.SHAPE_TAGS
+    after_thing = j in ([","], ["-"]) and noun[1] == "THING"
+    return (after_shape or after_thing) and colour[1] in lx.COLOR_TAGS and joiner[1] == "AND"
+
+
 def _break_shared_colours(chunks: list[Chunk]) -> list[Chunk]:
     """ "the" before every bare shape the composer would give the colour before it ("yellow
     balls and boxes", "the red stuff, boxes") that the generator did not mean so (not after
@@ -1243,14 +1249,8 @@ def _break_shared_colours(chunks: list[Chunk]) -> list[Chunk]:
         if chunk[1] in lx.SHAPE_TAGS and out[-1:] != [SHARED]:
             if said and said[-1][1] == ("both", "O") and len(said) > 1:
                 said = said[:-1]
-            if len(said) >= 3:
-                (_, colour), (_, noun), (_, joiner) = said[-3:]
-                j = lx.words(joiner[0])
-                distributing = (j[-1:][0] in ("and", "or", "&", "n") and len(j) == 1
-                                and noun[1] in lx.SHAPE_TAGS) or (
-                    j in ([","], ["-"]) and noun[1] == "THING")  # fmt: skip
-                if distributing and colour[1] in lx.COLOR_TAGS and joiner[1] == "AND":
-                    out.append(("the", "O"))
+            if len(said) >= 3 and _shares_colour(*(c for _, c in said[-3:])):
+                out.append(("the", "O"))
         out.append(chunk)
     return [c for c in out if c != SHARED]
 
