@@ -10,7 +10,7 @@ SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py) scripts/build
 	$(INTERFACES)/package.xml $(INTERFACES)/CMakeLists.txt $(wildcard $(INTERFACES)/msg/*.msg) \
 	$(wildcard $(INTERFACES)/action/*.action)
 
-.PHONY: setup demo test stress-test signal-test lint train reader reader-results evaluate evaluate-language ablation bench bench-setup colcon clean
+.PHONY: setup demo test stress-test signal-test lint train reader reader-results evaluate evaluate-language ablation paper bench bench-setup colcon clean
 
 setup: $(STAMP)
 
@@ -93,6 +93,10 @@ evaluate: setup
 
 ablation: setup
 	$(PY) scripts/ablation.py $(ARGS)
+
+# The paper's model as written, then one change at a time (docs/paper.md); resumes.
+paper: setup
+	$(PY) scripts/paper.py $(ARGS)
 
 bench-setup: setup
 	$(PY) -m pip install -q --no-deps -r requirements-bench.txt

@@ -18,22 +18,18 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
+from study import cell as _cell
+from study import train_run
+
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
-ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = ("paper", "gated_attention", "concat", "blind")
 SEED = 5000
-
-
-def _cell(m) -> str:
-    steps = "–" if m.mean_steps is None else f"{m.mean_steps:.1f}"
-    return f"{100 * m.success_rate:.1f}% | {100 * m.precision:.1f}% | {steps}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,33 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     for variant in args.variants:
         run = out / variant
-        summary_path = run / "summary.json"
-        finished = summary_path.exists() and (
-            json.loads(summary_path.read_text())["frames"] >= args.frames
-        )
-        if not finished:
-            cmd = [
-                sys.executable,
-                str(ROOT / "scripts" / "train.py"),
-                "--variant",
-                variant,
-                "--curriculum",
-                args.curriculum,
-                "--frames",
-                str(args.frames),
-                "--snapshot_every",
-                "0",
-                "--progress",
-                "false",
-                "--out",
-                str(run),
-                *train_flags,
-            ]
-            print("+ " + " ".join(cmd), flush=True)
-            if subprocess.call(cmd) != 0:
-                print(f"ablation.py: error: training {variant} failed", file=sys.stderr)
-                return 1
-        summary = json.loads(summary_path.read_text())
+        flags = ["--variant", variant, "--curriculum", args.curriculum, *train_flags]
+        summary = train_run(run, args.frames, flags)
+        if summary is None:
+            print(f"ablation.py: error: training {variant} failed", file=sys.stderr)
+            return 1
         t0 = time.time()
         result = evaluate(
             load_actor(run / "checkpoint", seed=SEED),

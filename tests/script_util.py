@@ -6,10 +6,14 @@ error with no traceback on bad flags, imports without ROS) still spawn it."""
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 from types import ModuleType
 
 ROOT = Path(__file__).resolve().parents[1]
+# As when a script runs: its folder is on the path (scripts import study.py).
+if str(ROOT / "scripts") not in sys.path:
+    sys.path.append(str(ROOT / "scripts"))
 
 
 def load_script(name: str) -> ModuleType:

@@ -31,9 +31,18 @@ def _condition(cfg: ModelConfig, n: int) -> torch.Tensor | None:
     return None
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+# Every variant, and the paper variant's other inputs (docs/paper.md).
+CONFIGS = [*VARIANTS, "paper/onehot", "paper/table"]
+
+
+def _config(name: str) -> ModelConfig:
+    variant, _, paper_input = name.partition("/")
+    return ModelConfig(variant=variant, paper_input=paper_input or "codes")
+
+
+@pytest.mark.parametrize("variant", CONFIGS)
 def test_shapes_and_still_is_masked(variant: str) -> None:
-    cfg = ModelConfig(variant=variant)
+    cfg = _config(variant)
     model = FleetPolicy(cfg)
     obs = _obs(4)
     dist, value, memory = model(obs, _condition(cfg, 4), model.initial_memory(4))
@@ -71,12 +80,12 @@ def test_memory_carries_information_and_zero_memory_resets() -> None:
     assert torch.allclose(v0, v2)  # a reset state is the initial state
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("variant", CONFIGS)
 def test_sequence_forward_equals_stepwise_forward_with_resets(variant: str) -> None:
     """Training replays a rollout in one call; it must match acting step by step, including
     the memory reset of an agent whose episode ended mid-rollout."""
     torch.manual_seed(0)
-    cfg = ModelConfig(variant=variant)
+    cfg = _config(variant)
     model = FleetPolicy(cfg)
     steps, fleets = 5, 3
     obs = torch.stack([_obs(fleets, seed=s) for s in range(steps)])

@@ -60,6 +60,10 @@ def checkpoints(tmp_path_factory):
         made[f"gated_attention/{stage}"] = make_untrained_checkpoint(
             root / stage, variant="gated_attention", gate_stage=stage
         )
+    for paper_input in ("onehot", "table"):
+        made[f"paper/{paper_input}"] = make_untrained_checkpoint(
+            root / f"paper_{paper_input}", variant="paper", paper_input=paper_input
+        )
     return made
 
 
@@ -68,6 +72,8 @@ CHECKPOINTS = [
     "gated_attention/cells",
     "gated_attention/features",
     "paper",
+    "paper/onehot",
+    "paper/table",
     "concat",
     "blind",
     "shipped",

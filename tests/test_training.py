@@ -87,6 +87,8 @@ def test_bad_flags_exit_with_one_line(capsys) -> None:
         ["--gate_stage", "pixels"],
         ["--gating", "grammar"],
         ["--gating", "binding", "--variant", "concat"],
+        ["--paper_input", "pixels"],
+        ["--rewards", "generous"],
     ):
         # scripts/train.py's main in this process: anything but its exit status 2 and one
         # line on stderr (an exception, which would be a traceback) fails the test
@@ -222,7 +224,7 @@ def test_ablation_trains_each_variant_at_one_budget_and_writes_the_table(
         commands.append(cmd)
         return train.main(cmd[2:])
 
-    monkeypatch.setattr(ablation.subprocess, "call", call)
+    monkeypatch.setattr(subprocess, "call", call)  # study.train_run's
     doc = tmp_path / "ablation.md"
     argv = [
         "--frames",
@@ -259,6 +261,59 @@ def test_ablation_trains_each_variant_at_one_budget_and_writes_the_table(
     # A finished variant is not trained again.
     code, out, _ = run_script("ablation", argv, capsys, module=ablation)
     assert code == 0 and "+ " not in out and len(commands) == 2
+
+
+def test_paper_study_trains_each_row_with_the_changes_above_it(
+    tmp_path: Path, capsys, monkeypatch
+) -> None:
+    # scripts/paper.py's main in this process, its train.py commands run as in the ablation's
+    paper = load_script("paper")
+    train = load_script("train")
+    commands: list[list[str]] = []
+
+    def call(cmd: list[str]) -> int:
+        commands.append(cmd)
+        return train.main(cmd[2:])
+
+    monkeypatch.setattr(subprocess, "call", call)
+    doc = tmp_path / "docs" / "paper.md"
+    rows = ["as_written", "charged", "per_agent", "per_agent_ppo"]
+    argv = [
+        *("--frames", "32", "--episodes", "4", "--rows", *rows),
+        *("--out", str(tmp_path / "runs"), "--doc", str(doc), "--encoder", "tiny-random-bert-0"),
+        *("--num_worlds", "4", "--train_every_n_iters", "4", "--probe_steps", "10"),
+    ]
+    code, out, err = run_script("paper", argv, capsys, module=paper)
+    assert code == 0, err[-2000:]
+    assert len(commands) == 4
+
+    def flag(cmd: list[str], name: str) -> str:  # the last occurrence is the one that counts
+        return cmd[len(cmd) - 1 - cmd[::-1].index(name) + 1]
+
+    as_written, charged, per_agent, ppo = commands
+    assert [flag(as_written, f) for f in ("--variant", "--paper_input", "--rewards")] == [
+        "paper",
+        "codes",
+        "paper",
+    ]
+    assert (flag(as_written, "--algo"), flag(as_written, "--aux_coef")) == ("a2c", "0")
+    # a row keeps the changes above it: charged is one-hot too, per_agent is charged
+    assert (flag(charged, "--paper_input"), flag(charged, "--rewards")) == ("onehot", "training")
+    assert (flag(per_agent, "--variant"), flag(per_agent, "--rewards")) == (
+        "gated_attention",
+        "training",
+    )
+    assert (flag(per_agent, "--algo"), flag(ppo, "--algo")) == ("a2c", "ppo")
+    table = doc.read_text()
+    for row in rows:
+        assert f"| `{row}` |" in table
+    assert "| random baseline |" in table and "A2C against PPO at equal wall time" in table
+    assert (doc.parent / "paper" / "figures_4_5.png").is_file()
+    result = json.loads(doc.with_suffix(".json").read_text())
+    probs = result["rows"]["as_written"]["summary"]["action_probabilities"]
+    assert abs(sum(probs["after"]) - 1) < 1e-4 and probs["after"][0] == 0  # "still" masked
+    code, out, _ = run_script("paper", argv, capsys, module=paper)  # finished rows are kept
+    assert code == 0 and "+ " not in out and len(commands) == 4
 
 
 def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path, capsys) -> None:

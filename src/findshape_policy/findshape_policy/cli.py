@@ -55,7 +55,7 @@ def parse_train_args(argv: list[str] | None = None) -> TrainConfig:
 
 
 def validate(cfg: TrainConfig) -> list[str]:
-    from .config import GATE_STAGES, GATING_KINDS, VARIANTS
+    from .config import GATE_STAGES, GATING_KINDS, PAPER_INPUTS, REWARD_SETS, VARIANTS
 
     out = []
     if cfg.variant not in VARIANTS:
@@ -68,6 +68,12 @@ def validate(cfg: TrainConfig) -> list[str]:
         out.append(f"--gating {cfg.gating!r} is unknown; accepted: {', '.join(GATING_KINDS)}")
     elif cfg.gating == "binding" and (cfg.variant, cfg.gate_stage) != ("gated_attention", "table"):
         out.append("--gating binding needs --variant gated_attention --gate_stage table")
+    if cfg.paper_input not in PAPER_INPUTS:
+        out.append(
+            f"--paper_input {cfg.paper_input!r} is unknown; accepted: {', '.join(PAPER_INPUTS)}"
+        )
+    if cfg.rewards not in REWARD_SETS:
+        out.append(f"--rewards {cfg.rewards!r} is unknown; accepted: {', '.join(REWARD_SETS)}")
     if cfg.gate_pretrain_steps < 0:
         out.append(f"--gate_pretrain_steps {cfg.gate_pretrain_steps} must be >= 0")
     if cfg.algo not in ("a2c", "ppo"):

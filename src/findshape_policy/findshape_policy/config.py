@@ -12,6 +12,13 @@ from findshape_sim.config import RewardConfig, WorldConfig
 VARIANTS = ("gated_attention", "paper", "concat", "blind")
 GATE_STAGES = ("table", "cells", "features")
 GATING_KINDS = ("attention", "binding")
+# What the paper variant's network sees of each agent's view (docs/paper.md): "codes", the
+# paper's 6 integer channels times its spatial gate; "onehot", one-hot planes times the
+# spatial gate; "table", one-hot planes and the table gate's "wanted here" plane.
+PAPER_INPUTS = ("codes", "onehot", "table")
+# Training rewards: "training" (TRAINING_REWARDS below: wrong pickups charged) or "paper"
+# (the world's defaults, the paper's: +100 for a half match, nothing charged).
+REWARD_SETS = ("training", "paper")
 
 # Training rewards. The paper's +100 for an object that matches only a target's color or
 # only its shape pays the fleet for wrong pickups, which works against "collect exactly what
@@ -81,8 +88,10 @@ class TrainConfig:
     # labels as the target loss) for this many full-batch Adam steps.
     gate_pretrain_steps: int = 0
     hidden: int = 128
+    paper_input: str = "codes"  # the paper variant's input (PAPER_INPUTS)
     # --- algorithm ----------------------------------------------------------------------
     algo: str = "ppo"  # "a2c" or "ppo"
+    rewards: str = "training"  # REWARD_SETS; "paper" ignores the curriculum's charges
     lr: float = 7e-4
     anneal_lr: bool = True  # decay the learning rate linearly to 0 over --frames
     gamma: float = 0.99
@@ -112,6 +121,8 @@ class TrainConfig:
         if self.wrong_pickup:
             wrong = self.wrong_pickup
         rewards = replace(TRAINING_REWARDS, partial_pickup=wrong, other_pickup=wrong)
+        if self.rewards == "paper":
+            rewards = RewardConfig()
         return WorldConfig(
             size=size,
             num_agents=self.num_agents,

@@ -32,7 +32,7 @@ from torch.distributions import Categorical
 from findshape_sim.constants import NUM_ACTIONS, NUM_CHANNELS, STILL
 
 from .blocks import TABLE_COLORS, TABLE_SHAPE, TABLE_SHAPES, one_hot_cells, wanted_plane
-from .config import GATE_STAGES, VARIANTS
+from .config import GATE_STAGES, PAPER_INPUTS, VARIANTS
 from .fast import lstm_sequence
 from .variants import Variant, variant_of
 
@@ -70,6 +70,10 @@ class ModelConfig:
     text_dim: int = 384  # instruction encoder width (pooled embedding for concat)
     concat_dim: int = 32
     paper_hidden: int = 256
+    # What the paper variant sees of each view (config.PAPER_INPUTS): its integer "codes"
+    # times the spatial gate (as written), one-hot planes times the spatial gate, or one-hot
+    # planes and the table gate's wanted plane.
+    paper_input: str = "codes"
     # Training aid: a linear head on the LSTM's input that predicts, for every cell of each
     # agent's view, whether it holds an object the instruction asks for (an auxiliary loss
     # that teaches the gate what to look for). Acting never uses it. With the "table" gate
@@ -82,6 +86,10 @@ class ModelConfig:
         if self.gate_stage not in GATE_STAGES:
             raise ValueError(
                 f"unknown gate_stage {self.gate_stage!r}; accepted: {', '.join(GATE_STAGES)}"
+            )
+        if self.paper_input not in PAPER_INPUTS:
+            raise ValueError(
+                f"unknown paper_input {self.paper_input!r}; accepted: {', '.join(PAPER_INPUTS)}"
             )
         object.__setattr__(self, "conv_channels", tuple(self.conv_channels))
 

@@ -140,6 +140,7 @@ class Trainer:
             hidden=cfg.hidden,
             text_dim=int(self.hidden.shape[-1]),
             gate_stage=cfg.gate_stage,
+            paper_input=cfg.paper_input,
             target_head=cfg.aux_coef > 0,
         )
         self.model = InstructedPolicy(model_cfg, gating_kind=cfg.gating).to(self.device)
@@ -496,6 +497,11 @@ class Trainer:
                 "wall_s": time.time() - t0,
                 "peak_rss_mb": peak_rss_mb(),
                 **{f"final_{k}": v for k, v in self.episode_stats().items()},
+                # the paper's Figures 4-5: mean action probabilities of the probe rollout
+                "action_probabilities": {
+                    "before": [float(p) for p in probe_before],
+                    "after": [float(p) for p in probe_after],
+                },
             }
             if self.ranks.size > 1:
                 summary["rank_checksums"] = self.ranks.gathered_checksums

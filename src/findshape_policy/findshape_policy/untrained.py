@@ -20,6 +20,7 @@ def make_untrained_checkpoint(
     seed: int = 0,
     gate_stage: str = "table",
     gating: str = "attention",
+    paper_input: str = "codes",
 ) -> Path:
     """Randomly initialised weights in the real checkpoint format."""
     from findshape_language.gating import token_features
@@ -32,6 +33,7 @@ def make_untrained_checkpoint(
         view_size=view_size,
         text_dim=text_encoder.dim,
         gate_stage=gate_stage,
+        paper_input=paper_input,
     )
     model = InstructedPolicy(cfg, gating_kind=gating)
     name_gate(model.gating, text_encoder)

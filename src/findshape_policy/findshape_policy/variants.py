@@ -27,6 +27,7 @@ from .blocks import (
     AgentEncoder,
     Memory,
     channel_scale,
+    one_hot_cells,
     wanted_plane,
 )
 from .config import VARIANTS
@@ -293,16 +294,34 @@ class Blind(PerAgent):
 class Paper(Variant):
     """The paper's centralized model: the agents' views stacked on the channel axis
     (V, V, C*A) times the spatial gate, flatten -> FC 256 -> LSTM 256 -> per-agent logits and
-    values. Fixed fleet size; one memory row per fleet."""
+    values. Fixed fleet size; one memory row per fleet.
+
+    ``paper_input`` says what is stacked: "codes" (as written: the 6 integer channels, scaled
+    to [0, 1]), "onehot" (the 18 one-hot planes, so the spatial gate can weigh "red" apart
+    from "blue"), or "table" (the one-hot planes and the table gate's "wanted here" plane, no
+    spatial gate)."""
 
     name = "paper"
     reads = "gate"
     centralized = True
 
     @property
+    def planes(self) -> int:
+        """Channels stacked per agent."""
+        return {"codes": self.cfg.num_channels, "onehot": ONEHOT_PLANES}.get(
+            self.cfg.paper_input, ONEHOT_PLANES + 1
+        )
+
+    @property
+    def uses_table(self):
+        return self.cfg.paper_input == "table"
+
+    @property
     def gate_shape(self):
+        if self.uses_table:
+            return TABLE_SHAPE
         cfg = self.cfg
-        return (cfg.view_size, cfg.view_size, cfg.num_channels * cfg.num_agents)
+        return (cfg.view_size, cfg.view_size, self.planes * cfg.num_agents)
 
     @property
     def condition_shape(self):
@@ -310,7 +329,7 @@ class Paper(Variant):
 
     @property
     def condition_labels(self):
-        return ("row", "col", "channel")
+        return ("shape", "color") if self.uses_table else ("row", "col", "channel")
 
     @property
     def lstm_width(self):
@@ -324,20 +343,39 @@ class Paper(Variant):
 
     def build(self, policy):
         cfg = self.cfg
-        stacked = cfg.view_size**2 * cfg.num_channels * cfg.num_agents
+        stacked = cfg.view_size**2 * self.planes * cfg.num_agents
         policy.scale = nn.Parameter(channel_scale(cfg), requires_grad=False)
         policy.fc = nn.Sequential(nn.Linear(stacked, cfg.paper_hidden), nn.ReLU())
         policy.memory = Memory(cfg.paper_hidden, cfg.paper_hidden)
         policy.actor = nn.Linear(cfg.paper_hidden, cfg.num_agents * NUM_ACTIONS)
         policy.critic = nn.Linear(cfg.paper_hidden, cfg.num_agents)
 
+    def stacked(
+        self, obs: torch.Tensor, gate: torch.Tensor, scale: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(B, A, V, V, C) observations and (B, *gate_shape) gates -> the FC's input
+        (B, V*V*planes*A), agent-major on the channel axis, and the wanted plane
+        (B*A, V, V) for "table" (else None)."""
+        b, a, v = obs.shape[0], obs.shape[1], obs.shape[2]
+        if self.cfg.paper_input == "codes":
+            x = obs.permute(0, 2, 3, 1, 4).reshape(b, v, v, -1).float() * scale
+            return (x * gate).reshape(b, -1), None
+        planes = one_hot_cells(obs.reshape(b * a, *obs.shape[2:]))  # (B*A, 18, V, V)
+        wanted = None
+        if self.uses_table:
+            wanted = wanted_plane(planes, gate.repeat_interleave(a, dim=0))
+            planes = torch.cat([planes, wanted[:, None]], 1)
+        x = planes.view(b, a, -1, v, v).permute(0, 3, 4, 1, 2).reshape(b, v, v, -1)
+        if not self.uses_table:
+            x = x * gate
+        return x.reshape(b, -1), wanted
+
     def features(self, policy, obs, gate):
-        b, a = obs.shape[:2]
+        a = obs.shape[1]
         if a != self.cfg.num_agents:
             raise ValueError(f"the paper model was built for {self.cfg.num_agents} agents")
-        # (B, A, V, V, C) -> (B, V, V, A*C): agent-major on the channel axis.
-        x = obs.permute(0, 2, 3, 1, 4).reshape(b, *self.gate_shape).float() * policy.scale
-        return policy.fc((x * gate).reshape(b, -1)), None
+        x, wanted = self.stacked(obs, gate, policy.scale)
+        return policy.fc(x), wanted
 
     def lean_weights(self, policy):
         return {
@@ -348,13 +386,13 @@ class Paper(Variant):
         }
 
     def lean_condition(self, weights, condition):
-        return weights["scale"] * condition
+        return condition[None]
 
     def lean_step(self, weights, condition, obs, memory):
-        width, v = self.cfg.paper_hidden, self.cfg.view_size
+        width = self.cfg.paper_hidden
         h0, c0 = memory[:, :width], memory[:, width:]
-        x = obs.permute(1, 2, 0, 3).reshape(v, v, -1).float() * condition
-        x = relu(linear(x.reshape(1, -1), *weights["fc"]))
+        x, _ = self.stacked(obs[None], condition, weights["scale"])
+        x = relu(linear(x, *weights["fc"]))
         h, c = torch.lstm_cell(x, (h0, c0), *weights["lstm"])
         logits = linear(h, *weights["actor"]).view(-1, NUM_ACTIONS)
         return logits, torch.cat([h, c], 1)
