@@ -229,3 +229,64 @@ def lstm_sequence(
         xw.view(*x.shape[:2], 4 * h), memory[:, :h], memory[:, h:], keep, cell.weight_hh
     )
     return hs, torch.cat([hs[-1], c], 1)
+
+
+# ----------------------------------------------------------------------------- acting
+def code_taps(
+    cells: tuple[torch.Tensor, torch.Tensor],
+    conv1: torch.Tensor,
+    planes: torch.Tensor,
+    slot: torch.Tensor,
+    table: torch.Tensor,
+) -> torch.Tensor:
+    """For acting on one table gate (shapes, colors): ``W_tap @ ReLU(1x1[code])`` of every
+    cell code, with its wanted value from the table -> (NUM_CODES * 9, c1), row code * 9 +
+    tap. ``cells`` are the 1x1 convolution's (weight (K, planes + 1), bias), ``conv1`` the
+    first 3x3 convolution's weight (c1, K, 3, 3). Built once per instruction."""
+    w1, b1 = cells
+    wanted = torch.cat([table.reshape(-1), table.new_zeros(1)])[slot]  # (NUM_CODES,)
+    pre = w1.t().index_select(0, planes.flatten()).view(*planes.shape, -1).sum(1) + b1
+    hidden = torch.relu(pre + wanted[:, None] * w1[:, -1])
+    c1, k = conv1.shape[:2]
+    return (hidden @ conv1.permute(1, 2, 3, 0).reshape(k, 9 * c1)).view(-1, c1)
+
+
+def conv_taps(weight: torch.Tensor) -> torch.Tensor:
+    """A 3x3 convolution's weight (out, in, 3, 3) as a (9 * in, out) matrix, rows tap-major
+    (tap * in + channel): what a gather of each position's 3x3 window multiplies."""
+    return weight.permute(2, 3, 1, 0).reshape(-1, weight.shape[0])
+
+
+def acting_encoder(
+    obs: torch.Tensor,
+    taps: torch.Tensor,
+    b1: torch.Tensor,
+    w2: torch.Tensor,
+    b2: torch.Tensor,
+) -> torch.Tensor:
+    """The encoder of ``table_encoder`` without gradients, for a few views sharing one gate:
+    obs (n, V, V, C) uint8, ``taps`` from ``code_taps``, the first 3x3 convolution's bias
+    ``b1``, the second one's ``conv_taps`` weight ``w2`` and bias ``b2`` -> (n, (V-4)^2 * c2),
+    positions major (the FC's weight must be ordered to match, see ``position_major``)."""
+    n, v = obs.shape[0], obs.shape[1]
+    tap = torch.arange(9)
+    bags = (_windows(cell_codes(obs)) * 9).view(-1, 9) + tap
+    x = torch.relu(functional.embedding_bag(bags, taps, mode="sum") + b1)  # (n * (V-2)^2, c1)
+    x = _windows_rows(x.view(n, (v - 2) ** 2, -1), v - 2)  # (n * (V-4)^2, 9 * c1)
+    return torch.relu(torch.addmm(b2, x, w2)).view(n, -1)
+
+
+def _windows_rows(x: torch.Tensor, v: int) -> torch.Tensor:
+    """(n, v*v, c) channels-last -> (n * (v-2)^2, 9 * c): each position's 3x3 window."""
+    n, _, c = x.shape
+    tap = torch.arange(9)
+    pos = torch.arange(v - 2)
+    cells = (pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3
+    return x.index_select(1, cells.flatten()).view(n * (v - 2) ** 2, 9 * c)
+
+
+def position_major(fc_weight: torch.Tensor, channels: int) -> torch.Tensor:
+    """An FC weight over features flattened (channel, position) as one over (position,
+    channel)."""
+    h = fc_weight.shape[0]
+    return fc_weight.view(h, channels, -1).permute(0, 2, 1).reshape(h, -1)

@@ -6,8 +6,10 @@ variant is a class here, registered in ``VARIANT_TYPES`` (and its name in
 Each variant runs two ways over the same weights: ``features`` through the modules (training
 and batched acting), and ``lean_weights`` + ``lean_condition`` + ``lean_step``, the forward
 pass without the value head for a few agents at a time (the policy node's; about 0.7x the
-modules' time for 3 agents, measured 1.4 vs 2.1 ms under load). ``tests/test_policy_node.py``
-holds the two to each other for every variant.
+modules' time for 3 agents, measured 1.4 vs 2.1 ms under load). The table gate's lean step
+goes through a cell table built once per instruction (``fast.code_taps``): 0.96 against 1.51
+ms for 3 agents' logits, same load. ``tests/test_policy_node.py`` holds the lean and module
+paths to each other for every variant.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from .blocks import (
     wanted_plane,
 )
 from .config import VARIANTS
+from .fast import acting_encoder, code_taps, conv_taps, position_major
 
 if TYPE_CHECKING:
     from .model import FleetPolicy, ModelConfig
@@ -179,8 +182,6 @@ class PerAgent(Variant):
         return x
 
     def lean_step(self, weights, condition, obs, memory):
-        width = self.cfg.hidden
-        h0, c0 = memory[:, :width], memory[:, width:]
         n, v = obs.shape[0], obs.shape[1]
         idx = obs[..., :4].long() + weights["offsets"]
         planes = torch.zeros(n, v, v, ONEHOT_PLANES)
@@ -195,8 +196,14 @@ class PerAgent(Variant):
             x = relu(conv2d(relu(conv2d(planes.permute(0, 3, 1, 2), w1, b1)), w2, b2))
             x = self.lean_scale(x, condition, "features")
         x = self.lean_extra(x.flatten(1), condition)
-        x = relu(linear(x, *weights["fc"]))
-        h, c = torch.lstm_cell(x, (h0, c0), *weights["lstm"])
+        return self.lean_memory_and_actor(weights, relu(linear(x, *weights["fc"])), memory)
+
+    def lean_memory_and_actor(
+        self, weights: dict, x: torch.Tensor, memory: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The FC's output x -> LSTM -> actor: (logits, new memory)."""
+        width = self.cfg.hidden
+        h, c = torch.lstm_cell(x, (memory[:, :width], memory[:, width:]), *weights["lstm"])
         a1w, a1b, a2w, a2b = weights["actor"]
         logits = linear(torch.tanh(linear(h, a1w, a1b)), a2w, a2b)
         return logits, torch.cat([h, c], 1)
@@ -232,16 +239,34 @@ class GatedAttention(PerAgent):
     def encoder_gate(self, gate, b, a):
         return gate.repeat_interleave(a, dim=0) if gate.shape[0] == b else gate
 
-    def lean_condition(self, weights, condition):
-        return condition[None] if self.uses_table else condition.view(1, -1, 1, 1)
+    def lean_weights(self, policy):
+        w = super().lean_weights(policy)
+        if self.uses_table:  # the cell table of fast.acting_encoder (docs in fast.py)
+            enc = policy.encoder
+            (conv1, _), (conv2, b2) = w["conv"]
+            w["acting"] = {
+                "cells": (enc.cells[0].weight.flatten(1), enc.cells[0].bias),
+                "conv1": conv1,
+                "codes": (enc.code_planes, enc.code_slot),
+                "w2": conv_taps(conv2),
+                "b2": b2,
+                "fc": position_major(w["fc"][0], conv2.shape[0]),
+            }
+        return w
 
-    def lean_planes(self, planes, condition):
+    def lean_condition(self, weights, condition):
         if not self.uses_table:
-            return planes
-        # the table gate is an extra input plane, not a multiplier
-        n = planes.shape[0]
-        wanted = wanted_plane(planes.permute(0, 3, 1, 2), condition.expand(n, -1, -1))
-        return torch.cat([planes, wanted[..., None]], 3)
+            return condition.view(1, -1, 1, 1)
+        a = weights["acting"]
+        return code_taps(a["cells"], a["conv1"], *a["codes"], condition)
+
+    def lean_step(self, weights, condition, obs, memory):
+        if not self.uses_table:
+            return super().lean_step(weights, condition, obs, memory)
+        a = weights["acting"]
+        x = acting_encoder(obs, condition, weights["conv"][0][1], a["w2"], a["b2"])
+        x = relu(linear(x, a["fc"], weights["fc"][1]))
+        return self.lean_memory_and_actor(weights, x, memory)
 
     def lean_scale(self, x, condition, stage):
         if self.uses_table or stage != ("cells" if self.cfg.gate_stage == "cells" else "features"):
