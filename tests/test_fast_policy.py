@@ -101,6 +101,31 @@ def test_fast_step_matches_plain_and_both_read_the_same_weights() -> None:
     torch.testing.assert_close(m_f, m_p, **TOL)
 
 
+def test_collection_step_through_the_acting_tables_matches_the_plain_step() -> None:
+    """Training's collection acts through tables built once per rollout for every
+    instruction (``act_step``); each fleet on its own instruction, as the plain forward."""
+    torch.manual_seed(2)
+    cfg = ModelConfig()
+    fast, plain = _pair(cfg)
+    gates = torch.rand(5, *cfg.gate_shape)
+    gates[0, 0, 0], gates[3] = 1.0, 0.0  # saturated entries, a gate that wants nothing
+    tables = fast.acting_tables(len(gates))
+    assert plain.acting_tables(len(gates)) is None  # the plain path keeps forward
+    tables[1].add(torch.tensor([0, 3]), gates[[0, 3]])  # added in two goes, as collection does
+    tables[1].add(torch.tensor([1, 2, 4]), gates[[1, 2, 4]])
+    gate_of = torch.tensor([4, 0, 3, 0, 1, 2])
+    memory = torch.randn(fast.initial_memory(6).shape)
+    for obs in _rollout(3, 6, seed=4):
+        d_f, v_f, m_f = fast.act_step(obs, gate_of, tables, memory)
+        d_p, v_p, m_p = plain(obs, gates[gate_of], memory)
+        torch.testing.assert_close(d_f.probs, d_p.probs, **TOL)
+        torch.testing.assert_close(v_f, v_p, **TOL)
+        torch.testing.assert_close(m_f, m_p, **TOL)
+        memory = m_p
+    for variant in ("concat", "blind", "paper"):  # variants without tables act as before
+        assert FleetPolicy(ModelConfig(variant=variant)).acting_tables(len(gates)) is None
+
+
 def test_cell_codes_cover_every_channel_value() -> None:
     obs = torch.zeros(1, 7, 7, 6, dtype=torch.uint8)
     values = torch.cartesian_prod(*(torch.arange(n) for n in (6, 5, 5, 2)))

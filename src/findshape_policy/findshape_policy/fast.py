@@ -15,6 +15,12 @@ gate's (shape, colour) entry) as a 19th plane, so a cell's key is (wanted value,
 backward gives every cell its own gradient for its wanted value, so each row's gate gets
 exactly the plain path's gradient, whichever rows share a value.
 
+**Acting.** Without gradients and with the weights fixed (the policy node's instruction, a
+rollout's collection) the table is built once per gate for all 300 codes (``CellTables``),
+so a step is a gather and a sum per position, with no ``unique`` over the cells; the second
+convolution is a gather of each window and one matmul. Collection of a 64-world rollout:
+1.27x faster than through the training path (749 against 949 ms, load 3.5, same process).
+
 **The LSTM recurrence.** ``lstm_sequence`` runs T steps of ``nn.LSTMCell`` with the input
 projection of all steps done before the loop (one matmul), and a hand-written backward
 (``torch.autograd.Function``): per step one matmul and a few element-wise products, no
@@ -34,6 +40,7 @@ from .fast_kernels import scatter_taps, wanted_grad
 # Code of a cell: ((type * 5 + colour) * 5 + agent_dir) * 2 + self, from channels 0..3.
 CODE_SIZES = (6, len(COLOR_NAMES), 5, 2)
 NUM_CODES = 6 * len(COLOR_NAMES) * 5 * 2
+TABLE_ENTRIES = 2 * (len(COLOR_NAMES) - 1)  # (ball, box) x the colours a table gate names
 
 
 def code_tables(offsets: tuple[int, ...], shapes: tuple[int, ...], colors: tuple[int, ...]):
@@ -232,23 +239,43 @@ def lstm_sequence(
 
 
 # ----------------------------------------------------------------------------- acting
-def code_taps(
-    cells: tuple[torch.Tensor, torch.Tensor],
-    conv1: torch.Tensor,
-    planes: torch.Tensor,
-    slot: torch.Tensor,
-    table: torch.Tensor,
-) -> torch.Tensor:
-    """For acting on one table gate (shapes, colors): ``W_tap @ ReLU(1x1[code])`` of every
-    cell code, with its wanted value from the table -> (NUM_CODES * 9, c1), row code * 9 +
-    tap. ``cells`` are the 1x1 convolution's (weight (K, planes + 1), bias), ``conv1`` the
-    first 3x3 convolution's weight (c1, K, 3, 3). Built once per instruction."""
-    w1, b1 = cells
-    wanted = torch.cat([table.reshape(-1), table.new_zeros(1)])[slot]  # (NUM_CODES,)
-    pre = w1.t().index_select(0, planes.flatten()).view(*planes.shape, -1).sum(1) + b1
-    hidden = torch.relu(pre + wanted[:, None] * w1[:, -1])
-    c1, k = conv1.shape[:2]
-    return (hidden @ conv1.permute(1, 2, 3, 0).reshape(k, 9 * c1)).view(-1, c1)
+class CellTables:
+    """For acting without gradients on up to ``capacity`` table gates: ``W_tap @
+    ReLU(1x1[code])`` of every cell code, ``taps`` (R * 9, c1), and the row of each (gate,
+    code), ``row_of`` (capacity, NUM_CODES). A code no gate marks has one row for all gates;
+    each gate added gets its own rows for the 80 ball and box codes. ``cells`` are the 1x1
+    convolution's (weight (Kc, planes + 1), bias), ``conv1`` the first 3x3 convolution's
+    weight (c1, Kc, 3, 3). Built while the weights stay fixed: per instruction (the policy
+    node) or per rollout (training's collection, gates added as their worlds appear)."""
+
+    def __init__(self, cells, conv1, planes, slot, capacity: int) -> None:
+        w1, b1 = cells
+        c1, kc = conv1.shape[:2]
+        self.w_taps = conv1.permute(1, 2, 3, 0).reshape(kc, 9 * c1)
+        self.w_wanted = w1[:, -1]
+        self.base = w1.t().index_select(0, planes.flatten()).view(*planes.shape, -1).sum(1) + b1
+        self.marked = torch.nonzero(slot < TABLE_ENTRIES).flatten()  # the 80 object codes
+        self.slot = slot[self.marked]
+        self.taps = self.w_taps.new_empty(NUM_CODES + capacity * len(self.marked), 9 * c1)
+        self.taps[:NUM_CODES] = torch.relu(self.base) @ self.w_taps
+        self.row_of = torch.arange(NUM_CODES, device=slot.device).repeat(capacity, 1)
+        self.known = torch.zeros(capacity, dtype=torch.bool, device=slot.device)
+        self.c1 = c1
+
+    def add(self, gates: torch.Tensor, tables: torch.Tensor) -> None:
+        """The rows of gates ``gates`` (n,) from their tables (n, shapes, colors)."""
+        n, m = len(gates), len(self.marked)
+        wanted = tables.reshape(n, -1)[:, self.slot]  # (n, 80)
+        hidden = torch.relu(self.base[self.marked] + wanted[..., None] * self.w_wanted)
+        rows = NUM_CODES + gates[:, None] * m + torch.arange(m, device=gates.device)
+        self.taps[rows.flatten()] = hidden.flatten(0, 1) @ self.w_taps
+        self.row_of[gates[:, None], self.marked] = rows
+        self.known[gates] = True
+
+    @property
+    def table(self) -> torch.Tensor:
+        """``taps`` as the (R * 9, c1) table that ``acting_encoder`` gathers from."""
+        return self.taps.view(-1, self.c1)
 
 
 def conv_taps(weight: torch.Tensor) -> torch.Tensor:
@@ -259,19 +286,23 @@ def conv_taps(weight: torch.Tensor) -> torch.Tensor:
 
 def acting_encoder(
     obs: torch.Tensor,
-    taps: torch.Tensor,
+    tables: CellTables,
+    gate_of: torch.Tensor | None,
     b1: torch.Tensor,
     w2: torch.Tensor,
     b2: torch.Tensor,
 ) -> torch.Tensor:
-    """The encoder of ``table_encoder`` without gradients, for a few views sharing one gate:
-    obs (n, V, V, C) uint8, ``taps`` from ``code_taps``, the first 3x3 convolution's bias
-    ``b1``, the second one's ``conv_taps`` weight ``w2`` and bias ``b2`` -> (n, (V-4)^2 * c2),
-    positions major (the FC's weight must be ordered to match, see ``position_major``)."""
+    """The encoder of ``table_encoder`` without gradients: obs (n, V, V, C) uint8, the
+    ``CellTables`` of the gates and each view's gate among them ``gate_of`` (n,) (None:
+    gate 0), the first 3x3 convolution's bias ``b1``, the second one's ``conv_taps`` weight
+    ``w2`` and bias ``b2`` -> (n, (V-4)^2 * c2), positions major (the FC's weight must be
+    ordered to match, see ``position_major``)."""
     n, v = obs.shape[0], obs.shape[1]
-    tap = torch.arange(9)
-    bags = (_windows(cell_codes(obs)) * 9).view(-1, 9) + tap
-    x = torch.relu(functional.embedding_bag(bags, taps, mode="sum") + b1)  # (n * (V-2)^2, c1)
+    codes = cell_codes(obs)
+    row_of = tables.row_of
+    rows = row_of[0][codes] if gate_of is None else row_of[gate_of[:, None, None], codes]
+    bags = (_windows(rows) * 9).view(-1, 9) + torch.arange(9, device=obs.device)
+    x = torch.relu(functional.embedding_bag(bags, tables.table, mode="sum") + b1)
     x = _windows_rows(x.view(n, (v - 2) ** 2, -1), v - 2)  # (n * (V-4)^2, 9 * c1)
     return torch.relu(torch.addmm(b2, x, w2)).view(n, -1)
 
@@ -279,8 +310,8 @@ def acting_encoder(
 def _windows_rows(x: torch.Tensor, v: int) -> torch.Tensor:
     """(n, v*v, c) channels-last -> (n * (v-2)^2, 9 * c): each position's 3x3 window."""
     n, _, c = x.shape
-    tap = torch.arange(9)
-    pos = torch.arange(v - 2)
+    tap = torch.arange(9, device=x.device)
+    pos = torch.arange(v - 2, device=x.device)
     cells = (pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3
     return x.index_select(1, cells.flatten()).view(n * (v - 2) ** 2, 9 * c)
 

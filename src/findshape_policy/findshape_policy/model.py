@@ -174,6 +174,23 @@ class FleetPolicy(nn.Module):
         logits, value = self.heads(out, b, a)
         return _dist(logits), value, memory
 
+    def acting_tables(self, capacity: int):
+        """Prepared while the weights stay fixed (a rollout's collection): what ``act_step``
+        needs to act on up to ``capacity`` conditions, (weights, ``fast.CellTables``) whose
+        ``add(ids, conditions)`` adds them; None where the variant has no such path (then
+        use ``forward``)."""
+        return self.variant.acting_tables(self, capacity)
+
+    def act_step(
+        self, obs: torch.Tensor, gate_of: torch.Tensor, tables, memory: torch.Tensor
+    ) -> tuple[Categorical, torch.Tensor, torch.Tensor]:
+        """``forward`` without gradients, fleet b acting on condition ``gate_of[b]`` of
+        ``acting_tables``: the same result through fewer operations."""
+        b, a = obs.shape[:2]
+        out, memory = self.memory(self.variant.act_features(self, tables, obs, gate_of), memory)
+        logits, value = self.heads(out, b, a)
+        return _dist(logits), value, memory
+
     def forward_sequence(
         self,
         obs: torch.Tensor,

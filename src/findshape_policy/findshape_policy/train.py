@@ -238,6 +238,27 @@ class Trainer:
         """Memory rows of the given worlds."""
         return self.model.policy.variant.rows(worlds, self.cfg.num_agents)
 
+    def acting(self):
+        """The policy's step for collection, ``act(obs, task, memory) -> (dist, value,
+        memory)``, the weights fixed: through ``act_step``'s tables (an instruction's rows
+        built when a world first meets it) where the variant has them, else ``forward`` with
+        each world's gate (computed on first use, ``GateTable``)."""
+        policy = self.model.policy
+        gates = GateTable(self.model, self.hidden, self.mask)
+        tables = policy.acting_tables(len(self.hidden))
+        if tables is None:
+            return lambda obs, task, memory: policy(obs, gates[task], memory)
+        cells = tables[1]
+
+        def act(obs, task, memory):
+            new = ~cells.known[task]
+            if bool(new.any()):  # instructions met for the first time in this rollout
+                missing = torch.unique(task[new])
+                cells.add(missing, gates[missing])
+            return policy.act_step(obs, task, tables, memory)
+
+        return act
+
     @torch.no_grad()
     def collect(
         self,
@@ -249,7 +270,7 @@ class Trainer:
     ) -> tuple[Rollout, np.ndarray, torch.Tensor, torch.Tensor]:
         cfg, dev = self.cfg, self.device
         T, N, A = cfg.train_every_n_iters, world.num_worlds, cfg.num_agents
-        gates = GateTable(self.model, self.hidden, self.mask)
+        act = self.acting()
         buf_obs = torch.empty((T, N, *obs.shape[1:]), dtype=torch.uint8, device=dev)
         buf = {
             k: torch.zeros((T, N, A), device=dev) for k in ("actions", "logp", "values", "rewards")
@@ -263,7 +284,7 @@ class Trainer:
             buf_keep[t] = keep
             o = torch.from_numpy(obs).to(dev)
             task = torch.from_numpy(world.task_index.copy()).to(dev)
-            dist, value, memory = self.model.policy(o, gates[task], memory)
+            dist, value, memory = act(o, task, memory)
             action = dist.sample()
             buf_obs[t], buf_task[t] = o, task
             buf["actions"][t], buf["logp"][t], buf["values"][t] = (
@@ -284,7 +305,7 @@ class Trainer:
                     pos = np.searchsorted(done, cut)
                     w = torch.from_numpy(cut).to(dev)
                     last = torch.from_numpy(info["final_obs"][pos]).to(dev)
-                    _, v_last, _ = self.model.policy(last, gates[task[w]], memory[self._rows(w)])
+                    _, v_last, _ = act(last, task[w], memory[self._rows(w)])
                     r[w] += cfg.gamma * v_last
                 for ep in info["episodes"]:
                     self.recent.append(ep)
@@ -298,7 +319,7 @@ class Trainer:
                 keep[self._rows(torch.from_numpy(done).to(dev))] = 0.0
         o = torch.from_numpy(obs).to(dev)
         task = torch.from_numpy(world.task_index).to(dev)
-        _, next_value, _ = self.model.policy(o, gates[task], memory * keep[:, None])
+        _, next_value, _ = act(o, task, memory * keep[:, None])
         rollout = Rollout(
             buf_obs,
             buf_task,

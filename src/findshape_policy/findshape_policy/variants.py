@@ -7,7 +7,7 @@ Each variant runs two ways over the same weights: ``features`` through the modul
 and batched acting), and ``lean_weights`` + ``lean_condition`` + ``lean_step``, the forward
 pass without the value head for a few agents at a time (the policy node's; about 0.7x the
 modules' time for 3 agents, measured 1.4 vs 2.1 ms under load). The table gate's lean step
-goes through a cell table built once per instruction (``fast.code_taps``): 0.96 against 1.51
+goes through a cell table built once per instruction (``fast.acting_tables``): 0.96 against 1.51
 ms for 3 agents' logits, same load. ``tests/test_policy_node.py`` holds the lean and module
 paths to each other for every variant.
 """
@@ -33,7 +33,7 @@ from .blocks import (
     wanted_plane,
 )
 from .config import VARIANTS
-from .fast import acting_encoder, code_taps, conv_taps, position_major
+from .fast import CellTables, acting_encoder, conv_taps, position_major
 
 if TYPE_CHECKING:
     from .model import FleetPolicy, ModelConfig
@@ -92,6 +92,19 @@ class Variant:
     def features(
         self, policy: FleetPolicy, obs: torch.Tensor, gate: torch.Tensor | None
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        raise NotImplementedError
+
+    def acting_tables(self, policy: FleetPolicy, capacity: int):
+        """What ``act_features`` needs to act on up to ``capacity`` conditions without
+        gradients: (weights, ``fast.CellTables``), conditions added with its ``add``; or None
+        where this variant has no such path (its ``features`` serve)."""
+        return None
+
+    def act_features(
+        self, policy: FleetPolicy, tables, obs: torch.Tensor, gate_of: torch.Tensor
+    ) -> torch.Tensor:
+        """``features`` without gradients for obs (B, A, V, V, C) whose fleet b acts on
+        condition ``gate_of[b]`` of ``acting_tables``: the LSTM's input (B*A, H)."""
         raise NotImplementedError
 
     def lean_weights(self, policy: FleetPolicy) -> dict:
@@ -239,33 +252,52 @@ class GatedAttention(PerAgent):
     def encoder_gate(self, gate, b, a):
         return gate.repeat_interleave(a, dim=0) if gate.shape[0] == b else gate
 
+    def _acting_weights(self, policy) -> dict:
+        """The weights of fast.acting_encoder and the FC after it (docs in fast.py)."""
+        enc, fc = policy.encoder, policy.fc[0]
+        conv1, conv2 = enc.conv[0], enc.conv[2]
+        return {
+            "cells": (enc.cells[0].weight.flatten(1), enc.cells[0].bias),
+            "conv1": (conv1.weight, conv1.bias),
+            "codes": (enc.code_planes, enc.code_slot),
+            "conv2": (conv_taps(conv2.weight), conv2.bias),
+            "fc": (position_major(fc.weight, conv2.out_channels), fc.bias),
+        }
+
+    def _acting_fc(self, a: dict, tables, obs: torch.Tensor, gate_of) -> torch.Tensor:
+        x = acting_encoder(obs, tables, gate_of, a["conv1"][1], *a["conv2"])
+        return relu(linear(x, *a["fc"]))
+
+    def acting_tables(self, policy, capacity):
+        if not (self.uses_table and policy.fast):
+            return None
+        a = self._acting_weights(policy)
+        return a, CellTables(a["cells"], a["conv1"][0], *a["codes"], capacity)
+
+    def act_features(self, policy, tables, obs, gate_of):
+        a, cell_tables = tables
+        b, agents = obs.shape[:2]
+        views = obs.reshape(b * agents, *obs.shape[2:])
+        return self._acting_fc(a, cell_tables, views, gate_of.repeat_interleave(agents))
+
     def lean_weights(self, policy):
         w = super().lean_weights(policy)
-        if self.uses_table:  # the cell table of fast.acting_encoder (docs in fast.py)
-            enc = policy.encoder
-            (conv1, _), (conv2, b2) = w["conv"]
-            w["acting"] = {
-                "cells": (enc.cells[0].weight.flatten(1), enc.cells[0].bias),
-                "conv1": conv1,
-                "codes": (enc.code_planes, enc.code_slot),
-                "w2": conv_taps(conv2),
-                "b2": b2,
-                "fc": position_major(w["fc"][0], conv2.shape[0]),
-            }
+        if self.uses_table:
+            w["acting"] = self._acting_weights(policy)
         return w
 
     def lean_condition(self, weights, condition):
         if not self.uses_table:
             return condition.view(1, -1, 1, 1)
         a = weights["acting"]
-        return code_taps(a["cells"], a["conv1"], *a["codes"], condition)
+        tables = CellTables(a["cells"], a["conv1"][0], *a["codes"], 1)
+        tables.add(torch.zeros(1, dtype=torch.long), condition[None])
+        return tables
 
     def lean_step(self, weights, condition, obs, memory):
         if not self.uses_table:
             return super().lean_step(weights, condition, obs, memory)
-        a = weights["acting"]
-        x = acting_encoder(obs, condition, weights["conv"][0][1], a["w2"], a["b2"])
-        x = relu(linear(x, a["fc"], weights["fc"][1]))
+        x = self._acting_fc(weights["acting"], condition, obs, None)
         return self.lean_memory_and_actor(weights, x, memory)
 
     def lean_scale(self, x, condition, stage):
