@@ -2,10 +2,13 @@
 """``make paper``: the paper's model as written, then the smallest changes that make it use
 the instruction, one at a time, each trained at one frame budget on the full world and
 evaluated; writes docs/paper.md (and .json) and the paper's Figures 4-5 for the model as
-written.
+written. The default budget is the small level's (``--curriculum easy``, as ``make
+ablation``): on the full world from scratch no row learns to choose within a budget a
+session can afford (docs/paper.md).
 
-    python scripts/paper.py [--frames 1000000] [--episodes 200] [--rows NAME ...]
-                            [--out runs/paper] [--doc docs/paper.md] [TRAIN FLAGS]
+    python scripts/paper.py [--frames 500000] [--curriculum easy|none] [--episodes 200]
+                            [--rows NAME ...] [--out runs/paper] [--doc docs/paper.md]
+                            [TRAIN FLAGS]
 
 Each row adds one change to the row above it (``ROWS``). A row whose run already finished
 at this budget is not trained again, so the command resumes; ``--rows`` runs a subset (the
@@ -35,8 +38,7 @@ SEED = 5000  # evaluation seed, never used in training
 # loss; the rollout (truncated-BPTT) length 32 for every row.
 AS_WRITTEN = [
     *("--variant", "paper", "--paper_input", "codes", "--rewards", "paper"),
-    *("--algo", "a2c", "--gae_lambda", "1.0", "--curriculum", "none"),
-    *("--explore_bonus", "0", "--aux_coef", "0"),
+    *("--algo", "a2c", "--gae_lambda", "1.0", "--explore_bonus", "0", "--aux_coef", "0"),
 ]
 
 # (name, what changes, the flags that change it); each row keeps the changes above it.
@@ -84,7 +86,13 @@ def at_wall(run: Path, seconds: float) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--frames", type=int, default=1_000_000, help="fleet frames per row")
+    p.add_argument("--frames", type=int, default=500_000, help="fleet frames per row")
+    p.add_argument(
+        "--curriculum",
+        default="easy",
+        choices=("easy", "none"),
+        help="easy: all on the small level (10x10, 3 + 3 objects, 100 steps); none: the full world",
+    )
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--rows", nargs="+", default=[r[0] for r in ROWS], choices=[r[0] for r in ROWS])
     p.add_argument("--out", default="runs/paper")
@@ -100,14 +108,18 @@ def main(argv: list[str] | None = None) -> int:
     from findshape_sim.constants import ACTION_NAMES
     from findshape_sim.evaluation import evaluate
 
-    world = replace(TrainConfig(curriculum="none").world_config(), rewards=RewardConfig())
+    # Evaluated in the world the budget ends in, with the paper's reward.
+    stages = TrainConfig(curriculum=args.curriculum, frames=args.frames).stages()
+    trained = next(w for w, frames in reversed(stages) if frames > 0)
+    world = replace(trained, rewards=RewardConfig())
     out, doc_path = Path(args.out), Path(args.doc)
     results: dict[str, dict] = {}
     for name, what, _ in ROWS:
         if name not in args.rows:
             continue
         run = out / name
-        summary = train_run(run, args.frames, [*row_flags(name), *train_flags])
+        flags = [*row_flags(name), "--curriculum", args.curriculum, *train_flags]
+        summary = train_run(run, args.frames, flags)
         if summary is None:
             print(f"paper.py: error: training row {name} failed", file=sys.stderr)
             return 1
@@ -117,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:14s} {cell(result.overall)}  ({time.time() - t0:.0f}s)", flush=True)
         results[name] = {
             "what": what,
-            "flags": row_flags(name),
+            "flags": flags,
             "summary": summary,
             "metrics": result.overall,
             **result.to_json(),
@@ -134,10 +146,11 @@ def main(argv: list[str] | None = None) -> int:
         (ROOT / "docs" / "paper_prose.md").read_text().split("<!-- table -->")[0].rstrip(),
         "",
         f"Every row: `scripts/train.py --frames {args.frames}` ({3 * args.frames:,} "
-        f"agent-frames, seed 42) on the full world ({world.size}x{world.size}, "
-        f"{world.num_balls} balls + {world.num_boxes} boxes, {world.max_steps} steps, 3 "
-        f"agents), then {args.episodes} evaluation episodes (sampled actions, `train` "
-        f"instructions, seed {SEED}, the paper's reward).",
+        f"agent-frames, seed 42, `--curriculum {args.curriculum}`) in a {world.size}x"
+        f"{world.size} world with {world.num_balls} balls + {world.num_boxes} boxes, "
+        f"{world.max_steps} steps and 3 agents, then {args.episodes} evaluation episodes in "
+        f"that world (sampled actions, `train` instructions, seed {SEED}, the paper's "
+        "reward).",
         "",
         "| row | change | success | precision | mean steps | training wall | agent-frames/s |",
         "|---|---|---|---|---|---|---|",
