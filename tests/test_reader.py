@@ -168,6 +168,48 @@ def test_composer_reads_structure(tagged, kinds):
     assert set(got.kinds) == kinds
 
 
+@pytest.mark.parametrize("tagged, kinds", [
+    # an exclusion of a negated relative takes what is not of its colours
+    ("all/O the/O balls/BALL except/EXC any/O that/REL aren't/EXC red/RED", {("red", "ball")}),
+    ("every/O box/BOX except/EXC the/O ones/ONES that/REL are/EXC not/EXC green/GREEN",
+     {("green", "box")}),
+    ("everything/THING except/EXC the/O balls/BALL that/REL aren't/EXC blue/BLUE",
+     BOXES | {("blue", "ball")}),
+    ("all/O the/O balls/BALL except/EXC any/O that/REL aren't/EXC red/RED ,/AND and/AND "
+     "the/O blue/BLUE boxes/BOX", {("red", "ball"), ("blue", "box")}),
+    # shapes set off after a coloured "ones" with no shape before it say what the ones are
+    ("the/O green/GREEN ones/ONES ,/AND balls/BALL and/AND boxes/BOX alike/O",
+     {("green", "ball"), ("green", "box")}),
+    ("the/O green/GREEN ones/ONES ,/AND balls/BALL", {("green", "ball")}),
+    # "non" before a shape: the other shape
+    ("non/NON -/O box/BOX objects/THING", BALLS),
+    ("the/O red/RED non/NON -/O ball/BALL things/THING", {("red", "box")}),
+    # "the other blue things": the others of those colours
+    ("avoid/NEG the/O blue/BLUE balls/BALL but/AND collect/POS all/O the/THING other/OTHER "
+     "blue/BLUE things/THING", {("blue", "box")}),
+    ("skip/NEG the/O red/RED boxes/BOX ,/AND take/POS every/O other/OTHER red/RED or/AND "
+     "green/GREEN box/BOX", {("green", "box")}),
+    # a shape word as an adjective of "things" / "ones"
+    ("round/BALL things/BALL that/REL are/REL red/RED", {("red", "ball")}),
+    ("the/O round/BALL red/RED things/THING", {("red", "ball")}),
+    ("square/BOX ones/BOX", BOXES),
+    # after a self-correction "ones" keeps the one shape taken back
+    ("round/POS up/POS every/O yellow/YELLOW crate/BOX ,/O oh/O and/AND scratch/UNDO "
+     "that/UNDO ,/UNDO the/O green/GREEN ones/ONES instead/O", {("green", "box")}),
+    ("red/RED balls/BALL and/AND blue/BLUE boxes/BOX -/O no/UNDO wait/UNDO ,/UNDO the/O "
+     "green/GREEN ones/ONES", {("green", "ball"), ("green", "box")}),
+    # a corrected shape: one shape however many colours; none after two shapes
+    ("not/NEG the/O red/RED balls/BALL or/AND the/O blue/BLUE balls/BALL ,/POS the/O "
+     "green/GREEN ones/ONES", {("green", "ball")}),
+    ("not/NEG the/O red/RED balls/BALL ,/AND blue/BLUE boxes/BOX or/AND green/GREEN "
+     "boxes/BOX ,/POS the/O yellow/YELLOW ones/ONES", {("yellow", "ball"), ("yellow", "box")}),
+])  # fmt: skip
+def test_composer_reads_new_forms(tagged, kinds):
+    got = _compose(tagged)
+    assert not got.refused, got.refusal
+    assert set(got.kinds) == kinds
+
+
 @pytest.mark.parametrize("tagged, words", [
     ("collect/POS the/O purple/UNK_COLOR balls/BALL", ["'purple'", "red, blue, green"]),
     ("pick/POS up/POS the/O triangles/UNK_SHAPE", ["'triangles'", "balls and boxes"]),
@@ -180,6 +222,8 @@ def test_composer_reads_structure(tagged, kinds):
     ("collect/POS the/O small/UNK green/GREEN balls/BALL", ["'small'", "size"]),
     ("grab/POS the/O ball/BALL closest/UNK to/O agent/O 2/UNK", ["'closest', '2'", "agent"]),
     ("red/RED balls/BALL -/O scratch/UNDO that/UNDO", ["not a request"]),
+    ("i/O was/O going/O to/O ask/O for/O the/O blue/BLUE boxes/BOX ,/AND but/O never/UNDO "
+     "mind/UNDO ,/UNDO forget/UNDO it/UNDO", ["not a request", "taken back"]),
 ])  # fmt: skip
 def test_composer_refuses_with_a_reason(tagged, words):
     got = _compose(tagged)
