@@ -198,6 +198,15 @@ def test_composer_reads_structure(tagged, kinds):
      "that/UNDO ,/UNDO the/O green/GREEN ones/ONES instead/O", {("green", "box")}),
     ("red/RED balls/BALL and/AND blue/BLUE boxes/BOX -/O no/UNDO wait/UNDO ,/UNDO the/O "
      "green/GREEN ones/ONES", {("green", "ball"), ("green", "box")}),
+    # ... and a two-word shape is one noun wherever it stands
+    ("collect/POS the/O red/RED boxes/BOX ;/AND don't/NEG collect/POS any/O other/OTHER "
+     "square/BOX things/BOX", {("red", "box")}),
+    ("not/NEG the/O blue/BLUE square/BOX things/BOX ;/POS the/O yellow/YELLOW ones/ONES",
+     {("yellow", "box")}),
+    ("the/O boxy/BOX yellow/YELLOW things/THING which/REL aren't/EXC yellow/YELLOW", set()),
+    # shared colours reach past the words that shade them ("dark yellow")
+    ("any/O blue/BLUE or/AND dark/O yellow/YELLOW ones/ONES ,/AND both/O balls/BALL and/AND "
+     "boxes/BOX", {(c, s) for c in ("blue", "yellow") for s in ("ball", "box")}),
     # a corrected shape: one shape however many colours; none after two shapes
     ("not/NEG the/O red/RED balls/BALL or/AND the/O blue/BLUE balls/BALL ,/POS the/O "
      "green/GREEN ones/ONES", {("green", "ball")}),
@@ -206,6 +215,9 @@ def test_composer_reads_structure(tagged, kinds):
 ])  # fmt: skip
 def test_composer_reads_new_forms(tagged, kinds):
     got = _compose(tagged)
+    if not kinds:
+        assert got.refused and "nothing to collect" in got.refusal
+        return
     assert not got.refused, got.refusal
     assert set(got.kinds) == kinds
 

@@ -382,7 +382,7 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
                     and ts[joiner] == "AND"
                     and ((after_shape and ts[noun] != t) or after_thing or after_ones)
                 ):
-                    run = range(_colour_run_start(ts, c + 1), c + 1)
+                    run = range(_shared_run_start(ws, ts, c), c + 1)
                     ws += [ws[k] for k in run]
                     ts += [ts[k] for k in run]
                     if after_ones:
@@ -390,6 +390,32 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
         ws.append(w)
         ts.append(t)
     return ws, ts
+
+
+_DETERMINERS = ("the", "a", "an", "all", "every", "each", "any", "some", "those", "these", "both")
+
+
+def _shared_run_start(ws: Sequence[str], ts: Sequence[str], c: int) -> int:
+    """Where the colour list ending at ``c`` starts, past the words that shade a colour
+    ("sea blue or forest yellow"); past a comma only between two colours ("red, blue")."""
+    k = start = c
+    while k > 0:
+        t, w = ts[k - 1], ws[k - 1]
+        shade = t == "O" and w.isalpha() and w not in _DETERMINERS
+        joins = (
+            t == "AND"
+            and k > 1
+            and (
+                (w.isalpha() and ts[k - 2] in (*_COLOR_OF, "O"))
+                or (ts[k - 2] in _COLOR_OF and ts[k] in (*_COLOR_OF, "NON"))
+            )
+        )
+        if t in _COLOR_OF or t == "NON":
+            start = k - 1
+        elif not (shade or joins):
+            break
+        k -= 1
+    return start
 
 
 def _passed_over(ws: Sequence[str], ts: Sequence[str], k: int) -> bool:
@@ -524,7 +550,7 @@ def _clauses(words: Sequence[str], tags: Sequence[str], undone: str = "") -> lis
         if tag in _SHAPE_OF and part.positive:
             wanted_shape = tag
             fresh = True
-        elif tag in _SHAPE_OF:
+        elif tag in _SHAPE_OF and tag != prev:  # not twice for "square things"
             if fresh:
                 corrected, plain, fresh = set(), False, False
             corrected.add(tag)
@@ -666,7 +692,10 @@ def _last_phrase_start(pairs: Sequence[Pair]) -> int:
     while True:
         while k > 0 and tags[k - 1] == tags[k]:
             k -= 1  # "all objects": one noun
+        noun = k
         k = _colour_run_start(tags, k, [w for w, _ in pairs])
+        if 0 < k < noun and tags[noun] in ("THING", "ONES") and tags[k - 1] in _SHAPE_OF:
+            k -= 1  # "round red things": the shape word is the noun's
         r = k
         while r > 0 and tags[r - 1] == "REL":
             r -= 1
@@ -729,8 +758,9 @@ def _other_nouns(tags: Sequence[str]) -> list[int]:
         if t == "OTHER":
             j = _other_colours(tags, i)
             out += range(i, j)
-            if j < len(tags) and tags[j] in (*_SHAPE_OF, "THING"):
-                out.append(j)
+            while j < len(tags) and tags[j] in (*_SHAPE_OF, "THING"):
+                out.append(j)  # "the other boxes", "the other square things": one noun
+                j = j + 1 if j + 1 < len(tags) and tags[j + 1] == tags[j] else len(tags)
         elif before:
             out.append(i)
     return sorted(set(out))
