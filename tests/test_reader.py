@@ -279,6 +279,18 @@ def test_corpus_has_lists_and_refuses_counts():
     assert lists and all(e.kinds for e in lists)  # "1. blue balls 2. ...", "six things: ..."
 
 
+def test_corpus_has_taken_back_requests_pointing_and_shape_phrases():
+    train = generate(3000, seed=1, split="train")
+    cancelled = [e for e in train if e.category == "cancelled"]
+    pointed = [e for e in train if e.category == "pointed"]
+    assert cancelled and all(e.kinds is None and "UNDO" in e.tags for e in cancelled)
+    assert pointed and all(e.kinds and "Q" not in e.tags for e in pointed)
+    ws = lx.words("round things, square ones, round up, squares, forget it")
+    hints = {w: h for w, (h, _) in zip(ws, lx.hints(ws), strict=True)}
+    assert hints["things"] == "BALL" and hints["ones"] == "BOX" and hints["up"] == "POS"
+    assert hints["squares"] == "UNK_SHAPE" and hints["it"] == "UNDO"
+
+
 def test_every_set_of_kinds_is_a_task_of_at_most_four_targets():
     for n in range(1, 9):
         for kinds in itertools.combinations(KINDS, n):

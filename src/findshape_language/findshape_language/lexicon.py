@@ -62,6 +62,16 @@ SHAPE_WORDS: dict[str, tuple[str, ...]] = {
             "chest", "chests", "block", "blocks", "package", "packages", "parcel", "parcels",
             "container", "containers"),
 }  # fmt: skip
+# A shape said as an adjective of an any-shape noun: "round things", "the square ones".
+# ("round" alone is not listed: "round up" is a verb, "go round" a motion.)
+SHAPE_PHRASES: dict[str, tuple[str, ...]] = {
+    "ball": tuple(f"{a} {n}" for a in ("round", "spherical")
+                  for n in ("things", "thing", "objects", "object", "ones", "one", "items",
+                            "shapes", "stuff")),
+    "box": tuple(f"{a} {n}" for a in ("square", "cubic", "boxy")
+                 for n in ("things", "thing", "objects", "object", "ones", "one", "items",
+                           "shapes", "stuff")),
+}  # fmt: skip
 THING_WORDS = (
     "object", "objects", "thing", "things", "item", "items", "stuff", "shape", "shapes",
     "everything", "anything", "something", "piece", "pieces", "whatever", "whatever's",
@@ -99,7 +109,8 @@ NEG_PHRASES = (
     "not", "no", "ignore", "skip", "avoid", "leave", "exclude", "omit", "don't", "dont",
     "do not", "never", "forget", "forget about", "never mind", "stay away from", "leave out",
     "pass on", "don't bother with", "do not bother with", "instead of", "stay", "stays",
-    "hold off on", "hold off", "hold back on",
+    "hold off on", "hold off", "hold back on", "don't touch", "do not touch", "dont touch",
+    "never touch", "hands off", "keep away from", "keep off",
     "stay put", "off limits", "none of", "none", "nothing", "none of the", "no more",
 )  # fmt: skip
 EXC_PHRASES = (
@@ -132,7 +143,8 @@ UNDO_PHRASES = (
     "make that", "i meant", "i mean", "sorry i meant", "correction", "change that to",
     "on second thought", "on second thoughts", "cancel that", "forget that", "my bad",
     "oops", "sorry, make that", "let me rephrase", "change of plan",
-    "change of plans", "new plan", "wait, actually", "hang on", "no, sorry",
+    "change of plans", "new plan", "wait, actually", "hang on", "no, sorry", "forget it",
+    "forget all that", "scrap that", "never mind all that",
 )  # fmt: skip
 UNKNOWN_ACTIONS = (
     "paint", "kick", "push", "throw", "drop", "stack", "open", "close", "destroy", "break",
@@ -218,6 +230,8 @@ def _entries() -> dict[tuple[str, ...], str]:
     for color, ws in COLOR_WORDS.items():
         add(ws, color.upper())
     for shape, ws in SHAPE_WORDS.items():
+        add(ws, shape.upper())
+    for shape, ws in SHAPE_PHRASES.items():
         add(ws, shape.upper())
     return table
 
