@@ -234,6 +234,7 @@ def test_composer_reads_new_forms(tagged, kinds):
     ("collect/POS the/O small/UNK green/GREEN balls/BALL", ["'small'", "size"]),
     ("grab/POS the/O ball/BALL closest/UNK to/O agent/O 2/UNK", ["'closest', '2'", "agent"]),
     ("red/RED balls/BALL -/O scratch/UNDO that/UNDO", ["not a request"]),
+    ("do/O your/O thing/THING ./O", ["'your thing'"]),
     ("i/O was/O going/O to/O ask/O for/O the/O blue/BLUE boxes/BOX ,/AND but/O never/UNDO "
      "mind/UNDO ,/UNDO forget/UNDO it/UNDO", ["not a request", "taken back"]),
 ])  # fmt: skip

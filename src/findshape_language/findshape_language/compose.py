@@ -56,6 +56,7 @@ _ORDINALS = ("first", "second", "third", "fourth", "fifth", "last", "next", "one
              "twenty", "dozen", "couple", "few", "several", "half", "pair", "left",
              "right")  # fmt: skip
 _SELECTING = frozenset((*SELECTOR_WORDS, *_ORDINALS))
+_POSSESSIVES = ("your", "my", "our", "his", "her", "their", "ur", "yer")
 
 
 @dataclass(frozen=True)
@@ -285,6 +286,13 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
         return Composition(
             refusal="this is not a request to collect objects; say what to "
             "collect, e.g. 'collect the red boxes'"
+        )
+    owned = [f"'{words[i - 1]} {w}'" for i, (w, t) in enumerate(zip(words, tags, strict=True))
+             if t == "THING" and i and words[i - 1] in _POSSESSIVES]  # fmt: skip
+    if owned:  # "do your thing": no object of this world
+        return Composition(
+            refusal=f"I don't know what {', '.join(owned)} means here: I can only collect "
+            "balls and boxes by colour"
         )
     if "UNK" in tags:
         unknown = [w for w, t in zip(words, tags, strict=True) if t == "UNK"]
