@@ -207,6 +207,8 @@ def test_composer_reads_structure(tagged, kinds):
     # shared colours reach past the words that shade them ("dark yellow")
     ("any/O blue/BLUE or/AND dark/O yellow/YELLOW ones/ONES ,/AND both/O balls/BALL and/AND "
      "boxes/BOX", {(c, s) for c in ("blue", "yellow") for s in ("ball", "box")}),
+    ("any/O red/RED &/AND forest/O green/GREEN ones/ONES -/AND both/O boxes/BOX &/AND "
+     "balls/BALL", {(c, s) for c in ("red", "green") for s in ("ball", "box")}),
     # a corrected shape: one shape however many colours; none after two shapes
     ("not/NEG the/O red/RED balls/BALL or/AND the/O blue/BLUE balls/BALL ,/POS the/O "
      "green/GREEN ones/ONES", {("green", "ball")}),
@@ -235,6 +237,11 @@ def test_composer_reads_new_forms(tagged, kinds):
     ("grab/POS the/O ball/BALL closest/UNK to/O agent/O 2/UNK", ["'closest', '2'", "agent"]),
     ("red/RED balls/BALL -/O scratch/UNDO that/UNDO", ["not a request"]),
     ("do/O your/O thing/THING ./O", ["'your thing'"]),
+    # "that" alone takes nothing back
+    ("leave/NEG the/O balls/BALL ,/AND take/POS the/O boxes/BOX ./AND except/EXC the/O "
+     "green/GREEN box/BOX ,/O leave/NEG that/UNDO one/ONES too/O", ["'that'", "not sure"]),
+    ("the/O yellow/YELLOW objects/THING and/AND ,/AND on/O top/PLUS of/O that/UNDO ,/O "
+     "the/O red/RED boxes/BOX", ["'that'", "not sure"]),
     ("i/O was/O going/O to/O ask/O for/O the/O blue/BLUE boxes/BOX ,/AND but/O never/UNDO "
      "mind/UNDO ,/UNDO forget/UNDO it/UNDO", ["not a request", "taken back"]),
 ])  # fmt: skip
@@ -278,6 +285,14 @@ def test_corpus_has_lists_and_refuses_counts():
     lists = [e for e in train if e.category == "list"]
     assert counts and all(e.kinds is None and "UNK" in e.tags for e in counts)
     assert lists and all(e.kinds for e in lists)  # "1. blue balls 2. ...", "six things: ..."
+
+
+def test_typo_of_a_doubled_letter_breaks_a_tie():
+    # "bals" is one edit from "balls" and from "bags" (an unknown shape): a doubled letter
+    # typed once is the likelier slip; a tie of other edits stays unread
+    assert lx.typo_class("bals") == "BALL" and lx.typo_class("gren") == "GREEN"
+    assert lx.typo_class("bags") is None and lx.doubled_letter_apart("bals", "balls")
+    assert not lx.doubled_letter_apart("bals", "bags")
 
 
 def test_corpus_has_taken_back_requests_pointing_and_shape_phrases():

@@ -252,6 +252,9 @@ def _quoted(words: Sequence[str], tags: Sequence[str], wanted: str) -> str:
 
 def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     """The task the tagged words ask for, or why they are refused."""
+    stray = _stray_undo(words, tags)
+    if stray:  # "on top of that": a "that" alone takes nothing back
+        return Composition(refusal=f"I'm not sure what '{stray}' means here; please rephrase")
     undone = ""  # the one shape of what a self-correction takes back
     if "UNDO" in tags:  # "red balls - no wait, the blue ones": the last word counts
         k = len(tags) - list(reversed(tags)).index("UNDO")
@@ -322,6 +325,27 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     if not kinds:
         return Composition(refusal="that leaves nothing to collect")
     return Composition(kinds=frozenset(kinds))
+
+
+_POINTING = ("that", "this", "it", "those", "these", "one", "ones")
+
+
+def _stray_undo(words: Sequence[str], tags: Sequence[str]) -> str:
+    """The first word of a run of UNDO tags that has nothing but pointing words and marks in
+    it ("leave that one too", "on top of that" with "that"/UNDO), or ""."""
+    i = 0
+    while i < len(tags):
+        if tags[i] != "UNDO":
+            i += 1
+            continue
+        j = i
+        while j < len(tags) and tags[j] == "UNDO":
+            j += 1
+        run = [w for w in words[i:j] if w[0].isalnum()]
+        if all(w in _POINTING for w in run):
+            return run[0] if run else words[i]
+        i = j
+    return ""
 
 
 def _undone_shape(tags: Sequence[str], k: int) -> str:
@@ -414,7 +438,7 @@ def _shared_run_start(ws: Sequence[str], ts: Sequence[str], c: int) -> int:
             t == "AND"
             and k > 1
             and (
-                (w.isalpha() and ts[k - 2] in (*_COLOR_OF, "O"))
+                ((w.isalpha() or w in ("&", "/")) and ts[k - 2] in (*_COLOR_OF, "O"))
                 or (ts[k - 2] in _COLOR_OF and ts[k] in (*_COLOR_OF, "NON"))
             )
         )

@@ -101,7 +101,8 @@ JOINERS = (
 )  # fmt: skip
 AND_ONLY = ("and", "and", "or", "&", "and", "or")  # inside an exclusion: no joiner that ends it
 PLUS_JOINERS = ("plus", ", plus", "as well as", ", as well as", "and also", ", and also",
-                "along with", "together with", ", also")  # fmt: skip
+                "along with", "together with", ", also", ", on top of that,",
+                "and, on top of that,")  # fmt: skip
 
 # What operators say around a request that changes nothing: when, where, why, how politely.
 CONTEXT_LEADS = (
@@ -121,6 +122,11 @@ CONTEXT_TAILS = (
     "for the order", "on this shift", "as soon as possible", "whenever you're free",
     "while you're out there", "if that's ok", "if you don't mind", "if you can",
 )  # fmt: skip
+# Politeness with a "not" in it that negates nothing asked for.
+NOT_POLITE = ("if it's not too much trouble, i'd appreciate it if you could",
+              "if it isn't too much bother, could you", "not to rush you, but could you",
+              "not sure if you're busy, but could you", "if it's not a problem, please",
+              "no pressure, but could you", "not a big deal, but can you")  # fmt: skip
 POLITE_ENDS = (
     "that'd be great", "that would be great", "that would be awesome", "much appreciated",
     "cheers", "you're a star", "thanks a lot", "thanks in advance", "that'd be lovely",
@@ -711,7 +717,9 @@ class _Gen:
         if form < 0.74:  # politeness around it
             if r.random() < 0.5:
                 lead = (
-                    self.pick(("if you could", "if you can", "if you'd", "if you guys could")),
+                    self.pick(
+                        ("if you could", "if you can", "if you'd", "if you guys could", *NOT_POLITE)
+                    ),
                     "O",
                 )
                 return [lead, *self.verb(), *body, (self.pick(POLITE_ENDS), "O"),

@@ -297,7 +297,21 @@ def typo_class(word: str) -> str | None:
     if len(word) < 3 or not word.isalpha() or (word,) in lexicon():
         return None
     found = {c for w, c in _typo_targets().items() if one_edit_apart(word, w)}
+    if len(found) > 1:  # "bals": a doubled letter typed once ("balls") beats "bags"
+        found = {c for w, c in _typo_targets().items() if doubled_letter_apart(word, w)}
     return found.pop() if len(found) == 1 else None
+
+
+def doubled_letter_apart(a: str, b: str) -> bool:
+    """True when one of a and b is the other with a doubled letter typed once ("bals",
+    "balls"; "gren", "green") or a letter typed twice."""
+    short, long_ = (a, b) if len(a) < len(b) else (b, a)
+    if len(long_) != len(short) + 1:
+        return False
+    return any(
+        long_[i] == long_[i + 1] and long_[:i] + long_[i + 1 :] == short
+        for i in range(len(long_) - 1)
+    )
 
 
 def hints(ws: Sequence[str]) -> list[tuple[str | None, str | None]]:
