@@ -122,11 +122,11 @@ CONTEXT_TAILS = (
     "for the order", "on this shift", "as soon as possible", "whenever you're free",
     "while you're out there", "if that's ok", "if you don't mind", "if you can",
 )  # fmt: skip
-# Politeness with a "not" in it that negates nothing asked for.
+# Politeness with a "not" in it that negates nothing asked for (never first: a sentence
+# that starts with "not" negates, "not the boxes").
 NOT_POLITE = ("if it's not too much trouble, i'd appreciate it if you could",
-              "if it isn't too much bother, could you", "not to rush you, but could you",
-              "not sure if you're busy, but could you", "if it's not a problem, please",
-              "no pressure, but could you", "not a big deal, but can you")  # fmt: skip
+              "if it isn't too much bother, could you", "if it's not a problem, please",
+              "if it's not too much to ask, could you")  # fmt: skip
 POLITE_ENDS = (
     "that'd be great", "that would be great", "that would be awesome", "much appreciated",
     "cheers", "you're a star", "thanks a lot", "thanks in advance", "that'd be lovely",
