@@ -381,6 +381,20 @@ def test_shipped_reader_reads_operator_language(reader, text, kinds):
     assert r.table().sum() == len(kinds)
 
 
+def test_a_reading_resting_on_no_known_word_is_refused():
+    from findshape_language.reader import decide, unlisted_words
+
+    def sure(ws, tags):
+        probs = np.full((len(ws), len(lx.TAGS)), 1e-6)
+        for i, t in enumerate(tags):
+            probs[i, lx.TAG_INDEX[t]] = 1.0
+        return decide(ws, probs, 0.2, unlisted_words(ws))[0]
+
+    got = sure(["flarb", "the", "zibble", "quox"], ["POS", "O", "POS", "BOX"])
+    assert got.refused and "'quox'" in got.refusal
+    assert sure(["grab", "the", "quox"], ["POS", "O", "BOX"]).kinds == frozenset(BOXES)
+
+
 @pytest.mark.parametrize("text, named", [
     ("collect the purple balls", "purple"),
     ("pick up the triangles", "triangles"),
@@ -393,6 +407,9 @@ def test_shipped_reader_reads_operator_language(reader, text, kinds):
     ("Collect the small green balls.", "'small'"),
     ("Grab the first blue box you see.", "'first'"),
     ("Get the box in the top-left corner.", "'corner'"),
+    ("flarb the zibble quox", ""),
+    ("Do your thing.", ""),
+    ("I was going to ask for the blue boxes, but never mind, forget it", "taken back"),
 ])  # fmt: skip
 def test_shipped_reader_refuses_with_a_reason(reader, text, named):
     r = reader.read(text)
