@@ -43,8 +43,13 @@ SEEN = {
     "operator_f/negation": "blind until scored once (86.0% exact, 6.0% misread); then seen",
     "operator_f/lists": "blind until scored once (90.0% exact, 2.5% misread); then seen",
     "operator_f/refuse": "blind until scored once (90.0% refused, 10.0% misread); then seen",
+    "operator_g/natural": "blind until scored once (90.0% exact, 0.0% misread); then seen",
+    "operator_g/synonyms_typos": "blind until scored once (90.0% exact, 2.5% misread); then seen",
+    "operator_g/negation": "blind until scored once (84.0% exact, 14.0% misread); then seen",
+    "operator_g/lists": "blind until scored once (90.0% exact, 5.0% misread); then seen",
+    "operator_g/refuse": "blind until scored once (95.0% refused, 5.0% misread); then seen",
     **{
-        f"operator_g/{n}": "blind: scored once, by this command"
+        f"operator_h/{n}": "blind: scored once, by this command"
         for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")
     },
     "paper": "our reconstruction of the paper's 20 sentences",
