@@ -48,10 +48,16 @@ SEEN = {
     "operator_g/negation": "blind until scored once (84.0% exact, 14.0% misread); then seen",
     "operator_g/lists": "blind until scored once (90.0% exact, 5.0% misread); then seen",
     "operator_g/refuse": "blind until scored once (95.0% refused, 5.0% misread); then seen",
-    **{
-        f"operator_h/{n}": "blind: scored once, by this command"
-        for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")
-    },
+    "operator_h/natural": "blind until scored once by an unshipped version (65.0% exact, "
+    "5.0% misread); then seen",
+    "operator_h/synonyms_typos": "blind until scored once by an unshipped version (92.5% exact, "
+    "2.5% misread); then seen",
+    "operator_h/negation": "blind until scored once by an unshipped version (70.0% exact, "
+    "18.0% misread); then seen",
+    "operator_h/lists": "blind until scored once by an unshipped version (85.0% exact, "
+    "10.0% misread); then seen",
+    "operator_h/refuse": "blind until scored once by an unshipped version (92.5% refused, "
+    "7.5% misread); then seen",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 
