@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         ]
     if "as_written" in results:
         probs = results["as_written"]["summary"].get("action_probabilities")
-        figure = doc_path.parent / "paper" / "figures_4_5.png"
+        figure = doc_path.parent / doc_path.stem / "figures_4_5.png"
         figure.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(out / "as_written" / "log_probs.png", figure)
         lines += [
