@@ -40,7 +40,6 @@ from .fast_kernels import scatter_taps, wanted_grad
 # Code of a cell: ((type * 5 + colour) * 5 + agent_dir) * 2 + self, from channels 0..3.
 CODE_SIZES = (6, len(COLOR_NAMES), 5, 2)
 NUM_CODES = 6 * len(COLOR_NAMES) * 5 * 2
-TABLE_ENTRIES = 2 * (len(COLOR_NAMES) - 1)  # (ball, box) x the colours a table gate names
 
 
 def code_tables(offsets: tuple[int, ...], shapes: tuple[int, ...], colors: tuple[int, ...]):
@@ -122,14 +121,19 @@ class _CellConv(torch.autograd.Function):
         return None, d_wanted, d_w1, d_pre.sum(0), d_w2, d_out.sum(0), None, None
 
 
+def _window_cells(v: int, device: torch.device) -> torch.Tensor:
+    """The cells (row-major in a v x v grid) of each position's 3x3 window, positions and
+    taps row-major: ((v-2)^2 * 9,)."""
+    tap = torch.arange(9, device=device)
+    pos = torch.arange(v - 2, device=device)
+    return ((pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3).flatten()
+
+
 def _windows(x: torch.Tensor) -> torch.Tensor:
     """(M, V, V) -> (M, (V-2)^2 * 9): each position's 3x3 window, row-major, taps row-major
     (a gather: cheaper than copying an unfolded view)."""
     m, v = x.shape[:2]
-    n, tap = v - 2, torch.arange(9, device=x.device)
-    pos = torch.arange(n, device=x.device)
-    cells = (pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3
-    return x.view(m, v * v).index_select(1, cells.flatten())
+    return x.view(m, v * v).index_select(1, _window_cells(v, x.device))
 
 
 def table_encoder(
@@ -254,7 +258,8 @@ class CellTables:
         self.w_taps = conv1.permute(1, 2, 3, 0).reshape(kc, 9 * c1)
         self.w_wanted = w1[:, -1]
         self.base = w1.t().index_select(0, planes.flatten()).view(*planes.shape, -1).sum(1) + b1
-        self.marked = torch.nonzero(slot < TABLE_ENTRIES).flatten()  # the 80 object codes
+        # code_tables gives the codes no gate marks the slot past the last entry
+        self.marked = torch.nonzero(slot < slot.max()).flatten()  # the 80 object codes
         self.slot = slot[self.marked]
         self.taps = self.w_taps.new_empty(NUM_CODES + capacity * len(self.marked), 9 * c1)
         self.taps[:NUM_CODES] = torch.relu(self.base) @ self.w_taps
@@ -310,10 +315,7 @@ def acting_encoder(
 def _windows_rows(x: torch.Tensor, v: int) -> torch.Tensor:
     """(n, v*v, c) channels-last -> (n * (v-2)^2, 9 * c): each position's 3x3 window."""
     n, _, c = x.shape
-    tap = torch.arange(9, device=x.device)
-    pos = torch.arange(v - 2, device=x.device)
-    cells = (pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3
-    return x.index_select(1, cells.flatten()).view(n * (v - 2) ** 2, 9 * c)
+    return x.index_select(1, _window_cells(v, x.device)).view(n * (v - 2) ** 2, 9 * c)
 
 
 def position_major(fc_weight: torch.Tensor, channels: int) -> torch.Tensor:

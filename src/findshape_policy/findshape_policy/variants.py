@@ -7,7 +7,7 @@ Each variant runs two ways over the same weights: ``features`` through the modul
 and batched acting), and ``lean_weights`` + ``lean_condition`` + ``lean_step``, the forward
 pass without the value head for a few agents at a time (the policy node's; about 0.7x the
 modules' time for 3 agents, measured 1.4 vs 2.1 ms under load). The table gate's lean step
-goes through a cell table built once per instruction (``fast.acting_tables``): 0.96 against 1.51
+goes through a cell table built once per instruction (``fast.CellTables``): 0.96 against 1.51
 ms for 3 agents' logits, same load. ``tests/test_policy_node.py`` holds the lean and module
 paths to each other for every variant.
 """
