@@ -168,6 +168,62 @@ def test_composer_reads_structure(tagged, kinds):
     assert set(got.kinds) == kinds
 
 
+@pytest.mark.parametrize("tagged, kinds", [
+    # an exclusion of a negated relative takes what is not of its colours
+    ("all/O the/O balls/BALL except/EXC any/O that/REL aren't/EXC red/RED", {("red", "ball")}),
+    ("every/O box/BOX except/EXC the/O ones/ONES that/REL are/EXC not/EXC green/GREEN",
+     {("green", "box")}),
+    ("everything/THING except/EXC the/O balls/BALL that/REL aren't/EXC blue/BLUE",
+     BOXES | {("blue", "ball")}),
+    ("all/O the/O balls/BALL except/EXC any/O that/REL aren't/EXC red/RED ,/AND and/AND "
+     "the/O blue/BLUE boxes/BOX", {("red", "ball"), ("blue", "box")}),
+    # shapes set off after a coloured "ones" with no shape before it say what the ones are
+    ("the/O green/GREEN ones/ONES ,/AND balls/BALL and/AND boxes/BOX alike/O",
+     {("green", "ball"), ("green", "box")}),
+    ("the/O green/GREEN ones/ONES ,/AND balls/BALL", {("green", "ball")}),
+    # "non" before a shape: the other shape
+    ("non/NON -/O box/BOX objects/THING", BALLS),
+    ("the/O red/RED non/NON -/O ball/BALL things/THING", {("red", "box")}),
+    # "the other blue things": the others of those colours
+    ("avoid/NEG the/O blue/BLUE balls/BALL but/AND collect/POS all/O the/THING other/OTHER "
+     "blue/BLUE things/THING", {("blue", "box")}),
+    ("skip/NEG the/O red/RED boxes/BOX ,/AND take/POS every/O other/OTHER red/RED or/AND "
+     "green/GREEN box/BOX", {("green", "box")}),
+    # a shape word as an adjective of "things" / "ones"
+    ("round/BALL things/BALL that/REL are/REL red/RED", {("red", "ball")}),
+    ("the/O round/BALL red/RED things/THING", {("red", "ball")}),
+    ("square/BOX ones/BOX", BOXES),
+    # after a self-correction "ones" keeps the one shape taken back
+    ("round/POS up/POS every/O yellow/YELLOW crate/BOX ,/O oh/O and/AND scratch/UNDO "
+     "that/UNDO ,/UNDO the/O green/GREEN ones/ONES instead/O", {("green", "box")}),
+    ("red/RED balls/BALL and/AND blue/BLUE boxes/BOX -/O no/UNDO wait/UNDO ,/UNDO the/O "
+     "green/GREEN ones/ONES", {("green", "ball"), ("green", "box")}),
+    # ... and a two-word shape is one noun wherever it stands
+    ("collect/POS the/O red/RED boxes/BOX ;/AND don't/NEG collect/POS any/O other/OTHER "
+     "square/BOX things/BOX", {("red", "box")}),
+    ("not/NEG the/O blue/BLUE square/BOX things/BOX ;/POS the/O yellow/YELLOW ones/ONES",
+     {("yellow", "box")}),
+    ("the/O boxy/BOX yellow/YELLOW things/THING which/REL aren't/EXC yellow/YELLOW", set()),
+    # shared colours reach past the words that shade them ("dark yellow")
+    ("any/O blue/BLUE or/AND dark/O yellow/YELLOW ones/ONES ,/AND both/O balls/BALL and/AND "
+     "boxes/BOX", {(c, s) for c in ("blue", "yellow") for s in ("ball", "box")}),
+    ("any/O red/RED &/AND forest/O green/GREEN ones/ONES -/AND both/O boxes/BOX &/AND "
+     "balls/BALL", {(c, s) for c in ("red", "green") for s in ("ball", "box")}),
+    # a corrected shape: one shape however many colours; none after two shapes
+    ("not/NEG the/O red/RED balls/BALL or/AND the/O blue/BLUE balls/BALL ,/POS the/O "
+     "green/GREEN ones/ONES", {("green", "ball")}),
+    ("not/NEG the/O red/RED balls/BALL ,/AND blue/BLUE boxes/BOX or/AND green/GREEN "
+     "boxes/BOX ,/POS the/O yellow/YELLOW ones/ONES", {("yellow", "ball"), ("yellow", "box")}),
+])  # fmt: skip
+def test_composer_reads_new_forms(tagged, kinds):
+    got = _compose(tagged)
+    if not kinds:
+        assert got.refused and "nothing to collect" in got.refusal
+        return
+    assert not got.refused, got.refusal
+    assert set(got.kinds) == kinds
+
+
 @pytest.mark.parametrize("tagged, words", [
     ("collect/POS the/O purple/UNK_COLOR balls/BALL", ["'purple'", "red, blue, green"]),
     ("pick/POS up/POS the/O triangles/UNK_SHAPE", ["'triangles'", "balls and boxes"]),
@@ -180,6 +236,14 @@ def test_composer_reads_structure(tagged, kinds):
     ("collect/POS the/O small/UNK green/GREEN balls/BALL", ["'small'", "size"]),
     ("grab/POS the/O ball/BALL closest/UNK to/O agent/O 2/UNK", ["'closest', '2'", "agent"]),
     ("red/RED balls/BALL -/O scratch/UNDO that/UNDO", ["not a request"]),
+    ("do/O your/O thing/THING ./O", ["'your thing'"]),
+    # "that" alone takes nothing back
+    ("leave/NEG the/O balls/BALL ,/AND take/POS the/O boxes/BOX ./AND except/EXC the/O "
+     "green/GREEN box/BOX ,/O leave/NEG that/UNDO one/ONES too/O", ["'that'", "not sure"]),
+    ("the/O yellow/YELLOW objects/THING and/AND ,/AND on/O top/PLUS of/O that/UNDO ,/O "
+     "the/O red/RED boxes/BOX", ["'that'", "not sure"]),
+    ("i/O was/O going/O to/O ask/O for/O the/O blue/BLUE boxes/BOX ,/AND but/O never/UNDO "
+     "mind/UNDO ,/UNDO forget/UNDO it/UNDO", ["not a request", "taken back"]),
 ])  # fmt: skip
 def test_composer_refuses_with_a_reason(tagged, words):
     got = _compose(tagged)
@@ -221,6 +285,26 @@ def test_corpus_has_lists_and_refuses_counts():
     lists = [e for e in train if e.category == "list"]
     assert counts and all(e.kinds is None and "UNK" in e.tags for e in counts)
     assert lists and all(e.kinds for e in lists)  # "1. blue balls 2. ...", "six things: ..."
+
+
+def test_typo_of_a_doubled_letter_breaks_a_tie():
+    # "bals" is one edit from "balls" and from "bags" (an unknown shape): a doubled letter
+    # typed once is the likelier slip; a tie of other edits stays unread
+    assert lx.typo_class("bals") == "BALL" and lx.typo_class("gren") == "GREEN"
+    assert lx.typo_class("bags") is None and lx.doubled_letter_apart("bals", "balls")
+    assert not lx.doubled_letter_apart("bals", "bags")
+
+
+def test_corpus_has_taken_back_requests_pointing_and_shape_phrases():
+    train = generate(3000, seed=1, split="train")
+    cancelled = [e for e in train if e.category == "cancelled"]
+    pointed = [e for e in train if e.category == "pointed"]
+    assert cancelled and all(e.kinds is None and "UNDO" in e.tags for e in cancelled)
+    assert pointed and all(e.kinds and "Q" not in e.tags for e in pointed)
+    ws = lx.words("round things, square ones, round up, squares, forget it")
+    hints = {w: h for w, (h, _) in zip(ws, lx.hints(ws), strict=True)}
+    assert hints["things"] == "BALL" and hints["ones"] == "BOX" and hints["up"] == "POS"
+    assert hints["squares"] == "UNK_SHAPE" and hints["it"] == "UNDO"
 
 
 def test_every_set_of_kinds_is_a_task_of_at_most_four_targets():
@@ -297,6 +381,20 @@ def test_shipped_reader_reads_operator_language(reader, text, kinds):
     assert r.table().sum() == len(kinds)
 
 
+def test_a_reading_resting_on_no_known_word_is_refused():
+    from findshape_language.reader import decide, unlisted_words
+
+    def sure(ws, tags):
+        probs = np.full((len(ws), len(lx.TAGS)), 1e-6)
+        for i, t in enumerate(tags):
+            probs[i, lx.TAG_INDEX[t]] = 1.0
+        return decide(ws, probs, 0.2, unlisted_words(ws))[0]
+
+    got = sure(["flarb", "the", "zibble", "quox"], ["POS", "O", "POS", "BOX"])
+    assert got.refused and "'quox'" in got.refusal
+    assert sure(["grab", "the", "quox"], ["POS", "O", "BOX"]).kinds == frozenset(BOXES)
+
+
 @pytest.mark.parametrize("text, named", [
     ("collect the purple balls", "purple"),
     ("pick up the triangles", "triangles"),
@@ -309,6 +407,9 @@ def test_shipped_reader_reads_operator_language(reader, text, kinds):
     ("Collect the small green balls.", "'small'"),
     ("Grab the first blue box you see.", "'first'"),
     ("Get the box in the top-left corner.", "'corner'"),
+    ("flarb the zibble quox", ""),
+    ("Do your thing.", ""),
+    ("I was going to ask for the blue boxes, but never mind, forget it", "taken back"),
 ])  # fmt: skip
 def test_shipped_reader_refuses_with_a_reason(reader, text, named):
     r = reader.read(text)

@@ -56,6 +56,7 @@ _ORDINALS = ("first", "second", "third", "fourth", "fifth", "last", "next", "one
              "twenty", "dozen", "couple", "few", "several", "half", "pair", "left",
              "right")  # fmt: skip
 _SELECTING = frozenset((*SELECTOR_WORDS, *_ORDINALS))
+_POSSESSIVES = ("your", "my", "our", "his", "her", "their", "ur", "yer")
 
 
 @dataclass(frozen=True)
@@ -139,6 +140,9 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
             and not phrases[-1].colors
         ):
             phrases[-1].shape = _SHAPE_OF[tag]  # "all the boxes" read "all the"/THING
+        elif tag in ("THING", "ONES") and _shape_before_colours(tags, i, phrases, pending):
+            phrases[-1].colors.extend(pending)  # "round red things" read "round"/BALL
+            pending, rel, joined = [], False, False
         elif tag in _SHAPE_OF or tag == "THING":
             phrases.append(_Phrase(pending, _SHAPE_OF.get(tag)))
             pending, rel, joined = [], False, False
@@ -198,6 +202,18 @@ def _colours_of_bare_thing(
     return k >= 0 and tags[k] == "THING"
 
 
+def _shape_before_colours(
+    tags: Sequence[str], i: int, phrases: Sequence[_Phrase], pending: Sequence[str]
+) -> bool:
+    """The any-shape noun at ``i`` follows colours that follow a shape word with nothing
+    between ("round red things" read "round"/BALL, "square green ones"): the shape is an
+    adjective of the noun, and the colours are the phrase's."""
+    if not pending or not phrases or phrases[-1].colors or phrases[-1].shape is None:
+        return False
+    k = _colour_run_start(tags, i)
+    return k > 0 and k < i and tags[k - 1] in _SHAPE_OF
+
+
 def _colour_list_follows(tags: Sequence[str], i: int) -> bool:
     """After the AND at ``i``: colours follow that no shape word takes ("red or blue")."""
     j = i + 1
@@ -236,9 +252,20 @@ def _quoted(words: Sequence[str], tags: Sequence[str], wanted: str) -> str:
 
 def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     """The task the tagged words ask for, or why they are refused."""
+    stray = _stray_undo(words, tags)
+    if stray:  # "on top of that": a "that" alone takes nothing back
+        return Composition(refusal=f"I'm not sure what '{stray}' means here; please rephrase")
+    undone = ""  # the one shape of what a self-correction takes back
     if "UNDO" in tags:  # "red balls - no wait, the blue ones": the last word counts
         k = len(tags) - list(reversed(tags)).index("UNDO")
+        undone = _undone_shape(tags, k)
         words, tags = words[k:], tags[k:]
+        if not any(t in _OBJECT_TAGS or t == "OTHER" for t in tags):
+            return Composition(
+                refusal="this is not a request to collect objects: what it asked for is "
+                "taken back; say what to collect, e.g. 'collect the red boxes'"
+            )
+    words, tags = _negated_shapes(words, tags)
     words, tags = _shared_colours(words, tags)
     if "UNK_COLOR" in tags:
         return Composition(
@@ -263,6 +290,13 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
             refusal="this is not a request to collect objects; say what to "
             "collect, e.g. 'collect the red boxes'"
         )
+    owned = [f"'{words[i - 1]} {w}'" for i, (w, t) in enumerate(zip(words, tags, strict=True))
+             if t == "THING" and i and words[i - 1] in _POSSESSIVES]  # fmt: skip
+    if owned:  # "do your thing": no object of this world
+        return Composition(
+            refusal=f"I don't know what {', '.join(owned)} means here: I can only collect "
+            "balls and boxes by colour"
+        )
     if "UNK" in tags:
         unknown = [w for w, t in zip(words, tags, strict=True) if t == "UNK"]
         if any(w in _SELECTING or w.isdigit() for w in unknown):
@@ -275,7 +309,7 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
             refusal=f"I don't understand {_quoted(words, tags, 'UNK')} here: "
             "I can only collect balls and boxes by colour"
         )
-    parts = _clauses(words, tags)
+    parts = _clauses(words, tags, undone)
     named: dict[bool, set[tuple[str, str]]] = {True: set(), False: set()}
     other: dict[bool, set[tuple[str, str]]] = {True: set(), False: set()}
     for part in parts:
@@ -293,6 +327,62 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     return Composition(kinds=frozenset(kinds))
 
 
+_POINTING = ("that", "this", "it", "those", "these", "one", "ones")
+
+
+def _stray_undo(words: Sequence[str], tags: Sequence[str]) -> str:
+    """The first word of a run of UNDO tags that has nothing but pointing words and marks in
+    it ("leave that one too", "on top of that" with "that"/UNDO), or ""."""
+    i = 0
+    while i < len(tags):
+        if tags[i] != "UNDO":
+            i += 1
+            continue
+        j = i
+        while j < len(tags) and tags[j] == "UNDO":
+            j += 1
+        run = [w for w in words[i:j] if w[0].isalnum()]
+        if all(w in _POINTING for w in run):
+            return run[0] if run else words[i]
+        i = j
+    return ""
+
+
+def _undone_shape(tags: Sequence[str], k: int) -> str:
+    """The shape tag of what the self-correction ending at ``k`` takes back, when it names
+    one shape and no any-shape noun ("round up every yellow crate, scratch that, the green
+    ones": BOX); else ""."""
+    start = k
+    while start > 0 and tags[start - 1] == "UNDO":
+        start -= 1  # the last correction's words: "scratch that ,"
+    before = tags[:start]
+    if "UNDO" in before:  # what an earlier correction put in place
+        before = before[len(before) - list(reversed(before)).index("UNDO") :]
+    shapes = {t for t in before if t in _SHAPE_OF}
+    return shapes.pop() if len(shapes) == 1 and "THING" not in before else ""
+
+
+def _negated_shapes(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str], list[str]]:
+    """ "non-box objects", "the non-ball things": NON before a shape names the other shape
+    (this world has two); an any-shape noun right after it is the same noun."""
+    ws, ts = list(words), list(tags)
+    others = {t: [o for o in _SHAPE_OF if o != t] for t in _SHAPE_OF}
+    for i, t in enumerate(ts):
+        j = _next_said(ts, i)
+        if t != "NON" or j is None or ts[j] not in _SHAPE_OF or len(others[ts[j]]) != 1:
+            continue
+        ts[i], ts[j] = "O", others[ts[j]][0]
+        k = _next_said(ts, j)
+        if k is not None and ts[k] in ("THING", "ONES"):
+            ts[k] = "O"
+    return ws, ts
+
+
+def _next_said(tags: Sequence[str], i: int) -> int | None:
+    """Index of the first tag after ``i`` that is not O, or None."""
+    return next((j for j in range(i + 1, len(tags)) if tags[j] != "O"), None)
+
+
 Pair = tuple[str, str]  # (word, tag)
 SHARING_JOINERS = ("and", "or", "&", "n")  # "yellow balls and boxes": both yellow
 
@@ -300,8 +390,10 @@ SHARING_JOINERS = ("and", "or", "&", "n")  # "yellow balls and boxes": both yell
 def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str], list[str]]:
     """Copies of the colours inserted before a bare shape that shares them: right after
     "and" ("or", "&") after a coloured shape ("yellow balls and boxes"), or after a comma or
-    dash after a coloured any-shape noun ("all the blue stuff, both balls and boxes"). Not
-    when the shape has colours of its own after it ("... and boxes that are red")."""
+    dash after a coloured any-shape noun ("all the blue stuff, both balls and boxes") or a
+    coloured "ones" with no shape before it ("the green ones, balls and boxes alike"; the
+    shapes after it say what the ones are, so the "ones" itself no longer counts). Not when
+    the shape has colours of its own after it ("... and boxes that are red")."""
     ws: list[str] = []
     ts: list[str] = []
     for i, (w, t) in enumerate(zip(words, tags, strict=True)):
@@ -312,22 +404,57 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
                 c, noun, joiner = seen[-3:]
                 after_shape = ws[joiner] in SHARING_JOINERS and ts[noun] in _SHAPE_OF
                 after_thing = ws[joiner] in (",", "-") and ts[noun] == "THING"
+                after_ones = (
+                    ws[joiner] in (",", "-")
+                    and ts[noun] == "ONES"
+                    and not any(x in _SHAPE_OF for x in ts[:noun])
+                )
                 if (
                     ts[c] in _COLOR_OF
                     and ts[joiner] == "AND"
-                    and ((after_shape and ts[noun] != t) or after_thing)
+                    and ((after_shape and ts[noun] != t) or after_thing or after_ones)
                 ):
-                    run = range(_colour_run_start(ts, c + 1), c + 1)
+                    run = range(_shared_run_start(ws, ts, c), c + 1)
                     ws += [ws[k] for k in run]
                     ts += [ts[k] for k in run]
+                    if after_ones:
+                        ts[noun] = "O"
         ws.append(w)
         ts.append(t)
     return ws, ts
 
 
+_DETERMINERS = ("the", "a", "an", "all", "every", "each", "any", "some", "those", "these", "both")
+
+
+def _shared_run_start(ws: Sequence[str], ts: Sequence[str], c: int) -> int:
+    """Where the colour list ending at ``c`` starts, past the words that shade a colour
+    ("sea blue or forest yellow"); past a comma only between two colours ("red, blue")."""
+    k = start = c
+    while k > 0:
+        t, w = ts[k - 1], ws[k - 1]
+        shade = t == "O" and w.isalpha() and w not in _DETERMINERS
+        joins = (
+            t == "AND"
+            and k > 1
+            and (
+                ((w.isalpha() or w in ("&", "/")) and ts[k - 2] in (*_COLOR_OF, "O"))
+                or (ts[k - 2] in _COLOR_OF and ts[k] in (*_COLOR_OF, "NON"))
+            )
+        )
+        if t in _COLOR_OF or t == "NON":
+            start = k - 1
+        elif not (shade or joins):
+            break
+        k -= 1
+    return start
+
+
 def _passed_over(ws: Sequence[str], ts: Sequence[str], k: int) -> bool:
-    """A hyphen ("yellow-balls"), a pause, or "both" after a comma or dash ("..., both
-    balls")."""
+    """A hyphen ("yellow-balls"), a pause, "both" after a comma or dash ("..., both
+    balls"), or the first word of a two-word shape ("round things")."""
+    if ts[k] in _SHAPE_OF and k + 1 < len(ts) and ts[k + 1] == ts[k]:
+        return True
     if ts[k] != "O":
         return False
     return ws[k] in ("-", "\u2026") or (ws[k] == "both" and k > 0 and ws[k - 1] in (",", "-"))
@@ -346,6 +473,7 @@ class _Segment:
     pairs: list[Pair] = field(default_factory=list)
     exclusion: list[Pair] | None = None
     relative: bool = False  # the exclusion follows a relative: it takes from the last phrase
+    negated: int | None = None  # where a negated relative in the exclusion starts
 
     def kinds(self) -> tuple[set[tuple[str, str]], set[tuple[str, str]]]:
         """(what the segment names, what its exclusion takes from the rest of the clause)."""
@@ -376,16 +504,27 @@ class _Segment:
         tags = _tags(self.exclusion or ())
         rest, scope = self._split(_tags(self.pairs))
         basis = scope or rest
+        k = self.negated
+
+        def taken(part: list[str]) -> set[tuple[str, str]]:
+            if k is None:
+                return _phrase_kinds(part)
+            # "all the balls except any that aren't red": what the exclusion names (else
+            # what it excludes from: "any", "the ones") but not what its relative says
+            return (_phrase_kinds(part[:k]) or basis) - _phrase_kinds(part[k:])
+
         for b, (word, _) in enumerate(self.exclusion or ()):
             first = next((t for t in tags[b:] if t != "AND"), "")
-            if word not in _GROUP_BREAKS or not (
-                _phrase_ends_at(tags, b) or first in _SHAPE_OF or first == "THING"
+            if (
+                word not in _GROUP_BREAKS
+                or (k is not None and (b <= k or not any(t in _NOUN_TAGS for t in tags[b:])))
+                or not (_phrase_ends_at(tags, b) or first in _SHAPE_OF or first == "THING")
             ):
                 continue  # not after a phrase: "except the red, blue ones"
-            head, tail = _phrase_kinds(tags[:b]), _phrase_kinds(tags[b:])
+            head, tail = taken(tags[:b]), _phrase_kinds(tags[b:])
             if head & basis and tail and not tail & basis:
                 return head, tail
-        return _phrase_kinds(tags), set()
+        return taken(tags), set()
 
 
 def _tags(pairs: Sequence[Pair]) -> list[str]:
@@ -417,13 +556,17 @@ class _Clause:
         return out - unplaced
 
 
-def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
-    """Split the tagged words into clauses of what (not) to collect, with exclusions."""
+def _clauses(words: Sequence[str], tags: Sequence[str], undone: str = "") -> list[_Clause]:
+    """Split the tagged words into clauses of what (not) to collect, with exclusions;
+    ``undone``: the shape of what a self-correction before them took back."""
     parts = [_Clause(True)]
     pairs = list(zip(words, tags, strict=True))
     prev = "O"
     wanted_shape = ""  # the last shape named in a clause of what to collect
     corrected_shape = ""  # the one coloured shape named in a clause of what not to collect
+    corrected: set[str] = set()  # the shapes named in the clauses of what not to collect
+    plain = False  # one of them without a colour ("not the balls, the blue ones": unclear)
+    fresh = True  # a shape to collect came since: the next one not to collect starts anew
     for i, (word, tag) in enumerate(pairs):
         part = parts[-1]
         seg = part.segments[-1]
@@ -432,14 +575,21 @@ def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
             prev = tag
             continue
         if tag == "ONES" and part.positive and _antecedent_elsewhere(pairs, i, seg):
-            tag = wanted_shape or corrected_shape or tag  # "collect the balls; don't leave
-            # out the yellow ones": balls, named in another part of what to collect; "not
-            # the red balls, the blue ones": balls, a coloured shape corrected
+            tag = wanted_shape or corrected_shape or undone or tag  # "collect the balls;
+            # don't leave out the yellow ones": balls, named in another part of what to
+            # collect; "not the red balls, the blue ones": balls, a coloured shape
+            # corrected; "red balls - no wait, the blue ones": balls, taken back
         if tag in _SHAPE_OF and part.positive:
             wanted_shape = tag
-        elif tag in _SHAPE_OF:
-            coloured = prev in _COLOR_OF
-            corrected_shape = tag if coloured and not corrected_shape else ""
+            fresh = True
+        elif tag in _SHAPE_OF and tag != prev:  # not twice for "square things"
+            if fresh:
+                corrected, plain, fresh = set(), False, False
+            corrected.add(tag)
+            plain = plain or prev not in _COLOR_OF
+            # "not the red balls or the blue balls, the green ones": balls; two shapes, or
+            # one without a colour: no shape for "ones"
+            corrected_shape = next(iter(corrected)) if len(corrected) == 1 and not plain else ""
         if word in _SENTENCE_ENDS and (not part.positive or seg.exclusion is not None):
             if not part.empty():  # "Not the boxes. Just the yellow balls."
                 parts.append(_Clause(True))
@@ -449,7 +599,12 @@ def _clauses(words: Sequence[str], tags: Sequence[str]) -> list[_Clause]:
             if part.positive or not part.empty():
                 parts.append(_Clause(False))
         elif tag == "EXC":
-            if prev == "EXC" or seg.exclusion is not None:
+            if seg.exclusion is not None and prev == "REL" and seg.negated is None:
+                k = len(seg.exclusion)  # "... except the ones that aren't green": the
+                while k > 0 and seg.exclusion[k - 1][1] == "REL":  # relative is negated
+                    k -= 1
+                seg.negated = k
+            elif prev == "EXC" or seg.exclusion is not None:
                 pass  # "but not", "except for"
             elif not part.positive and prev == "AND":
                 parts.append(_Clause(False))  # "not the yellow ones, not the green ones"
@@ -569,7 +724,10 @@ def _last_phrase_start(pairs: Sequence[Pair]) -> int:
     while True:
         while k > 0 and tags[k - 1] == tags[k]:
             k -= 1  # "all objects": one noun
+        noun = k
         k = _colour_run_start(tags, k, [w for w, _ in pairs])
+        if 0 < k < noun and tags[noun] in ("THING", "ONES") and tags[k - 1] in _SHAPE_OF:
+            k -= 1  # "round red things": the shape word is the noun's
         r = k
         while r > 0 and tags[r - 1] == "REL":
             r -= 1
@@ -610,27 +768,48 @@ def _phrase_ends_at(tags: Sequence[str], b: int) -> bool:
     return k > 0 and tags[k - 1] in (*_NOUN_TAGS, "REL")
 
 
+def _other_colours(tags: Sequence[str], i: int) -> int:
+    """After the OTHER at ``i``: the end of the colour list a noun follows ("the other blue
+    things", "every other red or green box"), or ``i + 1`` if none."""
+    j = i + 1
+    while j < len(tags) and (
+        tags[j] in _COLOR_OF
+        or (tags[j] == "AND" and j > i + 1 and j + 1 < len(tags) and tags[j + 1] in _COLOR_OF)
+    ):
+        j += 1
+    noun = j < len(tags) and tags[j] in (*_SHAPE_OF, "THING")
+    return j if noun and tags[j - 1] in _COLOR_OF else i + 1
+
+
 def _other_nouns(tags: Sequence[str]) -> list[int]:
-    """Indices of the OTHERs and of the nouns that belong to them: "everything else", "the
-    rest of the objects", "all the other boxes"."""
+    """Indices of the OTHERs and of the nouns (and colours) that belong to them: "everything
+    else", "the rest of the objects", "all the other boxes", "all the other blue things"."""
     out = []
     for i, t in enumerate(tags):
         before = t == "THING" and i + 1 < len(tags) and tags[i + 1] == "OTHER"
-        after = t in (*_SHAPE_OF, "THING") and i > 0 and tags[i - 1] == "OTHER"
-        if t == "OTHER" or before or after:
+        if t == "OTHER":
+            j = _other_colours(tags, i)
+            out += range(i, j)
+            while j < len(tags) and tags[j] in (*_SHAPE_OF, "THING"):
+                out.append(j)  # "the other boxes", "the other square things": one noun
+                j = j + 1 if j + 1 < len(tags) and tags[j + 1] == tags[j] else len(tags)
+        elif before:
             out.append(i)
-    return out
+    return sorted(set(out))
 
 
 def _other_scope(tags: Sequence[str]) -> set[tuple[str, str]]:
-    """The kinds an OTHER ranges over: every kind, or one shape ("the other boxes")."""
+    """The kinds an OTHER ranges over: every kind, or those of the colours and the shape
+    after it ("the other boxes", "the other blue things")."""
     scope: set[tuple[str, str]] = set()
-    for i in _other_nouns(tags):
-        if tags[i] != "OTHER":
+    for i, t in enumerate(tags):
+        if t != "OTHER":
             continue
-        noun = tags[i + 1] if i + 1 < len(tags) else ""
+        j = _other_colours(tags, i)
+        colours = {_COLOR_OF[x] for x in tags[i + 1 : j] if x in _COLOR_OF} or set(COLORS)
+        noun = tags[j] if j < len(tags) else ""
         shapes = [_SHAPE_OF[noun]] if noun in _SHAPE_OF else list(SHAPES)
-        scope |= {k for k in KINDS if k[1] in shapes}
+        scope |= {k for k in KINDS if k[1] in shapes and k[0] in colours}
     return scope
 
 

@@ -52,6 +52,7 @@ FRAMINGS = (
     "everyone, could you", "could everyone", "can everybody", "y'all,", "you guys,",
     "squad,", "yo", "yo team,", "um,", "ok so um,", "so, like,", "everybody,", "folks,",
     "alright squad,", "well,", "uh,", "yes, please", "ok, so", "hey folks, can you",
+    "have the fleet", "get the robots to", "tell the team to", "let the agents",
 )  # fmt: skip
 # Bare noun phrases after these say what to collect: "Squad, your job is the blue balls."
 BARE_FRAMINGS = ("your job is", "your task is", "squad, your job is", "the targets are",
@@ -69,6 +70,9 @@ COUNTS = ("two", "three", "four", "five", "six", "seven", "eight", "ten", "twelv
           "no more than three", "one or two", "a pair of", "20")  # fmt: skip
 NUMBER_WORDS = ("", "one", "two", "three", "four", "five", "six", "seven", "eight")
 LIST_NOUNS = ("things", "items", "things", "objects")
+LIST_NUMBERS = ("1", "2", "3", "4", "5", "6")
+LIST_LETTERS = ("a", "b", "c", "d", "e", "f")
+LIST_ROMAN = ("i", "ii", "iii", "iv", "v", "vi")
 TEXTING = {"the": "da", "that": "dat", "are": "r", "you": "u", "them": "dem",
            "those": "dem", "please": "pls", "your": "ur", "this": "dis", "these": "dese",
            "thanks": "thx", "they": "dey", "okay": "k"}  # fmt: skip
@@ -97,7 +101,8 @@ JOINERS = (
 )  # fmt: skip
 AND_ONLY = ("and", "and", "or", "&", "and", "or")  # inside an exclusion: no joiner that ends it
 PLUS_JOINERS = ("plus", ", plus", "as well as", ", as well as", "and also", ", and also",
-                "along with", "together with", ", also")  # fmt: skip
+                "along with", "together with", ", also", ", on top of that,",
+                "and, on top of that,")  # fmt: skip
 
 # What operators say around a request that changes nothing: when, where, why, how politely.
 CONTEXT_LEADS = (
@@ -117,6 +122,11 @@ CONTEXT_TAILS = (
     "for the order", "on this shift", "as soon as possible", "whenever you're free",
     "while you're out there", "if that's ok", "if you don't mind", "if you can",
 )  # fmt: skip
+# Politeness with a "not" in it that negates nothing asked for (never first: a sentence
+# that starts with "not" negates, "not the boxes").
+NOT_POLITE = ("if it's not too much trouble, i'd appreciate it if you could",
+              "if it isn't too much bother, could you", "if it's not a problem, please",
+              "if it's not too much to ask, could you")  # fmt: skip
 POLITE_ENDS = (
     "that'd be great", "that would be great", "that would be awesome", "much appreciated",
     "cheers", "you're a star", "thanks a lot", "thanks in advance", "that'd be lovely",
@@ -146,6 +156,19 @@ UNDO_SAYINGS = (
     "change of plan:", "new plan:", "cancel that,", "forget that,", "no actually",
 )  # fmt: skip
 HELDOUT_UNDO = ("belay that", "disregard that,", "i misspoke,")
+# A request taken back with nothing in its place: refused.
+CANCELLED_LEADS = ("i was going to ask for", "i was about to say", "i was gonna say",
+                   "i was going to say", "i wanted to ask for", "i thought about asking for",
+                   "maybe", "i was going to have you collect", "we could grab",
+                   "i was thinking")  # fmt: skip
+CANCELLINGS = ("never mind", "forget it", "never mind, forget it", "actually, forget it",
+               "scratch that, never mind", "actually never mind", "no, forget it",
+               "on second thought, never mind", "forget all that", "cancel that",
+               "never mind all that", "scrap that", "forget it, never mind",
+               "oh never mind")  # fmt: skip
+POINTING = ("you know those", "you know the", "see those", "you see those", "remember those",
+            "there are some", "there's a bunch of", "notice those", "you know all those",
+            "you know how there are", "those")  # fmt: skip
 # Choices a task cannot express (a task is every object of some kinds): refused.
 SIZES = ("small", "smaller", "smallest", "big", "bigger", "biggest", "large", "largest",
          "tiny", "huge", "little", "heaviest", "lightest", "giant", "massive", "mini")  # fmt: skip
@@ -178,6 +201,7 @@ RELATIVES = ("that are", "which are", "that is", "which is", "in", "colored", "c
              "that's", "that are all", ":", ":", "that happen to be", "that happens to be",
              "which happen to be")  # fmt: skip
 THINGS = ("objects", "things", "items", "stuff", "object", "thing", "shapes", "pieces")
+SHAPE_ADJECTIVES = {"ball": ("round", "round", "spherical"), "box": ("boxy", "cubic")}
 ALL_THINGS = ("everything", "anything", "all objects", "all the things", "every object",
               "all items", "all the stuff", "every item")  # fmt: skip
 MODIFIERS = (
@@ -207,7 +231,7 @@ MODIFIERS = (
 EXC_BEFORE = ("except", "except for", "but", "other than", "apart from", "aside from",
               "excluding", "but not", "save for", "minus", "not including", "besides",
               "without", "barring", "excepting", "not counting", "leaving out",
-              "with the exception of", "but none of", "leaving aside")  # fmt: skip
+              "with the exception of", "but none of", "leaving aside", "bar")  # fmt: skip
 REL_NEGATIONS = ("isn't", "aren't", "is not", "are not", "isnt", "arent")
 DOUBLE_NEGATIVES = ("don't forget", "don't forget about", "don't miss", "don't skip",
                     "do not forget", "never skip", "don't ignore", "don't overlook",
@@ -216,7 +240,9 @@ DOUBLE_NEGATIVES = ("don't forget", "don't forget about", "don't miss", "don't s
 NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "never mind", "forget", "forget about",
               "stay away from", "do not collect", "don't pick up", "don't grab", "do not take",
               "don't collect", "don't get", "never pick up", "don't bother with", "leave out",
-              "pass on", "exclude", "omit", "leave", "hold off on")  # fmt: skip
+              "pass on", "exclude", "omit", "leave", "hold off on", "don't touch",
+              "do not touch", "never touch", "hands off", "keep away from")  # fmt: skip
+WHOLE_NEGATIONS = ("don't touch", "do not touch", "never touch")  # one NEG: "touch" is no verb
 
 
 # Negations after what they negate: "the boxes can stay", "everything else stays put".
@@ -233,7 +259,7 @@ def neg_chunks(phrase: str) -> list[Chunk]:
     """A negation, its verb tagged as the verb it is: "don't pick up" -> don't/NEG pick up/POS
     (the composer keeps a verb right after a negation negated)."""
     for lead in ("do not", "don't", "never"):
-        if phrase.startswith(lead + " "):
+        if phrase.startswith(lead + " ") and phrase not in WHOLE_NEGATIONS:
             return [(lead, "NEG"), (phrase[len(lead) + 1 :], "POS")]
     return [(phrase, "NEG")]
 
@@ -247,6 +273,10 @@ CHITCHAT = (
     "colorless ideas sleep furiously", "banana", "open the door", "close the window",
     "thanks, that's all", "that's all for now", "that is all", "all done", "all good",
     "all set, thanks", "that will be all", "ok that's it", "we're done here", "good night",
+    "do your thing", "do your thing.", "just do your thing", "go do your thing", "do the thing",
+    "do your stuff", "you know what to do", "carry on", "keep doing your thing", "do whatever",
+    "do something", "do what you do best", "your turn", "go for it", "work your magic",
+    "off you go", "same as before", "as you were", "do your job", "whatever you think",
 )  # fmt: skip
 MOTION = (
     "go left", "turn left", "turn right", "turn around", "move forward", "go forward",
@@ -310,6 +340,10 @@ class _Gen:
         return ws[0] if self.r.random() < 0.6 else self.pick(ws)
 
     def shape_word(self, s: str, plural: bool) -> str:
+        if self.r.random() < 0.03:  # "round things", "the square ones"
+            return self.pick(
+                [w for w in lx.SHAPE_PHRASES[s] if w.endswith(("s", "stuff")) == plural]
+            )
         pool = [w for w in lx.SHAPE_WORDS[s] if w != "boxs"]
         if self.held and self.r.random() < 0.3:
             pool = list(HELDOUT_SHAPE_WORDS[s])
@@ -372,6 +406,19 @@ class _Gen:
             )
         if last and prev_colored and prev_shape and form < 0.09:  # "red balls and blue"
             return self.colors_chunks(cs[:1]), {(cs[0], prev_shape)}, prev_shape, True
+        if form < 0.55 and shape and plural and r.random() < 0.03:  # the round red things
+            adj = (self.pick(SHAPE_ADJECTIVES[shape]), shape.upper())
+            thing = self.pick((("things", "THING"), ("objects", "THING"), ("ones", "ONES"),
+                               ("items", "THING")))  # fmt: skip
+            return [*det, adj, *self.colors_chunks(cs), thing], _product(cs, shapes), shape, True
+        if form < 0.55 and ncol == 1 and shape and r.random() < 0.03:  # non-box objects
+            dash = [("-", "O")] if r.random() < 0.6 else []
+            other = [x for x in SHAPES if x != shape]
+            col = self.colors_chunks(cs) if r.random() < 0.3 else []
+            chunks = [*det, *col, ("non", "NON"), *dash,
+                      (self.pick([w for w in lx.SHAPE_WORDS[shape] if not w.endswith("s")]),
+                       shape.upper()), (self.pick(THINGS), "THING")]  # fmt: skip
+            return chunks, _product(cs if col else COLORS, other), other[0], bool(col)
         if form < 0.55 and ncol == 1 and r.random() < 0.08:  # the non-red boxes
             dash = [("-", "O")] if r.random() < 0.6 else []
             chunks = [*det, ("non", "NON"), *dash, (self.color_word(cs[0]), cs[0].upper()), noun]
@@ -572,6 +619,14 @@ class _Gen:
             if r.random() < 0.3:
                 verb = [("don't leave", "POS")]
                 body = [*body, ("behind", "O")]
+                if r.random() < 0.4:  # "..., and skip everything else"
+                    rest = self.pick(((("everything", "THING"), ("else", "OTHER")),
+                                      (("anything", "THING"), ("else", "OTHER")),
+                                      (("the", "O"), ("rest", "OTHER"))))  # fmt: skip
+                    sep = (self.pick((", and", " and", ",", ";", ". ", " but")), "AND")
+                    neg = neg_chunks(self.pick(("skip", "ignore", "leave", "forget about",
+                                                "don't bother with", "don't touch")))  # fmt: skip
+                    body = [*body, sep, *neg, *rest]
             pre = [(self.pick(self.framings), "O")]
             return [*pre, *verb, *body, (self.pick(SUFFIXES), "O")], kinds, "double_negative"
         if r.random() < 0.05:  # "anything blue, collect it" / "i want the red balls collected"
@@ -602,6 +657,8 @@ class _Gen:
         body, kinds = self.phrase_list(self.pick((1, 1, 2, 2, 3)))
         frame = (self.pick(self.framings), "O")
         form = r.random()
+        if r.random() < 0.05:
+            return self.pointed()
         if form < 0.1:  # terse: "Red box. Green ball. Blue ball." / "- green box - red ball"
             n = self.pick((2, 2, 3, 4))
             sep = self.pick((",", ".", ";", "\n-", " -", "\n", " /", "!"))
@@ -626,7 +683,15 @@ class _Gen:
             verb = self.verb() if r.random() < 0.85 else []
             again = self.verb() if r.random() < 0.3 else []
             instead = [(self.pick(("instead", "instead", "please", "")), "O")]
-            if r.random() < 0.2:  # "no wait, not the red balls, the blue ones"
+            shapes = {t for _, t in first if t in lx.SHAPE_TAGS}
+            if len(shapes) == 1 and all(t != "THING" for _, t in first) and r.random() < 0.3:
+                # "every yellow crate, scratch that, the green ones": boxes, taken back
+                c, shape = self.pick(COLORS), next(iter(shapes)).lower()
+                body, kinds = (
+                    [("the", "O"), *self.colors_chunks([c]), ("ones", "ONES")],
+                    {(c, shape)},
+                )
+            elif r.random() < 0.2:  # "no wait, not the red balls, the blue ones"
                 neg, unwanted = self.phrase_list(1, AND_ONLY)
                 if unwanted & kinds:
                     return self.spoken()
@@ -652,7 +717,9 @@ class _Gen:
         if form < 0.74:  # politeness around it
             if r.random() < 0.5:
                 lead = (
-                    self.pick(("if you could", "if you can", "if you'd", "if you guys could")),
+                    self.pick(
+                        ("if you could", "if you can", "if you'd", "if you guys could", *NOT_POLITE)
+                    ),
                     "O",
                 )
                 return [lead, *self.verb(), *body, (self.pick(POLITE_ENDS), "O"),
@@ -664,19 +731,22 @@ class _Gen:
             items = [self.phrase(None, False, i == n - 1) for i in range(n)]
             kinds = set().union(*(k for _, k, *_ in items))
             numbered = r.random() < 0.5
+            labels = self.pick((LIST_NUMBERS, LIST_NUMBERS, LIST_LETTERS, LIST_ROMAN))
+            marks = ("({})", "{})", "{}.", "{}:") + (("#{}",) if labels is LIST_NUMBERS else ())
+            style, mixed = self.pick(marks), r.random() < 0.25  # "1) ..., 2. ..."
             out: list[Chunk] = [(self.pick(LIST_HEADERS), "O")]
             if r.random() < 0.3:
                 out = [*self.verb(), *out[:0]] if r.random() < 0.5 else [*self.verb()]
             for i, (chunks, *_) in enumerate(items):
                 if numbered:  # the numbers separate the items as commas would
-                    mark = self.pick(("({})", "{})", "#{}", "{}.", "{}:"))
+                    mark = self.pick(marks) if mixed else style
                     lead = self.pick((", ", "", "; ")) if i else ""
-                    out.append((lead + mark.format(i + 1), "AND"))
+                    out.append((lead + mark.format(labels[i]), "AND"))
                 else:
                     out.append((self.pick(("\n-", "\n*", "\n•", "-", ",")) if i or r.random() < 0.6
                                 else "", "AND"))  # fmt: skip
                 out += chunks
-            return [*out, (self.pick(SUFFIXES[:6]), "O")], kinds, "list"
+            return [*out, *self.collect_those(), (self.pick(SUFFIXES[:6]), "O")], kinds, "list"
         if form < 0.93:  # "make sure no green ball gets left behind"
             c, shape = self.pick(COLORS), self.pick(SHAPES)
             lead = [(self.pick(("make sure", "see that", "", "please make sure")), "O"),
@@ -694,10 +764,65 @@ class _Gen:
         both = [("both", "O")] if r.random() < 0.5 else []
         sep = (self.pick((",", "-", ",")), "AND")
         joiner = (self.pick(("and", "or", "&")), "AND")
-        chunks = [frame, *self.verb(), (self.pick(("all the", "the", "every", "")), "O"),
-                  *self.colors_chunks(cs), thing, sep, *both, SHARED, names[0], joiner, names[1],
-                  (self.pick(SUFFIXES), "O")]  # fmt: skip
+        det = (self.pick(("all the", "the", "every", "")), "O")
+        alike = (self.pick(("", "", "alike", "both")) if both == [] else "", "O")
+        colours = self.colors_chunks(cs)
+        if r.random() < 0.3:  # "the green ones, balls and boxes alike": what the ones are
+            thing, det = ("ones", "ONES"), (self.pick(("all the", "the", "any")), "O")
+            self.plain = True  # no comma in the colour list
+            colours = self.colors_chunks(cs)
+            self.plain = False
+            if r.random() < 0.25:  # "the green ones, balls": only those
+                chunks = [frame, *self.verb(), det, *colours, thing, sep, SHARED, names[0],
+                          (self.pick(("", "only", "i mean")), "O")]  # fmt: skip
+                return chunks, _product(cs, [shapes[0]]), "apposition"
+        chunks = [frame, *self.verb(), det, *colours, thing, sep, *both, SHARED, names[0],
+                  joiner, SHARED, names[1], alike, (self.pick(SUFFIXES), "O")]  # fmt: skip
         return chunks, _product(cs, list(SHAPES)), "apposition"
+
+    def pointed(self) -> tuple[list[Chunk], set, str]:
+        """ "you know those red boxes lying around? collect them": what to collect pointed
+        at first (not a question), then the request."""
+        r = self.r
+        shape = self.pick(SHAPES)
+        cs = r.sample(COLORS, self.pick((1, 1, 1, 2)))
+        lead = (self.pick(POINTING), "O")
+        noun = (self.shape_word(shape, True), shape.upper())
+        where = (
+            self.pick(
+                (
+                    "lying around",
+                    "over there",
+                    "scattered about",
+                    "on the floor",
+                    "everywhere",
+                    "out there",
+                    "",
+                    "sitting around",
+                    "all over",
+                )
+            ),
+            "O",
+        )
+        mark = (self.pick(("?", "?", ",", " -", ".", "? yeah,", "? well,")), "O")  # fmt: skip
+        them = (self.pick(("them", "them all", "those", "them up", "'em", "all of them")), "O")
+        chunks = [lead, *self.colors_chunks(cs), noun, where, mark, *self.verb(), them,
+                  (self.pick(SUFFIXES), "O")]  # fmt: skip
+        return chunks, _product(cs, [shape]), "pointed"
+
+    def cancelled(self) -> list[Chunk]:
+        """ "I was going to ask for the blue boxes, but never mind, forget it": a request
+        taken back with nothing after it (refused)."""
+        r = self.r
+        body, _ = self.phrase_list(self.pick((1, 1, 2)))
+        if r.random() < 0.6:
+            lead = [(self.pick(CANCELLED_LEADS), "O")]
+        else:
+            lead = [(self.pick(self.framings), "O"), *self.verb()]
+        sep = (self.pick((", but", " - but", "... ", ". ", ", ", " but", "… actually")), "O")
+        end = (self.pick(("", ".", ", thanks", ", sorry", " for now", ", i'll do it later",
+                          ", not today", "!")), "O")  # fmt: skip
+        return [*lead, *body, sep, (self.pick(CANCELLINGS), "UNDO"), end]
 
     def closer(self) -> list[Chunk]:
         """What ends a request and adds nothing: ". Nothing else." ", that's all"."""
@@ -729,16 +854,29 @@ class _Gen:
         items = [self.phrase(None, False, i == n - 1) for i in range(n)]
         kinds = set().union(*(k for _, k, *_ in items))
         marks = self.pick(((".",), (")",), ("-",), ("*",), ("•",)))
+        labels = self.pick((LIST_NUMBERS, LIST_NUMBERS, LIST_LETTERS))
+        mixed = marks[0] in ".)" and r.random() < 0.2  # "1) red balls 2. blue boxes"
         body = []
         for i, (chunks, *_) in enumerate(items):
             if marks[0] in ".)":
-                body += [(str(i + 1), "O"), (marks[0], "AND")]
+                mark = self.pick(".)") if mixed else marks[0]
+                body += [(labels[i], "O"), (mark, "AND")]
             else:
                 body.append((marks[0], "AND"))
             body += chunks
         intro = (self.pick(("team:", "targets:", "today:", "")), "O")
         verb = [*self.verb(), (":", "O")] if r.random() < 0.3 else []
-        return [intro, *verb, *body, (self.pick(SUFFIXES[:5]), "O")], kinds, "list"
+        tail = self.collect_those() if not verb else []
+        return [intro, *verb, *body, *tail, (self.pick(SUFFIXES[:5]), "O")], kinds, "list"
+
+    def collect_those(self) -> list[Chunk]:
+        """What may follow a list: "- collect those", ", grab them all" (or nothing)."""
+        if self.r.random() < 0.75:
+            return []
+        sep = (self.pick((" -", " —", ",", ".", ";", " -- ")), "AND")
+        them = (self.pick(("those", "them", "them all", "these", "all of them", "those please",
+                           "'em", "all of those")), "O")  # fmt: skip
+        return [sep, *self.verb(), them]
 
     def everything_else(self) -> tuple[list[Chunk], set, str]:
         """ "leave X, take everything else" / "collect X and ignore the rest"."""
@@ -820,6 +958,8 @@ class _Gen:
             art = [] if plural else [("a", "O")]
             return [lead, neg, *art, noun], _product(list(COLORS), [shape]), True
         word = (self.pick(EXC_BEFORE), "EXC")
+        if form < 0.33:  # "... except any that aren't red", "... but the balls that aren't blue"
+            return self._negated_relative(word)
         if form < 0.5:  # "... except the green ones": that colour, any shape
             cs = r.sample(COLORS, 1 + int(r.random() < 0.2))
             the = [("the", "O")] if r.random() < 0.7 else []
@@ -828,6 +968,30 @@ class _Gen:
             return [word, *the, *self.colors_chunks(cs), *ones], _product(cs, list(SHAPES)), False
         chunks, kinds = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
         return [word, *chunks], kinds, False
+
+    def _negated_relative(self, word: Chunk) -> tuple[list[Chunk], set, bool]:
+        """ "except any that aren't red", "but the ones which are not green", "except the
+        balls that aren't blue": the exclusion takes what is not of the relative's colours
+        (from its own noun, else from the phrase it excludes from)."""
+        r = self.r
+        cs = r.sample(COLORS, 1 + int(r.random() < 0.2))
+        shapes = list(SHAPES)
+        if r.random() < 0.6:
+            head = [(self.pick(("any", "those", "all", "any of those", "anything")), "O")]
+            if head[0][0] == "anything":
+                head = [("anything", "THING")]
+            elif r.random() < 0.5:
+                head = [(self.pick(("the", "any", "all the", "")), "O"),
+                        (self.pick(("ones", "one")), "ONES")]  # fmt: skip
+        else:
+            shape = self.pick(SHAPES)
+            shapes = [shape]
+            head = [(self.pick(("the", "any", "all the", "")), "O"),
+                    (self.shape_word(shape, True), shape.upper())]  # fmt: skip
+        lead = (self.pick(("that", "which", "that")), "REL")
+        neg = (self.pick(REL_NEGATIONS), "EXC")
+        chunks = [word, *head, lead, neg, *self.colors_chunks(cs)]
+        return chunks, _product([c for c in COLORS if c not in cs], shapes), False
 
     def scoped(self) -> tuple[list[Chunk], set, str]:
         """Exclusions that take from one phrase of a list: "all balls except green and all
@@ -967,12 +1131,17 @@ class _Gen:
             det = self.pick(("all the", "the", "", "any") if plural else ("every", "each"))
             other = [(det, "O"), ("other", "OTHER"),
                      (self.shape_word(shape, plural), shape.upper())]  # fmt: skip
+            scope = _product(list(COLORS), [shape])
             if r.random() < 0.3:
                 noun = (self.shape_word(shape, True), shape.upper())
                 other = [(self.pick(("the", "all the")), "O"), ("rest", "OTHER"), ("of the", "O"),
                          noun]  # fmt: skip
+            elif r.random() < 0.35:  # "avoid the blue balls but collect all the other blue things"
+                c = next(iter(unwanted))[0]
+                thing = (self.pick(THINGS[:4] if plural else THINGS[4:6]), "THING")
+                other = [*other[:2], (self.color_word(c), c.upper()), thing]
+                scope = _product([c], list(SHAPES))
             sep = (self.pick((" and", ",", ";", ". ", " but")), "AND")
-            scope = _product(list(COLORS), [shape])
             if r.random() < 0.5:
                 alone = [("alone", "O")] if r.random() < 0.4 else []
                 body = [*neg_chunks(self.pick(NEG_IGNORE)), *neg, *alone, sep, *self.verb(),
@@ -1035,6 +1204,9 @@ class _Gen:
             wanted = set(KINDS)
             if r.random() < 0.4:
                 base, wanted = self.plain_phrase()
+                if r.random() < 0.2:  # "the balls, all of them, bar the green ones"
+                    whole = self.pick(("all of them", "all of 'em", "the lot", "every last one"))
+                    base = [*base, (",", "AND"), (whole, "O"), (self.pick((",", ",", "-")), "AND")]
             neg, unwanted = self.phrase_list(self.pick((1, 1, 2, 2, 3)), AND_ONLY)
             body = [*base, (self.pick(EXC_BEFORE), "EXC"), *neg]
             chunks = self.frame(body, verb=r.random() < 0.7)
@@ -1217,6 +1389,8 @@ class _Gen:
                 for w in tail
             ]
             return [*chunks, (self.pick(("and", ", then", "and then")), "AND"), *words], "partial"
+        if form < 0.92:  # a request taken back: "... but never mind, forget it"
+            return self.cancelled(), "cancelled"
         # nothing left to collect
         lead = self.pick(("don't pick up", "do not collect", "ignore", "don't collect", "skip"))
         obj = self.pick(("anything", "everything", "any of them", "all objects"))
@@ -1245,7 +1419,9 @@ def _break_shared_colours(chunks: list[Chunk]) -> list[Chunk]:
     ``SHARED``): other sites join phrases too, and a bare shape there is every colour."""
     out: list[Chunk] = []
     for chunk in chunks:
-        said = [(i, c) for i, c in enumerate(out) if lx.words(c[0]) and c != ("-", "O")]
+        # a shape that shares a colour has it said before it (the composer copies it there)
+        said = [(i, c if c != SHARED else ("", "RED")) for i, c in enumerate(out)
+                if (lx.words(c[0]) and c != ("-", "O")) or c == SHARED]  # fmt: skip
         if chunk[1] in lx.SHAPE_TAGS and out[-1:] != [SHARED]:
             if said and said[-1][1] == ("both", "O") and len(said) > 1:
                 said = said[:-1]
@@ -1278,6 +1454,8 @@ _TYPO_TAGS = (*lx.COLOR_TAGS, *lx.SHAPE_TAGS, "THING", "NEG", "EXC", "POS")
 def _typo(word: str, r: random.Random) -> str:
     if len(word) < 4 or not word.isalpha():
         return word
+    if word.endswith("s") and r.random() < 0.1:  # "ballz", "boxez"
+        return word[:-1] + "z"
     i = r.randrange(1, len(word) - 1)
     op = r.random()
     if op < 0.3:

@@ -129,6 +129,13 @@ def decide(
 
     if best.refused:
         return best, confidence
+    meant = [w for w in range(len(words)) if tags[w] != "O"]
+    if meant and all(unlisted[w] for w in meant):
+        # nothing the reading rests on is a word the lexicon knows ("flarb the zibble
+        # quox" read as boxes): a guess, however sure the tagger is
+        return Composition(refusal=f"I don't know {', '.join(repr(words[w]) for w in meant)}"
+                           " here: this world's objects are red, blue, green and yellow "
+                           "balls and boxes"), confidence  # fmt: skip
     for w in range(len(words)):
         if unlisted[w] and tags[w] == "THING" and words[w].isalpha():
             # "objects", "things", "stuff"... are all listed: an unlisted noun read as "any
