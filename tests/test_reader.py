@@ -169,6 +169,12 @@ def test_composer_reads_structure(tagged, kinds):
 
 
 @pytest.mark.parametrize("tagged, kinds", [
+    # a ';' before "everything else" ends a negation; "or anything else" does not
+    ("avoid/NEG the/O yellow/YELLOW boxes/BOX ;/AND everything/THING else/OTHER is/O "
+     "fair/O game/O", (BALLS | BOXES) - {("yellow", "box")}),
+    ("nothing/NEG red/RED ,/AND and/AND no/NEG balls/BALL ;/AND everything/THING "
+     "else/OTHER", BOXES - {("red", "box")}),
+    ("don't/NEG take/POS the/O red/RED balls/BALL or/AND anything/THING else/OTHER", set()),
     # an exclusion of a negated relative takes what is not of its colours
     ("all/O the/O balls/BALL except/EXC any/O that/REL aren't/EXC red/RED", {("red", "ball")}),
     ("every/O box/BOX except/EXC the/O ones/ONES that/REL are/EXC not/EXC green/GREEN",
@@ -379,6 +385,59 @@ def test_shipped_reader_reads_operator_language(reader, text, kinds):
     assert not r.refused, r.refusal
     assert set(r.kinds) == kinds
     assert r.table().sum() == len(kinds)
+
+
+_CANON_PHRASES = [
+    *[(f"{c} {s}", {(c, k)}) for c in ("red", "blue", "green", "yellow")
+      for s, k in (("balls", "ball"), ("boxes", "box"))],
+    ("balls", BALLS), ("boxes", BOXES),
+    *[(f"{c} objects", {(c, "ball"), (c, "box")}) for c in ("red", "green")],
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("verb", ["collect", "pick up", "grab", "find", "go and collect"])
+def test_shipped_reader_reads_every_plain_request(reader, verb):
+    """What tests, docs and operators send first: a verb, a determiner and one phrase. A
+    retrained tagger once refused "collect the balls" as unsure of 'the' (0.25 NEG)."""
+    wrong = []
+    for det, (phrase, kinds) in itertools.product(("the", "all the", ""), _CANON_PHRASES):
+        text = " ".join(w for w in (verb, det, phrase) if w)
+        r = reader.read(text)
+        if r.refused or set(r.kinds) != kinds:
+            wrong.append((text, r.words))
+    assert not wrong, wrong
+
+
+def test_an_ensemble_reads_the_mean_of_its_members(tmp_path):
+    import torch
+    from safetensors.torch import save_file
+
+    from findshape_language.reader import Reader, TaggerEnsemble, WordTagger
+
+    torch.manual_seed(0)
+    members = [WordTagger(8, 16, 2).eval() for _ in range(3)]
+    x, h = torch.randn(2, 5, 8), torch.randn(2, 5, lx.HINT_FEATURES)
+    mask = torch.ones(2, 5, dtype=torch.bool)
+    mask[1, 3:] = False  # a shorter sentence, padded
+    with torch.inference_mode():  # the batched path over stacked weights
+        mean = torch.stack([m(x, h, mask).softmax(-1) for m in members]).mean(0)
+        got = TaggerEnsemble(members).eval()(x, h, mask).softmax(-1)
+    assert torch.allclose(got[mask], mean[mask], atol=1e-5)
+
+    # a reader folder from before ensembles (one tagger, no "members") still loads
+    save_file(members[0].state_dict(), str(tmp_path / "tagger.safetensors"))
+    cfg = {"encoder": {"name_or_path": "default", "max_tokens": 256},
+           "tagger": members[0].config_dict()}  # fmt: skip
+    (tmp_path / "config.json").write_text(json.dumps(cfg))
+
+    class Enc:  # loading needs no encoder when one is given
+        model_dim = 8
+
+    loaded = Reader.load(tmp_path, encoder=Enc())
+    assert len(loaded.tagger.members) == 1
+    with torch.inference_mode():
+        one = loaded.tagger(x, h, mask).softmax(-1)
+        assert torch.allclose(one[mask], members[0](x, h, mask).softmax(-1)[mask], atol=1e-5)
 
 
 def test_a_reading_resting_on_no_known_word_is_refused():

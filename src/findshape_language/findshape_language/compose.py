@@ -590,7 +590,8 @@ def _clauses(words: Sequence[str], tags: Sequence[str], undone: str = "") -> lis
             # "not the red balls or the blue balls, the green ones": balls; two shapes, or
             # one without a colour: no shape for "ones"
             corrected_shape = next(iter(corrected)) if len(corrected) == 1 and not plain else ""
-        if word in _SENTENCE_ENDS and (not part.positive or seg.exclusion is not None):
+        ends = word in _SENTENCE_ENDS or (word == ";" and _other_phrase_follows(tags, i))
+        if ends and (not part.positive or seg.exclusion is not None):
             if not part.empty():  # "Not the boxes. Just the yellow balls."
                 parts.append(_Clause(True))
             prev = "O"
@@ -632,6 +633,18 @@ def _clauses(words: Sequence[str], tags: Sequence[str], undone: str = "") -> lis
         if tag != "O":
             prev = tag
     return parts
+
+
+def _other_phrase_follows(tags: Sequence[str], i: int) -> bool:
+    """The words after ``i`` (to the next break) name "the rest": "avoid the yellow boxes;
+    everything else is fair game" ends the negation at the ';', where "don't take the red
+    balls or anything else" goes on."""
+    for t in tags[i + 1 :]:
+        if t == "OTHER":
+            return True
+        if t not in ("O", "THING", "POS"):
+            return False
+    return False
 
 
 def _postposed(pairs: Sequence[Pair], i: int, seg: _Segment) -> bool:

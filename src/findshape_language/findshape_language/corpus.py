@@ -139,6 +139,40 @@ REASONS = (
     "the shelves are empty", "it's for a delivery", "someone's waiting",
 )  # fmt: skip
 SHORT_ON = ("we're short on", "we're low on", "we've run out of", "we need more", "running low on")
+# Context built from open word pools, so the tagger learns that a word it has never seen
+# in "before the ___", "the ___ says ..." is context, not an object or a request: a fixed
+# list of context phrases taught it only those phrases (operators said "before the
+# inspection at ten", "the client only cares about", "all units"). Every fourth word of
+# each pool is held out (``_pool``).
+CONTEXT_PEOPLE = (
+    "client", "customer", "boss", "manager", "supervisor", "foreman", "safety team",
+    "late crew", "day shift", "inspector", "auditor", "team lead", "operations", "dispatch",
+    "logistics", "planner", "site lead", "engineer", "owner", "warehouse manager", "ops",
+    "control room", "main office", "shift lead", "quality team", "maintenance",
+    "facilities", "crew chief", "coordinator", "security", "my manager",
+)  # fmt: skip
+CONTEXT_EVENTS = (
+    "inspection", "audit", "meeting", "delivery", "shift change", "stocktake", "visit",
+    "demo", "review", "deadline", "handover", "tour", "cleanup", "maintenance",
+    "reboot", "briefing", "rush", "party", "presentation", "walkthrough", "site visit",
+    "safety check", "dry run", "stock check", "photo shoot", "recount", "pickup", "closing",
+    "restart", "evaluation", "checkup", "lunch rush",
+)  # fmt: skip
+CONTEXT_PLACES = (
+    "floor", "depot", "yard", "bay", "hangar", "workshop", "storage room",
+    "east side", "north side", "aisle", "loading bay", "zone", "sector", "corridor",
+    "office", "plant", "site", "garage", "basement", "courtyard", "hall", "annex",
+    "back room", "shop floor", "arena", "room", "perimeter", "field station",
+)  # fmt: skip
+CONTEXT_TIMES = (
+    "at ten", "at 4 pm", "by three", "within ten minutes", "tonight", "tomorrow morning",
+    "before noon", "within the hour", "at 9", "by 5:30", "this evening", "within an hour",
+    "at half past two", "before 11", "on monday", "by friday", "at midday", "right away",
+)  # fmt: skip
+CONTEXT_STATES = (
+    "is a mess", "is cluttered", "looks awful", "is full", "is blocked", "is chaos",
+    "got messy", "is overflowing", "is a disaster", "looks terrible",
+)  # fmt: skip
 HELDOUT_CONTEXT = ("ahead of the inspection", "before the night crew arrives",
                    "for the quarterly count")  # fmt: skip
 LIST_HEADERS = (
@@ -241,7 +275,8 @@ NEG_IGNORE = ("ignore", "skip", "avoid", "leave", "never mind", "forget", "forge
               "stay away from", "do not collect", "don't pick up", "don't grab", "do not take",
               "don't collect", "don't get", "never pick up", "don't bother with", "leave out",
               "pass on", "exclude", "omit", "leave", "hold off on", "don't touch",
-              "do not touch", "never touch", "hands off", "keep away from")  # fmt: skip
+              "do not touch", "never touch", "hands off", "keep away from", "i don't want",
+              "we don't want", "i don't need", "i do not want")  # fmt: skip
 WHOLE_NEGATIONS = ("don't touch", "do not touch", "never touch")  # one NEG: "touch" is no verb
 
 
@@ -258,6 +293,9 @@ POSTPOSED_NEGATIONS = (
 def neg_chunks(phrase: str) -> list[Chunk]:
     """A negation, its verb tagged as the verb it is: "don't pick up" -> don't/NEG pick up/POS
     (the composer keeps a verb right after a negation negated)."""
+    who, _, rest = phrase.partition(" ")
+    if who in ("i", "we") and rest:  # "i don't want the balls": i/O don't/NEG want/POS
+        return [(who, "O"), *neg_chunks(rest)]
     for lead in ("do not", "don't", "never"):
         if phrase.startswith(lead + " ") and phrase not in WHOLE_NEGATIONS:
             return [(lead, "NEG"), (phrase[len(lead) + 1 :], "POS")]
@@ -293,7 +331,8 @@ FOREIGN = (
 )  # fmt: skip
 OTHER_ACTIONS = ("paint", "kick", "push", "throw", "stack", "destroy", "sort", "count",
                  "describe", "hide", "wash", "arrange", "break", "open", "show me",
-                 "list", "draw", "rotate", "move", "burn", "swap")  # fmt: skip
+                 "list", "draw", "rotate", "move", "burn", "swap", "put down", "put away",
+                 "set down", "return", "put")  # fmt: skip
 UNK_TAILS = ("open the door", "dance", "make me a sandwich", "sing a song", "close the window",
              "turn off the lights", "paint the wall", "call me", "write a report",
              "take a photo", "bake a cake", "charge your batteries")  # fmt: skip
@@ -332,6 +371,46 @@ class _Gen:
 
     def pick(self, seq):
         return self.r.choice(seq)
+
+    def _pool(self, words: tuple[str, ...]) -> str:
+        held = words[3::4]
+        if self.held and self.r.random() < 0.5:
+            return self.pick(held)
+        return self.pick([w for i, w in enumerate(words) if i % 4 != 3])
+
+    def context(self, lead: bool) -> str:
+        """A when / where / who-wants-it phrase, from the open pools or the fixed lists."""
+        r = self.r
+        if r.random() < 0.4:
+            return self.pick(CONTEXT_LEADS) if lead else self.pick(self.context_tails)
+        person, event = self._pool(CONTEXT_PEOPLE), self._pool(CONTEXT_EVENTS)
+        place, time = self._pool(CONTEXT_PLACES), self.pick(CONTEXT_TIMES)
+        forms = [
+            f"before the {event}",
+            f"ahead of the {event}",
+            f"before the {event} {time}",
+            f"for the {person}",
+            f"for the {event}",
+            f"in the {place}",
+            f"on the {place}",
+            f"{time}",
+            f"after the {event}",
+            f"before the {person} arrives",
+            f"so the {person} is happy",
+            f"for the {event} {time}",
+        ]
+        if lead:
+            forms += [
+                f"the {person} says the {place} {self.pick(CONTEXT_STATES)}.",
+                f"{self.pick(('right', 'okay', 'so'))}, {time} i need this:",
+                f"the {person} asked for this.",
+                f"heads up, the {event} is {time}.",
+                f"{person} here.",
+                f"message from the {person}:",
+                f"the {place} {self.pick(CONTEXT_STATES)}, so",
+            ]
+        out = self.pick(forms)
+        return out + ("," if lead and out[-1].isalnum() else "")
 
     def color_word(self, c: str) -> str:
         ws = self.colors[c]
@@ -581,7 +660,13 @@ class _Gen:
 
     def frame(self, body: list[Chunk], verb: bool = True) -> list[Chunk]:
         pre = [(self.pick(self.framings), "O")]
-        return pre + (self.verb() if verb else []) + body + [(self.pick(SUFFIXES), "O")]
+        post = [(self.pick(SUFFIXES), "O")]
+        u = self.r.random()
+        if u < 0.08:
+            pre = [(self.context(lead=True), "O"), *pre]
+        elif u < 0.14:
+            post = [(self.context(lead=False), "O"), *post]
+        return pre + (self.verb() if verb else []) + body + post
 
     # ---------------------------------------------------------------- sentences
     def request(self) -> tuple[list[Chunk], set, str]:
@@ -701,9 +786,9 @@ class _Gen:
             return chunks, kinds, "self_correction"
         if form < 0.53:  # when / where, before or after
             if r.random() < 0.5:
-                return [(self.pick(CONTEXT_LEADS), "O"), *self.verb(), *body,
+                return [(self.context(lead=True), "O"), *self.verb(), *body,
                         (self.pick(SUFFIXES), "O")], kinds, "context"  # fmt: skip
-            return [frame, *self.verb(), *body, (self.pick(self.context_tails), "O"),
+            return [frame, *self.verb(), *body, (self.context(lead=False), "O"),
                     (self.pick(SUFFIXES), "O")], kinds, "context"  # fmt: skip
         if form < 0.62:  # why, as a sentence of its own or a "we're short on X, so ..."
             if r.random() < 0.5:
@@ -1252,6 +1337,8 @@ class _Gen:
             lead = self.pick(
                 (
                     "not",
+                    "not",
+                    "not",
                     "anything but",
                     "everything but",
                     "all but",
@@ -1264,7 +1351,10 @@ class _Gen:
             tag = "NEG" if lead in ("not", "no") else None
             if tag:  # no comma: "not the red balls, the blue ones" is a correction
                 neg, unwanted = self.phrase_list(self.pick((1, 1, 2, 2, 3)), AND_ONLY)
-                chunks = [(self.pick(self.framings), "O"), (lead, "NEG"), *neg]
+                # often first: "not the boxes" (5 of 16,000 sentences started so, and one
+                # retrain read that 'not' as nothing)
+                frame = self.pick(self.framings) if r.random() < 0.5 else ""
+                chunks = [(frame, "O"), (lead, "NEG"), *neg]
             else:
                 first, rest = lead.split(" ", 1)
                 neg, unwanted = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)

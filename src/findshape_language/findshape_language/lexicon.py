@@ -151,6 +151,7 @@ UNKNOWN_ACTIONS = (
     "sort", "build", "describe", "list", "show", "dance", "sing", "eat", "cook", "make",
     "rotate", "spin", "jump", "draw", "hide", "burn", "wash", "arrange", "swap", "count",
     "sandwich", "coffee", "window", "table", "chair", "pizza", "music", "lights", "report",
+    "put", "put down", "put back", "put away", "set down", "return", "deliver",
 )  # fmt: skip
 AND_PHRASES = ("and", "or", ",", ";", "&", "/", "then", "and then", "nor", "n", "'n'")
 PLUS_PHRASES = (

@@ -20,6 +20,7 @@ refused, never guessed, when a word's second most likely tag would change the ta
 from __future__ import annotations
 
 import json
+import math
 import threading
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -63,6 +64,87 @@ class WordTagger(nn.Module):
         return {"embed_dim": self.embed_dim, "hidden": self.hidden, "heads": self.heads,
                 "layers": self.layers, "tags": list(lx.TAGS),
                 "hint_classes": list(lx.HINT_CLASSES)}  # fmt: skip
+
+
+class TaggerEnsemble(nn.Module):
+    """Taggers trained from different seeds on one corpus, read as one: their mean tag
+    probability. One seed's unsure spots (0.25 NEG on the 'the' of "collect the balls")
+    are seldom another's, so the ambiguity guard refuses fewer plain sentences.
+
+    In inference the members run as one batched computation over their stacked weights
+    (``_fused``): the same arithmetic as each member's modules, one matmul per step for
+    all members, which on one thread costs about what one member's modules cost."""
+
+    def __init__(self, members: Sequence[WordTagger]):
+        super().__init__()
+        self.members = nn.ModuleList(members)
+        self.embed_dim = members[0].embed_dim
+        self._stack: dict | None = None
+
+    def train(self, mode: bool = True) -> TaggerEnsemble:
+        self._stack = None  # weights may change while training or be loaded after
+        return super().train(mode)
+
+    def forward(self, states: torch.Tensor, hints: torch.Tensor, mask: torch.Tensor):
+        """Logits whose softmax is the members' mean probability."""
+        if self.training or torch.is_grad_enabled():
+            logits = torch.stack([m(states, hints, mask) for m in self.members])
+        else:
+            logits = self._fused(torch.cat([states, hints], dim=-1), mask)
+        return torch.logsumexp(logits.log_softmax(-1), 0) - math.log(len(self.members))
+
+    def _stacked(self) -> dict:
+        """Per step, (weight (M, in, out), bias (M, out)) over the members."""
+        if self._stack is None:
+
+            def st(mods: list, name: str) -> tuple[torch.Tensor, torch.Tensor]:
+                got = [m.get_submodule(name) for m in mods]
+                if isinstance(got[0], nn.MultiheadAttention):
+                    pairs = [(g.in_proj_weight.t(), g.in_proj_bias) for g in got]
+                elif isinstance(got[0], nn.LayerNorm):
+                    pairs = [(g.weight, g.bias) for g in got]
+                else:
+                    pairs = [(g.weight.t(), g.bias) for g in got]
+                return tuple(torch.stack([p[i].detach() for p in pairs]) for i in (0, 1))
+
+            ms = list(self.members)
+            layers = []
+            for i in range(len(ms[0].context.layers)):
+                ls = [m.context.layers[i] for m in ms]
+                names = ("norm1", "self_attn", "self_attn.out_proj", "norm2", "linear1", "linear2")
+                layers.append({**{n: st(ls, n) for n in names}, "eps": ls[0].norm1.eps})
+            self._stack = {"proj": st(ms, "proj.0"), "out": st(ms, "out"), "layers": layers}
+        return self._stack
+
+    def _fused(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """(B, W, F) features -> (M, B, W, T) logits of every member at once."""
+        w = self._stacked()
+        n_members, (b, n, _) = len(self.members), x.shape
+        heads = self.members[0].heads
+
+        def lin(h: torch.Tensor, wb: tuple) -> torch.Tensor:  # (M, R, in) -> (M, R, out)
+            return torch.baddbmm(wb[1][:, None, :], h, wb[0])
+
+        def norm(h: torch.Tensor, wb: tuple, eps: float) -> torch.Tensor:
+            h = nn.functional.layer_norm(h, h.shape[-1:], eps=eps)
+            return h * wb[0][:, None, :] + wb[1][:, None, :]
+
+        flat = x.reshape(1, b * n, -1).expand(n_members, -1, -1)
+        h = nn.functional.gelu(lin(flat, w["proj"]))
+        keep = mask[:, None, None, :].repeat(n_members, 1, 1, 1)  # (M*B, 1, 1, W)
+        for layer in w["layers"]:
+            q, k, v = lin(norm(h, layer["norm1"], layer["eps"]), layer["self_attn"]).chunk(3, -1)
+            d = q.shape[-1] // heads
+            q, k, v = (t.reshape(n_members * b, n, heads, d).transpose(1, 2) for t in (q, k, v))
+            a = nn.functional.scaled_dot_product_attention(q, k, v, attn_mask=keep)
+            h = h + lin(a.transpose(1, 2).reshape(n_members, b * n, -1),
+                        layer["self_attn.out_proj"])  # fmt: skip
+            f = nn.functional.relu(lin(norm(h, layer["norm2"], layer["eps"]), layer["linear1"]))
+            h = h + lin(f, layer["linear2"])
+        return lin(h, w["out"]).reshape(n_members, b, n, -1)
+
+    def config_dict(self) -> dict:
+        return {**self.members[0].config_dict(), "members": len(self.members)}
 
 
 def word_states(encoder: TextEncoder, sentences: Sequence[Sequence[str]]) -> list[torch.Tensor]:
@@ -174,7 +256,7 @@ def unlisted_words(ws: Sequence[str]) -> list[bool]:
 class Reader:
     """Reads instructions into ``Reading``s (see the module doc); thread-safe, cached."""
 
-    def __init__(self, encoder: TextEncoder, tagger: WordTagger, ambiguity: float = 0.2,
+    def __init__(self, encoder: TextEncoder, tagger: nn.Module, ambiguity: float = 0.2,
                  cache_size: int = 1024) -> None:  # fmt: skip
         if tagger.embed_dim != encoder.model_dim:
             raise ValueError(
@@ -210,8 +292,13 @@ class Reader:
                 f"reader {folder} was trained with other tags or lexicon classes; "
                 "retrain it with make reader"
             )
-        tagger = WordTagger(t["embed_dim"], t["hidden"], t["heads"], t["layers"])
-        tagger.load_state_dict(load_file(str(weights)))
+        members = [WordTagger(t["embed_dim"], t["hidden"], t["heads"], t["layers"])
+                   for _ in range(t.get("members", 1))]  # fmt: skip
+        state = load_file(str(weights))
+        if "members" not in t:  # a one-tagger folder (before ensembles)
+            state = {f"members.0.{k}": v for k, v in state.items()}
+        tagger = TaggerEnsemble(members)
+        tagger.load_state_dict(state)
         if encoder is None:
             name = cfg["encoder"]["name_or_path"]
             encoder = TextEncoder(None if name == "default" else name,

@@ -2,10 +2,11 @@
 
     python -m findshape_language.train_reader          (make reader; --help lists the flags)
 
-The encoder stays frozen: each corpus sentence is encoded once, then the tagger trains on
-the stored word states. Prints, per epoch, the loss, the tag accuracy and the exact-match
-share of readings on the validation split, and at the end the figures of the validation and
-held-out splits (``corpus.py`` says what is held out), written to ``training.json`` beside
+The encoder stays frozen: each corpus sentence is encoded once, then ``--members`` taggers
+train on the stored word states, one seed each; the reader reads their mean. Prints, per
+epoch, the loss, the tag accuracy and the exact-match share of readings on the validation
+split, and at the end the figures of the validation and held-out splits (``corpus.py`` says
+what is held out), for the ensemble and each member, written to ``training.json`` beside
 the weights.
 """
 
@@ -24,7 +25,15 @@ from torch import nn
 from . import lexicon as lx
 from .corpus import Example, generate
 from .encoder import TextEncoder
-from .reader import SHIPPED_DIR, WordTagger, decide, pad, unlisted_words, word_states
+from .reader import (
+    SHIPPED_DIR,
+    TaggerEnsemble,
+    WordTagger,
+    decide,
+    pad,
+    unlisted_words,
+    word_states,
+)
 
 
 @dataclass
@@ -32,9 +41,8 @@ class ReaderTrainConfig:
     train_sentences: int = 16000
     val_sentences: int = 800
     heldout_sentences: int = 1200
-    # The shipped weights: seeds 0 and 1 were trained on this corpus and 1 kept for its
-    # figures on the seen operator sets (96.7% / 0.5% misread against 97.1% / 0.4%).
-    seed: int = 1
+    seed: int = 1  # the corpus's seed, and the first member's
+    members: int = 2  # taggers from seeds seed, seed + 1, ...; the reader reads their mean
     epochs: int = 14
     batch: int = 128
     lr: float = 2e-3
@@ -87,7 +95,7 @@ def batches(n: int, size: int, rng: np.random.Generator | None):
         yield order[i : i + size]
 
 
-def predict(tagger: WordTagger, data, idx) -> list[np.ndarray]:
+def predict(tagger: nn.Module, data, idx) -> list[np.ndarray]:
     states, hints, _ = data
     x, mask = pad([states[i] for i in idx])
     h, _ = pad([hints[i] for i in idx])
@@ -96,7 +104,7 @@ def predict(tagger: WordTagger, data, idx) -> list[np.ndarray]:
     return [p[j, : len(states[i])].numpy() for j, i in enumerate(idx)]
 
 
-def score(tagger: WordTagger, examples: list[Example], data, ambiguity: float) -> dict:
+def score(tagger: nn.Module, examples: list[Example], data, ambiguity: float) -> dict:
     """The figures ``evaluate_language.py`` reports, over generated examples."""
     tagger.eval()
     right = refused_ok = false_ref = misread = valid = refuse = 0
@@ -127,34 +135,15 @@ def score(tagger: WordTagger, examples: list[Example], data, ambiguity: float) -
     }
 
 
-def train(cfg: ReaderTrainConfig, out: Path) -> dict:
-    torch.set_num_threads(cfg.threads)
-    torch.manual_seed(cfg.seed)
-    t0 = time.perf_counter()
-    splits = {
-        "train": generate(cfg.train_sentences, cfg.seed, "train"),
-        "validation": generate(cfg.val_sentences, cfg.seed + 1000, "train"),
-        "heldout": generate(cfg.heldout_sentences, cfg.seed, "heldout"),
-    }
-    train_texts = {e.text for e in splits["train"]}
-    for name in ("validation", "heldout"):
-        splits[name] = [e for e in splits[name] if e.text not in train_texts]
-    print(f"[corpus] {', '.join(f'{k} {len(v)}' for k, v in splits.items())} sentences "
-          f"({time.perf_counter() - t0:.1f} s)", flush=True)  # fmt: skip
-    encoder = TextEncoder(None if cfg.encoder == "default" else cfg.encoder,
-                          max_tokens=cfg.max_tokens, layers=cfg.encoder_layers)  # fmt: skip
-    t1 = time.perf_counter()
-    data = {k: tensors(v, encode(encoder, v)) for k, v in splits.items()}
-    n_words = sum(len(e.words) for v in splits.values() for e in v)
-    print(f"[encode] {n_words} words through {encoder.name_or_path} in "
-          f"{time.perf_counter() - t1:.1f} s", flush=True)  # fmt: skip
-
-    tagger = WordTagger(encoder.model_dim, cfg.hidden, cfg.heads, cfg.layers)
+def fit(cfg: ReaderTrainConfig, seed: int, dim: int, data: dict, splits: dict):
+    """One tagger trained from ``seed``: (tagger, per-epoch history)."""
+    torch.manual_seed(seed)
+    tagger = WordTagger(dim, cfg.hidden, cfg.heads, cfg.layers)
     opt = torch.optim.AdamW(tagger.parameters(), lr=cfg.lr, weight_decay=1e-4)
     n = len(splits["train"])
     steps = cfg.epochs * ((n + cfg.batch - 1) // cfg.batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.lr, total_steps=steps, pct_start=0.1)
-    rng = np.random.default_rng(cfg.seed)
+    rng = np.random.default_rng(seed)
     loss_fn = nn.CrossEntropyLoss()
     history = []
     states, hints, labels = data["train"]
@@ -174,17 +163,50 @@ def train(cfg: ReaderTrainConfig, out: Path) -> dict:
             sched.step()
             total += float(loss.detach()) * len(idx)
         val = score(tagger, splits["validation"], data["validation"], cfg.ambiguity)
-        history.append({"epoch": epoch + 1, "loss": total / n, **val})
-        print(f"[train] epoch {epoch + 1:2d} loss {total / n:.4f} tags "
+        history.append({"seed": seed, "epoch": epoch + 1, "loss": total / n, **val})
+        print(f"[train] seed {seed} epoch {epoch + 1:2d} loss {total / n:.4f} tags "
               f"{val['tag_accuracy']:.4f} exact {val['exact_match']:.4f} refused "
               f"{val['refused_when_expected']:.4f} misread {val['misread']:.4f} "
               f"({time.perf_counter() - t2:.1f} s)", flush=True)  # fmt: skip
+    return tagger.eval(), history
+
+
+def train(cfg: ReaderTrainConfig, out: Path) -> dict:
+    torch.set_num_threads(cfg.threads)
+    t0 = time.perf_counter()
+    splits = {
+        "train": generate(cfg.train_sentences, cfg.seed, "train"),
+        "validation": generate(cfg.val_sentences, cfg.seed + 1000, "train"),
+        "heldout": generate(cfg.heldout_sentences, cfg.seed, "heldout"),
+    }
+    train_texts = {e.text for e in splits["train"]}
+    for name in ("validation", "heldout"):
+        splits[name] = [e for e in splits[name] if e.text not in train_texts]
+    print(f"[corpus] {', '.join(f'{k} {len(v)}' for k, v in splits.items())} sentences "
+          f"({time.perf_counter() - t0:.1f} s)", flush=True)  # fmt: skip
+    encoder = TextEncoder(None if cfg.encoder == "default" else cfg.encoder,
+                          max_tokens=cfg.max_tokens, layers=cfg.encoder_layers)  # fmt: skip
+    t1 = time.perf_counter()
+    data = {k: tensors(v, encode(encoder, v)) for k, v in splits.items()}
+    n_words = sum(len(e.words) for v in splits.values() for e in v)
+    print(f"[encode] {n_words} words through {encoder.name_or_path} in "
+          f"{time.perf_counter() - t1:.1f} s", flush=True)  # fmt: skip
+
+    fits = [fit(cfg, cfg.seed + k, encoder.model_dim, data, splits)
+            for k in range(cfg.members)]  # fmt: skip
+    tagger = TaggerEnsemble([t for t, _ in fits])
+    history = [row for _, h in fits for row in h]
     results = {k: score(tagger, splits[k], data[k], cfg.ambiguity)
                for k in ("validation", "heldout")}  # fmt: skip
+    if cfg.members > 1:  # what reading the mean adds over each member alone
+        for k in ("validation", "heldout"):
+            results[f"{k}_per_member"] = [score(m, splits[k], data[k], cfg.ambiguity)
+                                          for m in tagger.members]  # fmt: skip
     wall = time.perf_counter() - t0
-    for k, v in results.items():
-        print(f"[result] {k}: " + ", ".join(f"{m} {x:.4f}" if isinstance(x, float) else
-                                            f"{m} {x}" for m, x in v.items()))  # fmt: skip
+    for k, rows in results.items():
+        for v in rows if isinstance(rows, list) else [rows]:
+            print(f"[result] {k}: " + ", ".join(f"{m} {x:.4f}" if isinstance(x, float) else
+                                                f"{m} {x}" for m, x in v.items()))  # fmt: skip
     print(f"[done] {wall:.0f} s wall; weights in {out}", flush=True)
 
     from safetensors.torch import save_file
