@@ -58,6 +58,10 @@ SEEN = {
     "10.0% misread); then seen",
     "operator_h/refuse": "blind until scored once by an unshipped version (92.5% refused, "
     "7.5% misread); then seen",
+    **{
+        f"operator_i/{n}": "blind: written by a helper that saw no code, scored once, here"
+        for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")
+    },
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 
