@@ -58,10 +58,11 @@ SEEN = {
     "10.0% misread); then seen",
     "operator_h/refuse": "blind until scored once by an unshipped version (92.5% refused, "
     "7.5% misread); then seen",
-    **{
-        f"operator_i/{n}": "blind: written by a helper that saw no code, scored once, here"
-        for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")
-    },
+    "operator_i/natural": "blind until scored once (92.5% exact, 0.0% misread); then seen",
+    "operator_i/synonyms_typos": "blind until scored once (95.0% exact, 2.5% misread); then seen",
+    "operator_i/negation": "blind until scored once (92.0% exact, 2.0% misread); then seen",
+    "operator_i/lists": "blind until scored once (100.0% exact, 0.0% misread); then seen",
+    "operator_i/refuse": "blind until scored once (97.5% refused, 2.5% misread); then seen",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 

@@ -175,6 +175,21 @@ def test_composer_reads_structure(tagged, kinds):
     ("nothing/NEG red/RED ,/AND and/AND no/NEG balls/BALL ;/AND everything/THING "
      "else/OTHER", BOXES - {("red", "box")}),
     ("don't/NEG take/POS the/O red/RED balls/BALL or/AND anything/THING else/OTHER", set()),
+    ("no/NEG green/GREEN ,/AND everything/THING else/OTHER ./AND collect/POS it/POS all/O",
+     {k for k in BALLS | BOXES if k[0] != "green"}),
+    # a restriction after what it restricts keeps what both name
+    ("collect/POS the/O boxes/BOX ,/AND but/EXC only/O the/O yellow/YELLOW and/AND "
+     "green/GREEN ones/ONES", {("yellow", "box"), ("green", "box")}),
+    ("every/O colour/O except/EXC red/RED ,/AND but/EXC only/O boxes/BOX",
+     BOXES - {("red", "box")}),
+    ("collect/POS all/O colours/O but/EXC green/GREEN ,/AND balls/BALL only/O ./O",
+     BALLS - {("green", "ball")}),
+    # ... unless the two name nothing in common: then it is a list
+    ("collect/POS the/O red/RED balls/BALL and/AND only/O the/O blue/BLUE boxes/BOX",
+     {("red", "ball"), ("blue", "box")}),
+    # a colour before a final "only" may end a colour list: no restriction
+    ("bring/POS everything/THING that/REL aren't/EXC blue/BLUE ,/AND green/GREEN only/O",
+     {k for k in BALLS | BOXES if k[0] in ("red", "yellow")}),
     # an exclusion of a negated relative takes what is not of its colours
     ("all/O the/O balls/BALL except/EXC any/O that/REL aren't/EXC red/RED", {("red", "ball")}),
     ("every/O box/BOX except/EXC the/O ones/ONES that/REL are/EXC not/EXC green/GREEN",

@@ -251,7 +251,45 @@ def _quoted(words: Sequence[str], tags: Sequence[str], wanted: str) -> str:
 
 
 def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
-    """The task the tagged words ask for, or why they are refused."""
+    """The task the tagged words ask for, or why they are refused.
+
+    A restriction after what it restricts keeps what both name: "collect the boxes, but
+    only the yellow and green ones", "every colour except red, but only boxes", "all
+    colours but green, balls only". Where the two name nothing in common ("the red balls,
+    the blue ones only") the words are read as a list, as without the rule."""
+    cut = _restriction_at(words, tags)
+    if cut is not None:
+        before, after = (
+            _compose(words[: cut[0]], tags[: cut[0]]),
+            _compose(words[cut[1] :], tags[cut[1] :]),
+        )
+        if not before.refused and not after.refused and before.kinds & after.kinds:
+            return Composition(kinds=before.kinds & after.kinds)
+    return _compose(words, tags)
+
+
+def _restriction_at(words: Sequence[str], tags: Sequence[str]) -> tuple[int, int] | None:
+    """(end of what is restricted, start of the restriction) for "... but only X", "...
+    and only X" and a final "..., balls only"; else None."""
+    for i in range(1, len(words) - 1):
+        # not after a bare comma: "..., and the boxes, only the green ones" narrows the
+        # boxes alone, which the clauses already do
+        if words[i] in ("but", "and") and words[i + 1] == "only" and tags[i + 1] == "O":
+            return i, i + 1
+    end = len(words)
+    while end and not words[end - 1][0].isalnum():
+        end -= 1
+    if end >= 3 and words[end - 1] == "only" and tags[end - 1] == "O":
+        comma = max((i for i in range(end - 1) if words[i] == ","), default=-1)
+        named = [t for t in tags[comma + 1 : end - 1] if t != "O"]
+        # a bare shape only: "..., deep green only" may end a colour list, "..., balls only"
+        # restricts ("everything that isn't blue, balls only")
+        if comma > 0 and named and all(t in _SHAPE_OF for t in named):
+            return comma, comma + 1
+    return None
+
+
+def _compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     stray = _stray_undo(words, tags)
     if stray:  # "on top of that": a "that" alone takes nothing back
         return Composition(refusal=f"I'm not sure what '{stray}' means here; please rephrase")
@@ -590,7 +628,7 @@ def _clauses(words: Sequence[str], tags: Sequence[str], undone: str = "") -> lis
             # "not the red balls or the blue balls, the green ones": balls; two shapes, or
             # one without a colour: no shape for "ones"
             corrected_shape = next(iter(corrected)) if len(corrected) == 1 and not plain else ""
-        ends = word in _SENTENCE_ENDS or (word == ";" and _other_phrase_follows(tags, i))
+        ends = word in _SENTENCE_ENDS or (word in (";", ",") and _other_phrase_follows(tags, i))
         if ends and (not part.positive or seg.exclusion is not None):
             if not part.empty():  # "Not the boxes. Just the yellow balls."
                 parts.append(_Clause(True))
