@@ -316,6 +316,15 @@ def test_typo_of_a_doubled_letter_breaks_a_tie():
     assert not lx.doubled_letter_apart("bals", "bags")
 
 
+def test_a_word_without_its_vowels_is_the_word_it_spells():
+    # "cn u get the grn bxs": operators drop vowels; the consonants must name one class
+    assert lx.skeleton("yellow") == "ylw" and lx.skeleton("boxes") == "bxs"
+    assert [lx.typo_class(w) for w in ("grn", "bxs", "yllw", "blls", "cllct")] == [
+        "GREEN", "BOX", "YELLOW", "BALL", "POS"]  # fmt: skip
+    assert lx.typo_class("blck") is None  # "black" (no colour here) or "block": unread
+    assert lx.typo_class("gren") == "GREEN"  # a word with a vowel is not read this way
+
+
 def test_corpus_has_taken_back_requests_pointing_and_shape_phrases():
     train = generate(3000, seed=1, split="train")
     cancelled = [e for e in train if e.category == "cancelled"]

@@ -35,7 +35,7 @@ from .compose import KINDS, SHARING_JOINERS, compose
 Chunk = tuple[str, str]  # (text, tag of each of its words)
 
 HELDOUT_COLOR_WORDS = {"red": ("vermilion",), "blue": ("cerulean",), "green": ("viridian",),
-                       "yellow": ("canary",)}  # fmt: skip
+                       "yellow": ("saffron",)}  # fmt: skip
 HELDOUT_SHAPE_WORDS = {"ball": ("spheroid", "spheroids"), "box": ("coffer", "coffers")}
 HELDOUT_VERBS = ("procure", "get hold of", "pocket", "go pick up")
 HELDOUT_FRAMINGS = ("mission objective:", "new orders, robots:", "listen up crew,")
@@ -53,6 +53,13 @@ FRAMINGS = (
     "squad,", "yo", "yo team,", "um,", "ok so um,", "so, like,", "everybody,", "folks,",
     "alright squad,", "well,", "uh,", "yes, please", "ok, so", "hey folks, can you",
     "have the fleet", "get the robots to", "tell the team to", "let the agents",
+    # questions that are requests: "Can someone grab the green boxes?"
+    "can someone", "could someone", "can somebody", "could somebody", "can anyone",
+    "could anyone", "would someone", "someone please", "somebody, please",
+    "is it possible to", "would it be possible to", "any chance you could",
+    "do you think you could", "sorry to bother you, but could someone", "will someone",
+    "could one of you", "can one of you", "would you be able to", "are you able to",
+    "everyone, start", "can we", "could we", "we should",
 )  # fmt: skip
 # Bare noun phrases after these say what to collect: "Squad, your job is the blue balls."
 BARE_FRAMINGS = ("your job is", "your task is", "squad, your job is", "the targets are",
@@ -94,6 +101,8 @@ TRAIN_VERBS = (
 DETERMINERS = (
     "", "", "the", "the", "all the", "all", "every", "each", "any", "some", "all of the",
     "those", "both", "every single", "each of the", "any of the", "them",
+    "every kind of", "all kinds of", "both kinds of", "each kind of", "every type of",
+    "both types of", "all types of", "every sort of", "all sorts of",
 )  # fmt: skip
 JOINERS = (
     "and", "and", "and", ",", ", and", "or", "plus", "as well as", "&", "along with", ";",
@@ -181,6 +190,11 @@ LIST_HEADERS = (
     "manifest:", "orders for today:", "here's the list:", "targets for today:", "your list:",
     "pickup list:", "the order is:", "wish list:", "items to collect:", "on the list:",
 )  # fmt: skip
+# What a verb may have before its list: "Collect these kinds: red box, green box."
+LIST_AFTER_VERB = ("the following:", "the following items:", "the following items,",
+                   "these kinds:", "these items:", "these things:", "the following kinds:",
+                   "the following objects -", "these:", "the following things,",
+                   "these objects:")  # fmt: skip
 # Self-corrections: what follows takes the place of what came before.
 UNDO_SAYINGS = (
     "no wait", "wait, no", "scratch that", "actually scratch that", "strike that",
@@ -776,13 +790,22 @@ class _Gen:
                     [("the", "O"), *self.colors_chunks([c]), ("ones", "ONES")],
                     {(c, shape)},
                 )
-            elif r.random() < 0.2:  # "no wait, not the red balls, the blue ones"
+            elif r.random() < 0.3:  # "no wait, not the red balls, the blue ones"
                 neg, unwanted = self.phrase_list(1, AND_ONLY)
                 if unwanted & kinds:
                     return self.spoken()
-                body = [("not", "NEG"), *neg, (",", "POS"), *body]
+                turn = (self.pick((",", ",", " -", ";", ", but")), "POS")
+                body = [("not", "NEG"), *neg, turn, *body]
+                if r.random() < 0.3:  # "not the red balls, the BLUE balls": no undo before it
+                    return [frame, *body, *instead], kinds, "self_correction"
+            repeat: list[Chunk] = []
+            plain = all(t in (*lx.COLOR_TAGS, *lx.SHAPE_TAGS, "O", "AND") for _, t in body)
+            if plain and r.random() < 0.2:  # "... no wait, blue balls. Sorry, blue balls."
+                said = (self.pick((". sorry,", ", sorry,", ". yes,", "... yeah,", ". yep,",
+                                   ". sorry, yes,")), "O")  # fmt: skip
+                repeat = [said, *body]
             chunks = [frame, *verb, *first, sep, (self.pick(self.undo), "UNDO"), *again, *body,
-                      *instead]  # fmt: skip
+                      *repeat, *instead]  # fmt: skip
             return chunks, kinds, "self_correction"
         if form < 0.53:  # when / where, before or after
             if r.random() < 0.5:
@@ -821,7 +844,9 @@ class _Gen:
             style, mixed = self.pick(marks), r.random() < 0.25  # "1) ..., 2. ..."
             out: list[Chunk] = [(self.pick(LIST_HEADERS), "O")]
             if r.random() < 0.3:
-                out = [*self.verb(), *out[:0]] if r.random() < 0.5 else [*self.verb()]
+                out = [*self.verb()]
+                if r.random() < 0.5:
+                    out.append((self.pick(LIST_AFTER_VERB), "O"))
             for i, (chunks, *_) in enumerate(items):
                 if numbered:  # the numbers separate the items as commas would
                     mark = self.pick(marks) if mixed else style
@@ -969,7 +994,10 @@ class _Gen:
         items, named = self.phrase_list(self.pick((1, 1, 2)), JOINERS[:-1])
         rest = self.pick((("everything", "else"), ("anything", "else"), ("the", "rest"),
                           ("all the", "rest"), ("the", "others"), ("all", "others"),
-                          ("whatever is", "left"), ("all the", "remainder")))  # fmt: skip
+                          ("whatever is", "left"), ("all the", "remainder"),
+                          ("what's", "left"), ("whatever's", "left"), ("what is", "left"),
+                          ("what", "remains"), ("whatever", "remains"),
+                          ("everything that's", "left"), ("all that's", "left")))  # fmt: skip
         other = [(rest[0], "OTHER" if rest[0] in ("everything", "anything") else "O"),
                  (rest[1], "OTHER")]  # fmt: skip
         sep = (self.pick((" and", ",", ";", ". ", " but", " and then")), "AND")
@@ -1546,6 +1574,8 @@ def _typo(word: str, r: random.Random) -> str:
         return word
     if word.endswith("s") and r.random() < 0.1:  # "ballz", "boxez"
         return word[:-1] + "z"
+    if r.random() < 0.08 and len(lx.skeleton(word)) >= 3:  # "grn", "bxs"
+        return lx.skeleton(word)
     i = r.randrange(1, len(word) - 1)
     op = r.random()
     if op < 0.3:

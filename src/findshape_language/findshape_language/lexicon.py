@@ -53,7 +53,7 @@ COLOR_WORDS: dict[str, tuple[str, ...]] = {
     "red": ("red", "reddish", "crimson", "scarlet", "ruby", "cherry", "rouge"),
     "blue": ("blue", "bluish", "blueish", "navy", "azure", "cobalt", "sapphire"),
     "green": ("green", "greenish", "emerald", "jade", "lime", "olive"),
-    "yellow": ("yellow", "yellowish", "gold", "golden", "lemon", "amber", "mustard"),
+    "yellow": ("yellow", "yellowish", "gold", "golden", "lemon", "amber", "mustard", "canary"),
 }
 SHAPE_WORDS: dict[str, tuple[str, ...]] = {
     "ball": ("ball", "balls", "sphere", "spheres", "orb", "orbs", "globe", "globes", "marble",
@@ -104,6 +104,9 @@ VERB_PHRASES = (
     "want", "need", "like", "going after", "focus on", "concentrate on", "target", "go after",
     "get me", "bring me", "go after", "collected", "picked up", "gathered",
     "grabbed", "fetched", "retrieved", "brought back", "rounded up", "brought in",
+    "collecting", "picking up", "gathering", "grabbing", "fetching", "retrieving",
+    "start collecting", "start picking up", "start gathering", "start grabbing",
+    "begin collecting", "keep collecting", "get collecting", "go collecting",
 )  # fmt: skip
 NEG_PHRASES = (
     "not", "no", "ignore", "skip", "avoid", "leave", "exclude", "omit", "don't", "dont",
@@ -195,6 +198,8 @@ FILLER_WORDS = (
     "instead", "nothing more", "whatever their colour", "whatever their color", "targets",
     "kinds", "kind", "sorts", "following", "items below", "goal", "goals",
     "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
+    "someone", "somebody", "anyone", "anybody", "possible", "able", "chance", "sorry",
+    "again", "guess", "today",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
 
@@ -293,14 +298,27 @@ def one_edit_apart(a: str, b: str) -> bool:
 @functools.lru_cache(maxsize=65536)
 def typo_class(word: str) -> str | None:
     """The class of the lexicon word ``word`` is one edit away from, for words of 3 letters
-    or more that the lexicon does not list ("blu" -> BLUE, "bxoes" -> BOX); None if none or
-    if two classes are equally near."""
+    or more that the lexicon does not list ("blu" -> BLUE, "bxoes" -> BOX), or, for a word
+    with no vowels after its first letter, whose consonants it is ("grn" -> GREEN); None if
+    none or if two classes are equally near."""
     if len(word) < 3 or not word.isalpha() or (word,) in lexicon():
         return None
     found = {c for w, c in _typo_targets().items() if one_edit_apart(word, w)}
     if len(found) > 1:  # "bals": a doubled letter typed once ("balls") beats "bags"
         found = {c for w, c in _typo_targets().items() if doubled_letter_apart(word, w)}
+    if not found and not set(word[1:]) & set("aeiou"):  # "grn", "yllw": vowels left out
+        found = {c for w, c in _typo_targets().items() if skeleton(w) == skeleton(word)}
     return found.pop() if len(found) == 1 else None
+
+
+def skeleton(word: str) -> str:
+    """The word's first letter and its other consonants, doubled letters once: "green" ->
+    "grn", "yellow" -> "ylw", "boxes" -> "bxs"."""
+    out = word[:1]
+    for ch in word[1:]:
+        if ch not in "aeiou" and ch != out[-1]:
+            out += ch
+    return out
 
 
 def doubled_letter_apart(a: str, b: str) -> bool:

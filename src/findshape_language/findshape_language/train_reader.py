@@ -42,14 +42,14 @@ class ReaderTrainConfig:
     val_sentences: int = 800
     heldout_sentences: int = 1200
     seed: int = 1  # the corpus's seed, and the first member's
-    members: int = 2  # taggers from seeds seed, seed + 1, ...; the reader reads their mean
+    members: int = 4  # taggers from seeds seed, seed + 1, ...; the reader reads their mean
     epochs: int = 14
     batch: int = 128
     lr: float = 2e-3
     hidden: int = 128
     heads: int = 4
     layers: int = 1
-    ambiguity: float = 0.2
+    ambiguity: float = 0.25
     hint_dropout: float = 0.2  # share of listed words whose lexicon hint is hidden in training
     encoder: str = "default"
     encoder_layers: int = 2  # the lower blocks of the encoder: a third of its cost
