@@ -68,6 +68,11 @@ SEEN = {
     "operator_j/negation": "blind until scored once (96.0% exact, 0.0% misread); then seen",
     "operator_j/lists": "blind until scored once (90.0% exact, 2.5% misread); then seen",
     "operator_j/refuse": "blind until scored once (100.0% refused, 0.0% misread); then seen",
+    "operator_k/natural": "blind until scored once (70.0% exact, 7.5% misread); then seen",
+    "operator_k/synonyms_typos": "blind until scored once (87.5% exact, 2.5% misread); then seen",
+    "operator_k/negation": "blind until scored once (92.0% exact, 2.0% misread); then seen",
+    "operator_k/lists": "blind until scored once (92.5% exact, 5.0% misread); then seen",
+    "operator_k/refuse": "blind until scored once (100.0% refused, 0.0% misread); then seen",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 

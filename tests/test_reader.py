@@ -478,6 +478,37 @@ def test_a_reading_resting_on_no_known_word_is_refused():
     assert sure(["grab", "the", "quox"], ["POS", "O", "BOX"]).kinds == frozenset(BOXES)
 
 
+def _decide(ws, tags, second=None):
+    """decide() on tags read with certainty, but for ``second``: (word index, tag, p)."""
+    from findshape_language.reader import decide, unlisted_words
+
+    probs = np.full((len(ws), len(lx.TAGS)), 1e-6)
+    for i, t in enumerate(tags):
+        probs[i, lx.TAG_INDEX[t]] = 1.0
+    if second:
+        w, t, p = second
+        probs[w] *= 1 - p
+        probs[w, lx.TAG_INDEX[t]] = p
+    return decide(ws, probs, 0.25, unlisted_words(ws))[0]
+
+
+def test_a_filler_typo_where_a_colour_stands_is_refused():
+    # "bloo" is one edit from the filler "blood" and two from "blue": read as nothing it
+    # made "pick up the bloo balls" every ball
+    got = _decide(["pick", "up", "the", "bloo", "balls"], ["POS", "POS", "O", "O", "BALL"])
+    assert got.refused and "'bloo'" in got.refusal
+    teh = _decide(["collect", "teh", "balls"], ["POS", "O", "BALL"])  # a filler's typo
+    assert teh.kinds == frozenset(k for k in KINDS if k[1] == "ball")
+
+
+def test_a_list_number_is_not_taken_for_a_count():
+    ws = ["grab", ":", "1", ".", "blue", "balls", "2", ".", "green", "boxes"]
+    tags = ["POS", "O", "O", "AND", "BLUE", "BALL", "O", "AND", "GREEN", "BOX"]
+    assert _decide(ws, tags, (6, "UNK", 0.3)).kinds == {("blue", "ball"), ("green", "box")}
+    count = ["pick", "up", "2", "red", "balls"]  # a count stays a doubt (and a refusal)
+    assert _decide(count, ["POS", "POS", "O", "RED", "BALL"], (2, "UNK", 0.3)).refused
+
+
 @pytest.mark.parametrize("text, named", [
     ("collect the purple balls", "purple"),
     ("pick up the triangles", "triangles"),
@@ -582,3 +613,24 @@ def test_evaluate_plays_any_wording_and_skips_refusal_entries(
     assert data["skipped_refusal_entries"] == 1 and data["reader_refused"] == []
     assert data["overall"]["episodes"] == 3
     assert "skipped 1 'expect: refuse' entries" in out
+
+
+def test_docs_examples_are_read_as_docs_reader_md_says(reader):
+    """Every sentence in docs/reader.md's table of what the reader understands is read (or
+    refused, where the table says 'refused') by the shipped reader, so the page cannot drift
+    from the weights again."""
+    import re
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "reader.md").read_text()
+    table = page[page.index("## What it understands") : page.index("## Figures")]
+    checked = 0
+    for line in table.splitlines():
+        if not line.startswith("| `") or "+" in line.split(" | ")[0]:
+            continue  # a multi-line example ("Collection list:" + "- red balls" ...)
+        said, read_as = line.split(" | ")[:2]
+        for text in re.findall(r"`([^`]+)`", said):
+            got = reader.read(text)
+            assert got.refused == read_as.startswith("refused"), (text, got)
+            checked += 1
+    assert checked > 60

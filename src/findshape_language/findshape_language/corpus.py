@@ -146,7 +146,17 @@ REASONS = (
     "they're needed for the inventory", "the truck leaves at five", "we're behind schedule",
     "the boss wants them", "they're for the next order", "we need them for the audit",
     "the shelves are empty", "it's for a delivery", "someone's waiting",
+    "can you handle that?", "can you do that?", "can you manage that?", "is that ok?",
+    "got it?", "does that work?", "thanks all", "thanks everyone", "cheers all",
+    "forgot to mention it earlier", "sorry, forgot to mention it", "sorry for the short notice",
+    "it's been sitting there all morning", "they've been sitting there all day",
+    "it's driving me nuts", "they're in the way", "they've been there since monday",
+    "before the shift ends", "before the day ends", "we close soon", "that's the priority",
 )  # fmt: skip
+# After what to leave, words that say it stays: "except the red box. That one stays."
+STAYS = (". that one stays", ", leave that one", ". those stay", ", leave those",
+         ". that one stays put", ", those can stay", ". leave them be", " - that one stays",
+         ", leave it", ". they stay")  # fmt: skip
 SHORT_ON = ("we're short on", "we're low on", "we've run out of", "we need more", "running low on")
 # Context built from open word pools, so the tagger learns that a word it has never seen
 # in "before the ___", "the ___ says ..." is context, not an object or a request: a fixed
@@ -744,7 +754,48 @@ class _Gen:
             return self.frame(body + tail), kinds | extra, "double_negative"
         if r.random() < 0.1:
             return self.frame(body)[:-1] + self.closer(), kinds, "request"
+        if r.random() < 0.06:
+            return self.then_instead()
         return self.frame(body), kinds, "request"
+
+    def then_instead(self) -> tuple[list[Chunk], set, str]:
+        """What not to collect, then what to: "not the red balls, the blue balls", "skip the
+        balls, it's just boxes today", "I don't want any boxes, just the yellow balls"."""
+        neg, unwanted = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
+        body, kinds = self.phrase_list(self.pick((1, 1, 2)))
+        if not kinds - unwanted:
+            return self.request()
+        lead = neg_chunks(
+            self.pick(
+                (
+                    "not",
+                    "not",
+                    "no",
+                    "skip",
+                    "forget",
+                    "never mind",
+                    "i don't want",
+                    "don't bother with",
+                    "ignore",
+                    "leave",
+                )
+            )
+        )
+        sep = self.pick((",", ",", ";", " -", ". ", " —"))
+        turn = self.pick(("", "", "just", "only", "it's just", "it's only", "just get",
+                          "only the", "but", "instead", "i want"))  # fmt: skip
+        if turn in ("", "instead"):
+            chunks: list[Chunk] = [(sep, "POS")]
+        elif turn in ("just get", "i want"):
+            chunks = [(sep, "AND"), (turn, "POS")]
+        else:
+            chunks = [(sep, "AND"), (turn, "POS")] if turn != "only the" else [
+                (sep, "AND"), ("only", "POS")]  # fmt: skip
+        if sep == ". " and turn in ("", "instead"):
+            chunks = [(sep, "AND"), *self.verb()]
+        out = [(self.pick(("", "", *self.framings[:12])), "O"), *lead, *neg, *chunks, *body,
+               (self.pick(("", "", "today", "instead", "please", "this time")), "O")]  # fmt: skip
+        return out, kinds - unwanted, "then_instead"
 
     def spoken(self) -> tuple[list[Chunk], set, str]:
         """Requests as operators say them around the words that matter: when, where and why
@@ -1322,6 +1373,8 @@ class _Gen:
                     base = [*base, (",", "AND"), (whole, "O"), (self.pick((",", ",", "-")), "AND")]
             neg, unwanted = self.phrase_list(self.pick((1, 1, 2, 2, 3)), AND_ONLY)
             body = [*base, (self.pick(EXC_BEFORE), "EXC"), *neg]
+            if r.random() < 0.12:
+                body.append((self.pick(STAYS), "O"))
             chunks = self.frame(body, verb=r.random() < 0.7)
         elif form < 0.6:  # ignore X and collect Y
             pos, wanted = self.phrase_list(self.pick((1, 1, 2)))
@@ -1668,6 +1721,9 @@ def generate(
         got = compose(ws, tags)
         want_refused = kinds is None
         if got.refused != want_refused or (not want_refused and got.kinds != kinds):
+            if "\u2026" in ws:
+                continue  # a pause ("the... pale blue... and yellow ones, orbs") can split
+                # a colour list from the nouns it shares: such a sentence is dropped
             raise AssertionError(
                 f"corpus and composer disagree on {text!r}: {ws} {tags} -> "
                 f"{got}, generated {sorted(kinds or [])} ({category}) from {chunks}"

@@ -60,7 +60,7 @@ SHAPE_WORDS: dict[str, tuple[str, ...]] = {
              "marbles"),
     "box": ("box", "boxes", "boxs", "crate", "crates", "cube", "cubes", "carton", "cartons",
             "chest", "chests", "block", "blocks", "package", "packages", "parcel", "parcels",
-            "container", "containers"),
+            "container", "containers", "bin", "bins"),
 }  # fmt: skip
 # A shape said as an adjective of an any-shape noun: "round things", "the square ones".
 # ("round" alone is not listed: "round up" is a verb, "go round" a motion.)
@@ -105,6 +105,7 @@ VERB_PHRASES = (
     "get me", "bring me", "go after", "collected", "picked up", "gathered",
     "grabbed", "fetched", "retrieved", "brought back", "rounded up", "brought in",
     "collecting", "picking up", "gathering", "grabbing", "fetching", "retrieving",
+    "gimme", "give me",
     "start collecting", "start picking up", "start gathering", "start grabbing",
     "begin collecting", "keep collecting", "get collecting", "go collecting",
 )  # fmt: skip
@@ -154,7 +155,8 @@ UNKNOWN_ACTIONS = (
     "sort", "build", "describe", "list", "show", "dance", "sing", "eat", "cook", "make",
     "rotate", "spin", "jump", "draw", "hide", "burn", "wash", "arrange", "swap", "count",
     "sandwich", "coffee", "window", "table", "chair", "pizza", "music", "lights", "report",
-    "put", "put down", "put back", "put away", "set down", "return", "deliver",
+    "put", "put down", "put back", "put away", "set down", "return", "deliver", "repaint",
+    "recolour", "recolor",
 )  # fmt: skip
 AND_PHRASES = ("and", "or", ",", ";", "&", "/", "then", "and then", "nor", "n", "'n'")
 PLUS_PHRASES = (
@@ -199,7 +201,7 @@ FILLER_WORDS = (
     "kinds", "kind", "sorts", "following", "items below", "goal", "goals",
     "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
     "someone", "somebody", "anyone", "anybody", "possible", "able", "chance", "sorry",
-    "again", "guess", "today",
+    "again", "guess", "today", "ish",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
 
@@ -319,6 +321,25 @@ def skeleton(word: str) -> str:
         if ch not in "aeiou" and ch != out[-1]:
             out += ch
     return out
+
+
+def edit_distance(a: str, b: str) -> int:
+    """Insertions, deletions and substitutions from a to b (Levenshtein)."""
+    prev = list(range(len(b) + 1))
+    for i, ca in enumerate(a, 1):
+        cur = [i]
+        for j, cb in enumerate(b, 1):
+            cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (ca != cb)))
+        prev = cur
+    return prev[-1]
+
+
+@functools.cache
+def colour_words() -> tuple[str, ...]:
+    """Every single-word colour the lexicon lists, in this world or not."""
+    return tuple(
+        p[0] for p, c in lexicon().items() if len(p) == 1 and c in (*COLOR_TAGS, "UNK_COLOR")
+    )
 
 
 def doubled_letter_apart(a: str, b: str) -> bool:

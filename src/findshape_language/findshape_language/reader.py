@@ -218,7 +218,14 @@ def decide(
         return Composition(refusal=f"I don't know {', '.join(repr(words[w]) for w in meant)}"
                            " here: this world's objects are red, blue, green and yellow "
                            "balls and boxes"), confidence  # fmt: skip
+    known_as = lx.hints(words)
     for w in range(len(words)):
+        if _near_a_colour(words[w], known_as[w], tags[w + 1] if w + 1 < len(tags) else ""):
+            # "the bloo balls": one edit from the filler "blood", two from "blue"; read as
+            # nothing it would widen the task to every colour
+            return Composition(refusal=f"I don't know '{words[w]}' here: this world's "
+                               "objects are red, blue, green and yellow balls and boxes"
+                               ), confidence  # fmt: skip
         if unlisted[w] and tags[w] == "THING" and words[w].isalpha():
             # "objects", "things", "stuff"... are all listed: an unlisted noun read as "any
             # shape" is a guess that would widen the task to both shapes
@@ -241,11 +248,33 @@ def decide(
         alt = order[w, 1]
         if probs[w, alt] < (ambiguity / 10 if unlisted[w] else ambiguity):
             continue
+        if _list_label(words, tags, w):
+            continue  # "1. blue balls 2. green boxes": the 2 numbers an item, not a count
         other = list(tags)
         other[w] = lx.TAGS[alt]
         if compose(words, other) != best:
             return unsure(w)
     return best, confidence
+
+
+def _list_label(words: Sequence[str], tags: Sequence[str], w: int) -> bool:
+    """A number that labels a list item: "1." or "2)" at the start, after punctuation or
+    after the last item's noun, with the item after it."""
+    if not words[w].isdigit() or w + 2 >= len(words) or words[w + 1] not in (".", ")"):
+        return False
+    before = words[w - 1] if w else ""
+    return not before or not before[0].isalnum() or tags[w - 1] in _OBJECT_TAGS
+
+
+def _near_a_colour(word: str, known_as: tuple[str | None, str | None], next_tag: str) -> bool:
+    """A word the lexicon knows only as a typo of a filler, standing where a colour would
+    and within two edits of a colour word ("bloo": "blood" or "blue")."""
+    exact, typo = known_as
+    if exact is not None or typo != "FILLER" or len(word) < 4 or not word.isalpha():
+        return False
+    if next_tag not in (*lx.SHAPE_TAGS, "THING", "ONES"):
+        return False
+    return any(lx.edit_distance(word, c) <= 2 for c in lx.colour_words())
 
 
 def unlisted_words(ws: Sequence[str]) -> list[bool]:
