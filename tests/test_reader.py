@@ -501,6 +501,18 @@ def test_a_filler_typo_where_a_colour_stands_is_refused():
     assert teh.kinds == frozenset(k for k in KINDS if k[1] == "ball")
 
 
+def test_talk_read_as_everything_beside_named_kinds_is_refused():
+    # "whatever shape" read as a phrase of its own made the task every kind; a sentence
+    # that asks for everything and nothing narrower is still everything
+    ws = ["grab", "the", "yellow", "stuff", ",", "whatever", "shape"]
+    tags = ["POS", "O", "YELLOW", "THING", "AND", "THING", "THING"]
+    got = _decide(ws, tags)
+    assert got.refused and "'whatever'" in got.refusal
+    assert _decide(["collect", "everything"], ["POS", "THING"]).kinds == frozenset(KINDS)
+    every = ["collect", "all", "the", "balls", "and", "everything", "else"]
+    assert not _decide(every, ["POS", "O", "O", "BALL", "AND", "THING", "OTHER"]).refused
+
+
 def test_a_list_number_is_not_taken_for_a_count():
     ws = ["grab", ":", "1", ".", "blue", "balls", "2", ".", "green", "boxes"]
     tags = ["POS", "O", "O", "AND", "BLUE", "BALL", "O", "AND", "GREEN", "BOX"]

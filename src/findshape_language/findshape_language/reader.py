@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from findshape_sim.reading import Reading
+from findshape_sim.reading import KINDS, Reading
 
 from . import lexicon as lx
 from .compose import Composition, compose
@@ -211,6 +211,9 @@ def decide(
 
     if best.refused:
         return best, confidence
+    widening = _widening_thing(words, tags, best)
+    if widening is not None:
+        return unsure(widening)
     meant = [w for w in range(len(words)) if tags[w] != "O"]
     if meant and all(unlisted[w] for w in meant):
         # nothing the reading rests on is a word the lexicon knows ("flarb the zibble
@@ -255,6 +258,25 @@ def decide(
         if compose(words, other) != best:
             return unsure(w)
     return best, confidence
+
+
+def _widening_thing(words: Sequence[str], tags: Sequence[str], best: Composition) -> int | None:
+    """The word of "any thing" that alone made a task of every kind out of a sentence that
+    names fewer ("grab the yellow stuff, whatever shape", "three kinds of objects picked
+    up: blue balls, ..."): talk read as "everything" would widen the task silently."""
+    if len(best.kinds) != len(KINDS):
+        return None
+    w = 0
+    while w < len(tags):
+        end = w
+        while end < len(tags) and tags[end] == "THING":
+            end += 1  # a run of them is one phrase: "whatever shape", "all things"
+        if end > w:
+            without = compose(words, [*tags[:w], *["O"] * (end - w), *tags[end:]])
+            if not without.refused and len(without.kinds) < len(KINDS):
+                return w
+        w = max(end, w + 1)
+    return None
 
 
 def _list_label(words: Sequence[str], tags: Sequence[str], w: int) -> bool:
