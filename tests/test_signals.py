@@ -211,3 +211,35 @@ def test_a_signal_during_a_long_callback_still_exits_within_the_bar():
         took = time.monotonic() - t0
         assert_clean_exit(proc.returncode, out)
         assert took < EXIT_S, (signal.Signals(sig).name, took, out)
+
+
+HALF_BUILT_EXECUTOR = """
+import os
+import signal
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from findshape_ros.runner import init_node_process, run_node
+
+class Half(MultiThreadedExecutor):
+    def __init__(self):
+        os.kill(os.getpid(), signal.SIGTERM)  # the signal lands before rclpy's __init__ ran
+        super().__init__()
+
+init_node_process(lambda: run_node(lambda: Node("half"), executor=Half))
+"""
+
+
+def test_a_signal_while_the_executor_is_built_exits_quietly():
+    """Under load a SIGTERM reached the collect node inside its executor's constructor:
+    exit 0, but the half-built executor's ``__del__`` printed "Exception ignored ...
+    AttributeError: '_Executor' object has no attribute '_sigint_gc'" (a stress round
+    failed on it)."""
+    import subprocess
+    import sys
+
+    ns = fresh_namespace("sig_half")
+    proc = subprocess.run(
+        [sys.executable, "-c", HALF_BUILT_EXECUTOR, "--ros-args", "-r", f"__ns:={ns}"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert_clean_exit(proc.returncode, proc.stdout + proc.stderr)

@@ -160,7 +160,8 @@ def run_node(
         exe.add_node(node)
         spin_until_stopped(exe, until=until)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        if _Stop.armed:  # a signal while the executor was being built: the half-built one
+            _quiet_teardown()  # is finalised when this frame goes, and would print
     except Exception as e:  # a config error at start-up: one line, not a traceback
         from rclpy.exceptions import NameValidationException, ParameterException
 
