@@ -765,34 +765,16 @@ class _Gen:
         body, kinds = self.phrase_list(self.pick((1, 1, 2)))
         if not kinds - unwanted:
             return self.request()
-        lead = neg_chunks(
-            self.pick(
-                (
-                    "not",
-                    "not",
-                    "no",
-                    "skip",
-                    "forget",
-                    "never mind",
-                    "i don't want",
-                    "don't bother with",
-                    "ignore",
-                    "leave",
-                )
-            )
-        )
+        lead = neg_chunks(self.pick(("not", "not", "no", "skip", "forget", "never mind",
+                                     "i don't want", "don't bother with", "ignore",
+                                     "leave")))  # fmt: skip
         sep = self.pick((",", ",", ";", " -", ". ", " —"))
         turn = self.pick(("", "", "just", "only", "it's just", "it's only", "just get",
                           "only the", "but", "instead", "i want"))  # fmt: skip
-        if turn in ("", "instead"):
-            chunks: list[Chunk] = [(sep, "POS")]
-        elif turn in ("just get", "i want"):
-            chunks = [(sep, "AND"), (turn, "POS")]
+        if turn in ("", "instead"):  # the mark itself turns it: "not the red balls, the blue"
+            chunks: list[Chunk] = [(sep, "AND"), *self.verb()] if sep == ". " else [(sep, "POS")]
         else:
-            chunks = [(sep, "AND"), (turn, "POS")] if turn != "only the" else [
-                (sep, "AND"), ("only", "POS")]  # fmt: skip
-        if sep == ". " and turn in ("", "instead"):
-            chunks = [(sep, "AND"), *self.verb()]
+            chunks = [(sep, "AND"), ("only" if turn == "only the" else turn, "POS")]
         out = [(self.pick(("", "", *self.framings[:12])), "O"), *lead, *neg, *chunks, *body,
                (self.pick(("", "", "today", "instead", "please", "this time")), "O")]  # fmt: skip
         return out, kinds - unwanted, "then_instead"

@@ -209,6 +209,10 @@ def decide(
         return Composition(refusal=f"I'm not sure what '{words[w]}' means here; please "
                            "rephrase"), confidence  # fmt: skip
 
+    def unknown(named: str) -> tuple[Composition, float]:
+        return Composition(refusal=f"I don't know {named} here: this world's objects are "
+                           "red, blue, green and yellow balls and boxes"), confidence  # fmt: skip
+
     if best.refused:
         return best, confidence
     widening = _widening_thing(words, tags, best)
@@ -218,17 +222,14 @@ def decide(
     if meant and all(unlisted[w] for w in meant):
         # nothing the reading rests on is a word the lexicon knows ("flarb the zibble
         # quox" read as boxes): a guess, however sure the tagger is
-        return Composition(refusal=f"I don't know {', '.join(repr(words[w]) for w in meant)}"
-                           " here: this world's objects are red, blue, green and yellow "
-                           "balls and boxes"), confidence  # fmt: skip
+        return unknown(", ".join(repr(words[w]) for w in meant))
     known_as = lx.hints(words)
     for w in range(len(words)):
-        if _near_a_colour(words[w], known_as[w], tags[w + 1] if w + 1 < len(tags) else ""):
+        after = tags[w + 1] if w + 1 < len(tags) else ""
+        if _near_a_colour(words[w], known_as[w], after):
             # "the bloo balls": one edit from the filler "blood", two from "blue"; read as
             # nothing it would widen the task to every colour
-            return Composition(refusal=f"I don't know '{words[w]}' here: this world's "
-                               "objects are red, blue, green and yellow balls and boxes"
-                               ), confidence  # fmt: skip
+            return unknown(f"'{words[w]}'")
         if unlisted[w] and tags[w] == "THING" and words[w].isalpha():
             # "objects", "things", "stuff"... are all listed: an unlisted noun read as "any
             # shape" is a guess that would widen the task to both shapes
@@ -238,16 +239,11 @@ def decide(
         if unlisted[w] and tags[w] in (*lx.COLOR_TAGS, *lx.SHAPE_TAGS) and not sure:
             # a word the lexicon does not list, read as a colour or a shape without much
             # confidence ("collected" once read as BOX): a guess that would change the task
-            return Composition(refusal=f"I don't know '{words[w]}' here: this world's "
-                               "objects are red, blue, green and yellow balls and boxes"
-                               ), confidence  # fmt: skip
+            return unknown(f"'{words[w]}'")
         if unlisted[w] and tags[w] == "O" and words[w].isalpha():
-            after = tags[w + 1] if w + 1 < len(tags) else ""
             before = next((t for t in reversed(tags[:w]) if t != "O"), "")
             if after in _OBJECT_TAGS or after in lx.COLOR_TAGS or before == "REL":
-                return Composition(refusal=f"I don't know '{words[w]}' here: this world's "
-                                   "objects are red, blue, green and yellow balls and boxes"
-                                   ), confidence  # fmt: skip
+                return unknown(f"'{words[w]}'")
         alt = order[w, 1]
         if probs[w, alt] < (ambiguity / 10 if unlisted[w] else ambiguity):
             continue
