@@ -73,6 +73,11 @@ SEEN = {
     "operator_k/negation": "blind until scored once (92.0% exact, 2.0% misread); then seen",
     "operator_k/lists": "blind until scored once (92.5% exact, 5.0% misread); then seen",
     "operator_k/refuse": "blind until scored once (100.0% refused, 0.0% misread); then seen",
+    "operator_l/natural": "blind until scored once (77.5% exact, 2.5% misread); then seen",
+    "operator_l/synonyms_typos": "blind until scored once (92.5% exact, 2.5% misread); then seen",
+    "operator_l/negation": "blind until scored once (90.0% exact, 0.0% misread); then seen",
+    "operator_l/lists": "blind until scored once (92.5% exact, 2.5% misread); then seen",
+    "operator_l/refuse": "blind until scored once (95.0% refused, 5.0% misread); then seen",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 

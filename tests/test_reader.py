@@ -202,6 +202,13 @@ def test_composer_reads_structure(tagged, kinds):
     ("the/O green/GREEN ones/ONES ,/AND balls/BALL and/AND boxes/BOX alike/O",
      {("green", "ball"), ("green", "box")}),
     ("the/O green/GREEN ones/ONES ,/AND balls/BALL", {("green", "ball")}),
+    # ... also past words that ask nothing before the comma
+    ("collect/POS all/O the/O red/RED ones/ONES before/O then/O ,/AND balls/BALL and/AND "
+     "boxes/BOX alike/O", {("red", "ball"), ("red", "box")}),
+    ("the/O blue/BLUE ones/ONES for/O the/O depot/O ,/AND boxes/BOX", {("blue", "box")}),
+    # ... but not past them after the comma: "both kinds of cubes" is every cube
+    ("every/O blue/BLUE things/THING ,/AND both/O kinds/O of/O cubes/BOX", BOXES | {
+        ("blue", "ball")}),
     # "non" before a shape: the other shape
     ("non/NON -/O box/BOX objects/THING", BALLS),
     ("the/O red/RED non/NON -/O ball/BALL things/THING", {("red", "box")}),
@@ -323,6 +330,9 @@ def test_a_word_without_its_vowels_is_the_word_it_spells():
         "GREEN", "BOX", "YELLOW", "BALL", "POS"]  # fmt: skip
     assert lx.typo_class("blck") is None  # "black" (no colour here) or "block": unread
     assert lx.typo_class("gren") == "GREEN"  # a word with a vowel is not read this way
+    # two letters ("get rd bxs"): only a colour or a shape, and only one of them
+    assert [lx.typo_class(w) for w in ("rd", "bx", "bl", "th", "cn", "my")] == [
+        "RED", "BOX", None, None, None, None]  # fmt: skip
 
 
 def test_corpus_has_taken_back_requests_pointing_and_shape_phrases():
@@ -335,6 +345,20 @@ def test_corpus_has_taken_back_requests_pointing_and_shape_phrases():
     hints = {w: h for w, (h, _) in zip(ws, lx.hints(ws), strict=True)}
     assert hints["things"] == "BALL" and hints["ones"] == "BOX" and hints["up"] == "POS"
     assert hints["squares"] == "UNK_SHAPE" and hints["it"] == "UNDO"
+
+
+def test_corpus_has_radio_talk_recollections_conditions_and_any_shape_tails():
+    # operator_k's radio talk ("Base to fleet: ... Over."), "i think it was the green balls
+    # they wanted? yeah.", "if it's red and it's a box, pick it up", "collect blue. Both shapes."
+    train = generate(4000, seed=2, split="train")
+    by = {c: [e for e in train if e.category == c]
+          for c in ("recalled", "any_shape", "any_colour", "condition")}  # fmt: skip
+    assert all(by.values()) and all(e.kinds for es in by.values() for e in es)
+    assert all(len({c for c, _ in e.kinds}) < 4 for e in by["any_shape"])
+    assert all(len({s for _, s in e.kinds}) == 1 for e in by["any_colour"])
+    radio = [e for e in train if e.kinds and {"acknowledge", "standby"} & set(e.words)]
+    assert radio and all(e.tags[e.words.index(w)] == "O" for e in radio
+                         for w in ("acknowledge", "standby") if w in e.words)  # fmt: skip
 
 
 def test_every_set_of_kinds_is_a_task_of_at_most_four_targets():

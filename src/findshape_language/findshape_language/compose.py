@@ -447,6 +447,21 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
                     and ts[noun] == "ONES"
                     and not any(x in _SHAPE_OF for x in ts[:noun])
                 )
+                said = [k for k in seen if ts[k] != "O"]
+                if (
+                    not (after_shape or after_thing or after_ones)
+                    and len(said) >= 3
+                    and said[-1] == seen[-1]
+                ):
+                    # words that ask nothing between the noun and the comma: "all the red
+                    # ones before then, balls and boxes alike"
+                    c, noun, joiner = said[-3:]
+                    after_thing = ws[joiner] in (",", "-") and ts[noun] == "THING"
+                    after_ones = (
+                        ws[joiner] in (",", "-")
+                        and ts[noun] == "ONES"
+                        and not any(x in _SHAPE_OF for x in ts[:noun])
+                    )
                 if (
                     ts[c] in _COLOR_OF
                     and ts[joiner] == "AND"

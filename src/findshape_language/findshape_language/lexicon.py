@@ -201,7 +201,9 @@ FILLER_WORDS = (
     "kinds", "kind", "sorts", "following", "items below", "goal", "goals",
     "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
     "someone", "somebody", "anyone", "anybody", "possible", "able", "chance", "sorry",
-    "again", "guess", "today", "ish",
+    "again", "guess", "today", "ish", "roger", "over", "out", "acknowledge", "acknowledged",
+    "copy", "standby", "unit", "units", "tower", "control", "command", "dispatch", "wilco",
+    "affirmative", "whole", "tonight", "floor", "ground", "lot", "engine",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
 
@@ -303,8 +305,14 @@ def typo_class(word: str) -> str | None:
     or more that the lexicon does not list ("blu" -> BLUE, "bxoes" -> BOX), or, for a word
     with no vowels after its first letter, whose consonants it is ("grn" -> GREEN); None if
     none or if two classes are equally near."""
-    if len(word) < 3 or not word.isalpha() or (word,) in lexicon():
+    if len(word) < 2 or not word.isalpha() or (word,) in lexicon():
         return None
+    if len(word) == 2:  # "rd", "bx": texting without vowels, by consonants only
+        if set(word) & set("aeiouy"):
+            return None
+        found = {c for w, c in _typo_targets().items() if skeleton(w) == word}
+        found = found if found <= {*COLOR_TAGS, *SHAPE_TAGS} else set()
+        return found.pop() if len(found) == 1 else None
     found = {c for w, c in _typo_targets().items() if one_edit_apart(word, w)}
     if len(found) > 1:  # "bals": a doubled letter typed once ("balls") beats "bags"
         found = {c for w, c in _typo_targets().items() if doubled_letter_apart(word, w)}
