@@ -213,6 +213,47 @@ def test_a_signal_during_a_long_callback_still_exits_within_the_bar():
         assert took < EXIT_S, (signal.Signals(sig).name, took, out)
 
 
+SIGNAL_WHILE_BUILDING = """
+import os
+import signal
+import time
+from rclpy.node import Node
+from findshape_ros.runner import init_node_process, run_node
+
+def build():
+    node = Node("building")
+    try:
+        os.kill(os.getpid(), signal.SIGINT)  # as if it landed inside torch's import
+        time.sleep(5)
+    except KeyboardInterrupt:
+        print("raised into the loading code")
+        raise
+    return node
+
+init_node_process(lambda: run_node(build))
+"""
+
+
+def test_a_signal_while_the_node_is_built_exits_without_raising_into_it():
+    """Under load a SIGINT reached the language node while it imported torch inside its
+    constructor: the KeyboardInterrupt raised there came out of pybind11 as a C++
+    exception and aborted the process ("terminate called after throwing an instance of
+    'pybind11::error_already_set'", exit -6; a stress round failed on it). A signal while a
+    node process builds its node exits 0 at once, raising nothing into the loading code."""
+    import subprocess
+    import sys
+
+    ns = fresh_namespace("sig_build")
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-c", SIGNAL_WHILE_BUILDING, "--ros-args", "-r", f"__ns:={ns}"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    out = proc.stdout + proc.stderr
+    assert_clean_exit(proc.returncode, out)
+    assert "raised into the loading code" not in out and time.monotonic() - t0 < 30
+
+
 HALF_BUILT_EXECUTOR = """
 import os
 import signal

@@ -47,10 +47,13 @@ class _Stop:
     spinning = False  # inside spin_until_stopped
     signal: str | None = None  # the first signal, once one arrived
     armed = False  # the exit deadline's thread is waiting (_arm_exit_deadline)
+    building = False  # a node process's run_node is inside make_node
 
 
 def _on_stop_signal(signum, frame) -> None:
     _Stop.signal = _Stop.signal or signal.Signals(signum).name
+    if _Stop.building:  # importing torch, loading weights: exit at once, no exception
+        _exit_while_loading(signum, frame)
     if not _Stop.spinning:  # loading or cleaning up: stop right there, exit 0
         raise KeyboardInterrupt
 
@@ -150,7 +153,13 @@ def run_node(
     node = exe = None
     code = 0
     try:
+        # In a node process a signal while the node is built exits at once: a
+        # KeyboardInterrupt raised inside a C extension's import (the language node imports
+        # torch there) aborted the process ("terminate called after throwing an instance of
+        # 'pybind11::error_already_set'", exit -6; a stress round failed on it).
+        _Stop.building = _Stop.armed
         node = make_node()
+        _Stop.building = False
         if executor is None:
             exe = SingleThreadedExecutor()
         elif isinstance(executor, type):
@@ -170,6 +179,7 @@ def run_node(
         print(f"error: {e}", file=sys.stderr)
         code = 2
     finally:
+        _Stop.building = False
         if node is not None:  # after a signal, less of the grace before the forced exit
             flush_publishers(node, 0.5 if _Stop.signal else 1.0)
             close = getattr(node, "close", None)
