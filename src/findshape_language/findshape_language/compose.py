@@ -441,12 +441,7 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
             if len(seen) >= 3:
                 c, noun, joiner = seen[-3:]
                 after_shape = ws[joiner] in SHARING_JOINERS and ts[noun] in _SHAPE_OF
-                after_thing = ws[joiner] in (",", "-") and ts[noun] == "THING"
-                after_ones = (
-                    ws[joiner] in (",", "-")
-                    and ts[noun] == "ONES"
-                    and not any(x in _SHAPE_OF for x in ts[:noun])
-                )
+                after_thing, after_ones = _set_off(ws, ts, noun, joiner)
                 said = [k for k in seen if ts[k] != "O"]
                 if (
                     not (after_shape or after_thing or after_ones)
@@ -456,12 +451,7 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
                     # words that ask nothing between the noun and the comma: "all the red
                     # ones before then, balls and boxes alike"
                     c, noun, joiner = said[-3:]
-                    after_thing = ws[joiner] in (",", "-") and ts[noun] == "THING"
-                    after_ones = (
-                        ws[joiner] in (",", "-")
-                        and ts[noun] == "ONES"
-                        and not any(x in _SHAPE_OF for x in ts[:noun])
-                    )
+                    after_thing, after_ones = _set_off(ws, ts, noun, joiner)
                 if (
                     ts[c] in _COLOR_OF
                     and ts[joiner] == "AND"
@@ -475,6 +465,14 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
         ws.append(w)
         ts.append(t)
     return ws, ts
+
+
+def _set_off(ws: Sequence[str], ts: Sequence[str], noun: int, joiner: int) -> tuple[bool, bool]:
+    """Whether shapes after ``joiner`` (a comma or dash) are set off after a coloured
+    any-shape noun, or after a coloured "ones" with no shape before it."""
+    mark = ws[joiner] in (",", "-")
+    ones = mark and ts[noun] == "ONES" and not any(x in _SHAPE_OF for x in ts[:noun])
+    return mark and ts[noun] == "THING", ones
 
 
 _DETERMINERS = ("the", "a", "an", "all", "every", "each", "any", "some", "those", "these", "both")
