@@ -254,6 +254,50 @@ def test_a_signal_while_the_node_is_built_exits_without_raising_into_it():
     assert "raised into the loading code" not in out and time.monotonic() - t0 < 30
 
 
+BUILT_AS_THE_SIGNAL_LANDS = """
+import os
+import signal
+import sys
+from rclpy.node import Node
+from findshape_ros.runner import init_node_process, run_node
+
+def build():
+    node = Node("just_built")
+    sys.stdin.readline()  # the test has seen the node in the graph
+    os.kill(os.getpid(), signal.SIGTERM)  # as a signal sent on the "ready" line lands
+    return node
+
+init_node_process(lambda: run_node(build))
+"""
+
+
+def test_a_node_signalled_as_its_build_ends_leaves_the_graph():
+    """A collect node logs "ready" at the end of its constructor; under load a SIGTERM sent on
+    that line landed before the constructor returned, the process exited at once and the
+    node stayed in the graph for its 20 s lease (a fresh-clone CI run failed on it). A build
+    that ends within the grace is torn down in order: exit 0 and gone from the graph."""
+    import subprocess
+    import sys
+
+    from rclpy.node import Node
+
+    ns = fresh_namespace("sig_built")
+    op = Node("sig_built_operator", namespace=ns)
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", BUILT_AS_THE_SIGNAL_LANDS, "--ros-args", "-r", f"__ns:={ns}"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        )  # fmt: skip
+        listed = lambda: ("just_built", ns) in op.get_node_names_and_namespaces()  # noqa: E731
+        seen = spin_until([op], listed, 60)
+        out, _ = proc.communicate("go\n", timeout=60)
+        assert seen, out
+        assert_clean_exit(proc.returncode, out)
+        assert spin_until([op], lambda: not listed(), 5), "the node is still in the graph"
+    finally:
+        op.destroy_node()
+
+
 HALF_BUILT_EXECUTOR = """
 import os
 import signal

@@ -52,8 +52,8 @@ class _Stop:
 
 def _on_stop_signal(signum, frame) -> None:
     _Stop.signal = _Stop.signal or signal.Signals(signum).name
-    if _Stop.building:  # importing torch, loading weights: exit at once, no exception
-        _exit_while_loading(signum, frame)
+    if _Stop.building:  # importing torch, loading weights: raise nothing into it; the
+        return  # build ends, or the exit deadline (armed: see there) ends the process
     if not _Stop.spinning:  # loading or cleaning up: stop right there, exit 0
         raise KeyboardInterrupt
 
@@ -153,13 +153,18 @@ def run_node(
     node = exe = None
     code = 0
     try:
-        # In a node process a signal while the node is built exits at once: a
+        # In a node process a signal while the node is built raises nothing: a
         # KeyboardInterrupt raised inside a C extension's import (the language node imports
         # torch there) aborted the process ("terminate called after throwing an instance of
-        # 'pybind11::error_already_set'", exit -6; a stress round failed on it).
+        # 'pybind11::error_already_set'", exit -6; a stress round failed on it). A build
+        # that ends within the exit grace is torn down in order below, so the node leaves
+        # the graph (an os._exit there left it listed for its 20 s lease); a longer one is
+        # ended by the exit deadline.
         _Stop.building = _Stop.armed
         node = make_node()
         _Stop.building = False
+        if _Stop.signal:
+            raise KeyboardInterrupt
         if executor is None:
             exe = SingleThreadedExecutor()
         elif isinstance(executor, type):
