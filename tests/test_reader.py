@@ -237,6 +237,18 @@ def test_composer_reads_structure(tagged, kinds):
      "boxes/BOX", {(c, s) for c in ("blue", "yellow") for s in ("ball", "box")}),
     ("any/O red/RED &/AND forest/O green/GREEN ones/ONES -/AND both/O boxes/BOX &/AND "
      "balls/BALL", {(c, s) for c in ("red", "green") for s in ("ball", "box")}),
+    # what the ones are, in parentheses or after "the" ("the yellow ones, the balls i mean");
+    # not after an any-shape noun ("the yellow stuff, the boxes" lists the boxes)
+    ("collect/POS the/O yellow/YELLOW ones/ONES (/AND balls/BALL and/AND boxes/BOX )/O ,/AND "
+     "plus/PLUS the/O blue/BLUE boxes/BOX", {("yellow", "ball"), ("yellow", "box"),
+                                             ("blue", "box")}),
+    ("go/POS get/POS the/O yellow/YELLOW ones/ONES ,/AND the/O balls/BALL i/O mean/O",
+     {("yellow", "ball")}),
+    ("i/O need/POS the/O yellow/YELLOW stuff/THING ,/AND the/O boxes/BOX", BOXES | {
+        ("yellow", "ball")}),
+    # colours under their shape: "Boxes - red. Balls - blue and green."
+    ("boxes/BOX -/REL red/RED ./AND balls/BALL -/REL blue/BLUE and/AND green/GREEN ./O",
+     {("red", "box"), ("blue", "ball"), ("green", "ball")}),
     # a corrected shape: one shape however many colours; none after two shapes
     ("not/NEG the/O red/RED balls/BALL or/AND the/O blue/BLUE balls/BALL ,/POS the/O "
      "green/GREEN ones/ONES", {("green", "ball")}),
@@ -272,6 +284,11 @@ def test_composer_reads_new_forms(tagged, kinds):
      "the/O red/RED boxes/BOX", ["'that'", "not sure"]),
     ("i/O was/O going/O to/O ask/O for/O the/O blue/BLUE boxes/BOX ,/AND but/O never/UNDO "
      "mind/UNDO ,/UNDO forget/UNDO it/UNDO", ["not a request", "taken back"]),
+    # "ones" with nothing to say what they are is not everything
+    ("collect/POS the/O ones/ONES i/O mentioned/O earlier/O", ["which ones"]),
+    # a choice left open is not a request for both
+    ("collect/POS either/O the/O red/RED balls/BALL or/AND the/O blue/BLUE boxes/BOX ,/O "
+     "not/UNK sure/UNK which/UNK yet/UNK", ["can't tell which", "'not', 'sure', 'which'"]),
 ])  # fmt: skip
 def test_composer_refuses_with_a_reason(tagged, words):
     got = _compose(tagged)
@@ -285,6 +302,13 @@ def test_words_and_typo_hints():
                                                     "!", "!"]  # fmt: skip
     assert lx.words("collect...the \u2026 boxes \u2014 red\u2013blue") == [
         "collect", "\u2026", "the", "\u2026", "boxes", "-", "red", "-", "blue"]  # fmt: skip
+    # a line break between words separates as a comma does (lists typed one per line)
+    assert lx.words("collect:\nall balls\r\nyellow boxes\n\n- red") == [
+        "collect", ":", "all", "balls", ",", "yellow", "boxes", "-", "red"]  # fmt: skip
+    from findshape_language.text import normalize_instruction
+
+    assert normalize_instruction(" collect:\r\n\n all   balls \n\t yellow boxes \n") == (
+        "collect:\nall balls\nyellow boxes")  # fmt: skip
     assert lx.typo_class("yelow") == "YELLOW"
     assert lx.typo_class("bxoes") == "BOX"
     assert lx.typo_class("red") is None  # listed words are not typos
@@ -361,6 +385,23 @@ def test_corpus_has_radio_talk_recollections_conditions_and_any_shape_tails():
                          for w in ("acknowledge", "standby") if w in e.words)  # fmt: skip
 
 
+def test_corpus_has_open_choices_parts_taken_off_and_colours_under_shapes():
+    # operator_l: "collect either the red balls or the blue boxes, not sure which yet"
+    # (refused), "Grab the red balls and the green balls. Actually forget the green balls.",
+    # "Boxes - red. Balls - blue and green.", lists one item per line
+    train = generate(6000, seed=4, split="train")
+    undecided = [e for e in train if e.category == "undecided"]
+    assert undecided and all(e.kinds is None and "UNK" in e.tags for e in undecided)
+    taken = [e for e in train if e.category == "exclusion" and {"actually", "forget"} <= set(
+        e.words) and "NEG" in e.tags and e.kinds]  # fmt: skip
+    assert taken
+    shaped = [e for e in train if e.category == "list" and any(
+        t in lx.SHAPE_TAGS and e.tags[i + 1] == "REL" and e.words[i + 1] in ("-", ":", "=")
+        for i, t in enumerate(e.tags[:-1]))]  # fmt: skip
+    assert shaped and all(e.kinds for e in shaped)
+    assert any("\n" not in e.text and "," in e.words for e in train)
+
+
 def test_every_set_of_kinds_is_a_task_of_at_most_four_targets():
     for n in range(1, 9):
         for kinds in itertools.combinations(KINDS, n):
@@ -427,6 +468,8 @@ def reader():
     ("Yellow balls and boxes, and the blue balls too.",
      {("yellow", "ball"), ("yellow", "box"), ("blue", "ball")}),
     ("First, grab the red balls, then the blue boxes.", {("red", "ball"), ("blue", "box")}),
+    ("collect:\nall balls\nall green items\nyellow boxes",
+     BALLS | {("green", "box"), ("yellow", "box")}),
 ])  # fmt: skip
 def test_shipped_reader_reads_operator_language(reader, text, kinds):
     r = reader.read(text)

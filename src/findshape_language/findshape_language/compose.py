@@ -56,6 +56,25 @@ _ORDINALS = ("first", "second", "third", "fourth", "fifth", "last", "next", "one
              "twenty", "dozen", "couple", "few", "several", "half", "pair", "left",
              "right")  # fmt: skip
 _SELECTING = frozenset((*SELECTOR_WORDS, *_ORDINALS))
+# Words that leave a choice open ("either the red balls or the blue boxes, not sure which")
+_UNDECIDED = frozenset(
+    (
+        "decide",
+        "decided",
+        "sure",
+        "choose",
+        "choice",
+        "whichever",
+        "maybe",
+        "perhaps",
+        "possibly",
+        "call",
+        "prefer",
+        "dunno",
+        "mind",
+        "either",
+    )
+)
 _POSSESSIVES = ("your", "my", "our", "his", "her", "their", "ur", "yer")
 
 
@@ -328,6 +347,11 @@ def _compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
             refusal="this is not a request to collect objects; say what to "
             "collect, e.g. 'collect the red boxes'"
         )
+    if set(objects) == {"ONES"}:  # "collect the ones I mentioned earlier": ones of what?
+        return Composition(
+            refusal="I don't know which ones you mean: say their colour or shape, e.g. "
+            "'collect the red ones' or 'collect the balls'"
+        )
     owned = [f"'{words[i - 1]} {w}'" for i, (w, t) in enumerate(zip(words, tags, strict=True))
              if t == "THING" and i and words[i - 1] in _POSSESSIVES]  # fmt: skip
     if owned:  # "do your thing": no object of this world
@@ -337,6 +361,11 @@ def _compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
         )
     if "UNK" in tags:
         unknown = [w for w, t in zip(words, tags, strict=True) if t == "UNK"]
+        if any(w in _UNDECIDED for w in unknown):
+            return Composition(
+                refusal=f"I can't tell which you want ({_quoted(words, tags, 'UNK')}): say "
+                "exactly what to collect, e.g. 'collect the red balls and the blue boxes'"
+            )
         if any(w in _SELECTING or w.isdigit() for w in unknown):
             return Composition(
                 refusal=f"I can't choose objects by {_quoted(words, tags, 'UNK')}: a task "
@@ -468,9 +497,9 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
 
 
 def _set_off(ws: Sequence[str], ts: Sequence[str], noun: int, joiner: int) -> tuple[bool, bool]:
-    """Whether shapes after ``joiner`` (a comma or dash) are set off after a coloured
-    any-shape noun, or after a coloured "ones" with no shape before it."""
-    mark = ws[joiner] in (",", "-")
+    """Whether shapes after ``joiner`` (a comma, dash or parenthesis) are set off after a
+    coloured any-shape noun, or after a coloured "ones" with no shape before it."""
+    mark = ws[joiner] in (",", "-", "(")
     ones = mark and ts[noun] == "ONES" and not any(x in _SHAPE_OF for x in ts[:noun])
     return mark and ts[noun] == "THING", ones
 
@@ -502,13 +531,16 @@ def _shared_run_start(ws: Sequence[str], ts: Sequence[str], c: int) -> int:
 
 
 def _passed_over(ws: Sequence[str], ts: Sequence[str], k: int) -> bool:
-    """A hyphen ("yellow-balls"), a pause, "both" after a comma or dash ("..., both
-    balls"), or the first word of a two-word shape ("round things")."""
+    """A hyphen ("yellow-balls"), a pause, "both" after a comma, dash or parenthesis
+    ("..., both balls"), "the" after "ones" and a comma ("the yellow ones, the balls"), or
+    the first word of a two-word shape ("round things")."""
     if ts[k] in _SHAPE_OF and k + 1 < len(ts) and ts[k + 1] == ts[k]:
         return True
     if ts[k] != "O":
         return False
-    return ws[k] in ("-", "\u2026") or (ws[k] == "both" and k > 0 and ws[k - 1] in (",", "-"))
+    if ws[k] == "the":  # "the yellow ones, the balls"; not "the yellow stuff, the boxes"
+        return k > 1 and ws[k - 1] in (",", "-") and ts[k - 2] == "ONES"
+    return ws[k] in ("-", "\u2026") or (ws[k] == "both" and k > 0 and ws[k - 1] in (",", "-", "("))
 
 
 def _coloured_after(tags: Sequence[str], i: int) -> bool:

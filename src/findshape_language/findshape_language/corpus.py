@@ -34,7 +34,7 @@ from .compose import KINDS, SHARING_JOINERS, compose
 
 Chunk = tuple[str, str]  # (text, tag of each of its words)
 
-HELDOUT_COLOR_WORDS = {"red": ("vermilion",), "blue": ("cerulean",), "green": ("viridian",),
+HELDOUT_COLOR_WORDS = {"red": ("carmine",), "blue": ("ultramarine",), "green": ("viridian",),
                        "yellow": ("saffron",)}  # fmt: skip
 HELDOUT_SHAPE_WORDS = {"ball": ("spheroid", "spheroids"), "box": ("coffer", "coffers")}
 HELDOUT_VERBS = ("procure", "get hold of", "pocket", "go pick up")
@@ -69,12 +69,18 @@ FRAMINGS = (
     # asides and non-native forms: "you know what, just get ...", "please you take ..."
     "you know what,", "you know what, just", "look,", "listen,", "honestly,", "ugh,",
     "please you", "you please", "you must",
+    "let's have someone", "have someone", "can we have someone", "could we have the fleet",
+    "is it possible to have the fleet", "i'd like to have someone", "let's have the fleet",
+    "do me a favour and", "do me a favor and", "be a dear and", "all bots,", "hey bots,",
+    "delegating to all bots:", "attention all bots:", "bots,", "sweep the area and",
+    "search the area and", "patrol the zone and", "scour the place and",
 )  # fmt: skip
 # Bare noun phrases after these say what to collect: "Squad, your job is the blue balls."
 BARE_FRAMINGS = ("your job is", "your task is", "squad, your job is", "the targets are",
                  "today it's", "priority:", "targets:", "focus:", "mission:", "we want",
                  "your mission is", "the goal is", "i'm after", "today's pickups are",
-                 "the pickups are", "we need these picked up:")  # fmt: skip
+                 "the pickups are", "we need these picked up:", "i said", "like i said,",
+                 "as i said,", "i told you,", "i said it before:")  # fmt: skip
 # What a request may end with that adds nothing: "Nothing else." "That's all."
 CLOSERS = ((". ", "nothing else"), (", ", "nothing else"), (". ", "nothing else needed"),
            (". ", "nothing more"), (". ", "only those"), (". ", "that's all"),
@@ -82,8 +88,14 @@ CLOSERS = ((". ", "nothing else"), (", ", "nothing else"), (". ", "nothing else 
            (". ", "just those"), (", ", "nothing else, thanks"), (", ", "that's the whole job"),
            (". ", "that's the whole list"), ("\n", "that's the whole list i think"),
            (". ", "that's the lot"), (", ", "that's everything"),
-           (", that's it, ", "that's the whole job tonight"))  # fmt: skip
+           (", that's it, ", "that's the whole job tonight"), (", ", "nothing fancy"),
+           (". ", "nothing fancy"), (", ", "nothing special"),
+           (", ", "nothing else fancy"))  # fmt: skip
 INTERJECTIONS = ("yes", "um", "uh", "like", "ok", "well", "yeah", "oh", "hmm", "erm")
+# What people say while they remember the next item: "..., and, um, what else, oh right, the"
+LISTING_ASIDES = ("what else", "what else, oh right", "um, what else", "let me think",
+                  "let me see", "oh right", "i think", "i guess", "if i remember right",
+                  "and, oh yes", "what was it, oh yeah")  # fmt: skip
 COUNTS = ("two", "three", "four", "five", "six", "seven", "eight", "ten", "twelve", "2", "3",
           "4", "5", "6", "10", "a couple of", "a few", "several", "a dozen", "half of the",
           "three of the", "two of the", "at least two", "exactly three", "only two",
@@ -113,6 +125,7 @@ TRAIN_VERBS = (
     *(v for v in lx.VERB_PHRASES if v not in ("want", "need", "like", "pick")),
     "get me", "bring me", "fetch me", "find me", "grab me", "collect for me", "bring us",
     "i need", "i want", "we need", "i'd like", "focus on", "i need you to get",
+    "do collect", "do pick up", "do grab", "do get", "let's do", "then do", "now do",
 )  # fmt: skip
 DETERMINERS = (
     "", "", "the", "the", "all the", "all", "every", "each", "any", "some", "all of the",
@@ -138,6 +151,8 @@ CONTEXT_LEADS = (
     "when you're free,", "as soon as you can,", "no rush, but", "when you have a sec,",
     "for the next round,", "at the loading dock,", "on your way back,", "for the customer,",
     "for inventory,", "for the audit,", "once you're charged,", "in this session,",
+    "whatever else happens,", "before we wrap up,", "before we wrap up for the day,",
+    "no matter what,", "first and foremost,",
 )  # fmt: skip
 CONTEXT_TAILS = (
     "before end of shift", "before the end of the shift", "by noon", "before lunch",
@@ -146,7 +161,7 @@ CONTEXT_TAILS = (
     "this morning", "in this round", "by tonight", "before we close", "for the client",
     "for the order", "on this shift", "as soon as possible", "whenever you're free",
     "while you're out there", "if that's ok", "if you don't mind", "if you can",
-    "before then", "by then", "before that",
+    "before then", "by then", "before that", "before we wrap up", "before we call it a day",
 )  # fmt: skip
 # Politeness with a "not" in it that negates nothing asked for (never first: a sentence
 # that starts with "not" negates, "not the boxes").
@@ -254,6 +269,14 @@ RADIO_TAILS = (
     ". over and out.", ". confirm when done.", ", copy?", ". copy that?", ", over",
     ". roger?", ", wilco?", ". stand by for more.", ". acknowledge and proceed.",
 )  # fmt: skip
+# What leaves a choice between two requests open: "..., not sure which yet".
+UNDECIDED_TAILS = (
+    ", not sure which yet", ", i can't decide", ", you choose", ", you pick", ", your call",
+    ", whichever you prefer", ", one or the other", ", i haven't decided", ", not sure which",
+    "? not sure which", ", whichever", " - up to you which", ", i'll let you decide",
+    ", dunno which", ", one of those", ", i can't make up my mind", ", pick one",
+    ", whichever is closer", ", your choice", ", decide for yourself", ", either one",
+)  # fmt: skip
 # A request taken back with nothing in its place: refused.
 CANCELLED_LEADS = ("i was going to ask for", "i was about to say", "i was gonna say",
                    "i was going to say", "i wanted to ask for", "i thought about asking for",
@@ -329,7 +352,9 @@ MODIFIERS = (
 EXC_BEFORE = ("except", "except for", "but", "other than", "apart from", "aside from",
               "excluding", "but not", "save for", "minus", "not including", "besides",
               "without", "barring", "excepting", "not counting", "leaving out",
-              "with the exception of", "but none of", "leaving aside", "bar")  # fmt: skip
+              "with the exception of", "but none of", "leaving aside", "bar", "unless it's",
+              "unless it is", "unless they're", "unless they are", "ignoring",
+              "skipping", "leaving", "without touching", "not touching", "but leaving")  # fmt: skip
 REL_NEGATIONS = ("isn't", "aren't", "is not", "are not", "isnt", "arent")
 DOUBLE_NEGATIVES = ("don't forget", "don't forget about", "don't miss", "don't skip",
                     "do not forget", "never skip", "don't ignore", "don't overlook",
@@ -692,7 +717,9 @@ class _Gen:
                     prev_shape, prev_colored = None, False
                 if joiners is JOINERS and self.r.random() < 0.05:  # "..., and, yes, the"
                     comma = [(",", "AND")] if self.r.random() < 0.6 else []
-                    chunks += [*comma, (self.pick(INTERJECTIONS), "O"), *comma]
+                    said = self.pick(INTERJECTIONS) if self.r.random() < 0.7 else self.pick(
+                        LISTING_ASIDES)  # fmt: skip
+                    chunks += [*comma, (said, "O"), *comma]
             c, k, shape, colored = self.phrase(
                 prev_shape, prev_colored, i == n - 1, plain=joiners is AND_ONLY
             )
@@ -810,7 +837,9 @@ class _Gen:
                 tail = [(self.pick((",", " -", ":", ";")), "AND"), *self.verb(),
                         (self.pick(PRONOUNS), "O")]  # fmt: skip
             else:
-                pre = [(self.pick(("i want", "i need", "get", "have", "i'd like", "")), "O")]
+                pre = [(self.pick(("i want", "i need", "get", "have", "i'd like", "",
+                                   "let's have", "can we have", "i'd like to have",
+                                   "we need")), "O")]  # fmt: skip
                 tail = [(self.pick(PARTICIPLES), "POS")]
             return [*pre, *body, *tail, (self.pick(SUFFIXES), "O")], kinds, "request"
         if r.random() < 0.08:  # "collect the red balls, and don't forget the blue boxes"
@@ -820,7 +849,7 @@ class _Gen:
             return self.frame(body + tail), kinds | extra, "double_negative"
         if r.random() < 0.1:
             return self.frame(body)[:-1] + self.closer(), kinds, "request"
-        if r.random() < 0.06:
+        if r.random() < 0.08:
             return self.then_instead()
         return self.frame(body), kinds, "request"
 
@@ -834,8 +863,8 @@ class _Gen:
         lead = neg_chunks(self.pick(("not", "not", "no", "skip", "forget", "never mind",
                                      "i don't want", "don't bother with", "ignore",
                                      "leave", self.pick(NO_VERB))))  # fmt: skip
-        sep = self.pick((",", ",", ";", " -", ". ", " —"))
-        turn = self.pick(("", "", "just", "only", "it's just", "it's only", "just get",
+        sep = self.pick((",", ",", ",", ";", " -", ". ", " —", " —"))
+        turn = self.pick(("", "", "", "just", "only", "it's just", "it's only", "just get",
                           "only the", "but", "instead", "i want"))  # fmt: skip
         if turn in ("", "instead"):  # the mark itself turns it: "not the red balls, the blue"
             chunks: list[Chunk] = [(sep, "AND"), *self.verb()] if sep == ". " else [(sep, "POS")]
@@ -868,6 +897,8 @@ class _Gen:
             return self.recalled()
         if r.random() < 0.06:
             return self.any_shape_or_colour()
+        if r.random() < 0.03:
+            return self.by_shape()
         if form < 0.1:  # terse: "Red box. Green ball. Blue ball." / "- green box - red ball"
             n = self.pick((2, 2, 3, 4))
             sep = self.pick((",", ".", ";", "\n-", " -", "\n", " /", "!"))
@@ -983,7 +1014,7 @@ class _Gen:
         shapes = list(SHAPES) if r.random() < 0.5 else list(reversed(SHAPES))
         names = [(self.shape_word(x, True), x.upper()) for x in shapes]
         both = [("both", "O")] if r.random() < 0.5 else []
-        sep = (self.pick((",", "-", ",")), "AND")
+        sep = (self.pick((",", "-", ",", "(")), "AND")
         joiner = (self.pick(("and", "or", "&")), "AND")
         det = (self.pick(("all the", "the", "every", "")), "O")
         alike = (self.pick(("", "", "alike", "both")) if both == [] else "", "O")
@@ -994,8 +1025,10 @@ class _Gen:
             colours = self.colors_chunks(cs)
             self.plain = False
             if r.random() < 0.25:  # "the green ones, balls": only those
-                chunks = [frame, *self.verb(), det, *colours, thing, sep, SHARED, names[0],
-                          (self.pick(("", "only", "i mean")), "O")]  # fmt: skip
+                the = (self.pick(("", "the")) if sep[0] != "(" else "", "O")
+                end = self.pick(("", "only", "i mean", ", i mean")) if sep[0] != "(" else ")"
+                chunks = [frame, *self.verb(), det, *colours, thing, sep, the, SHARED, names[0],
+                          (end, "O")]  # fmt: skip
                 return chunks, _product(cs, [shapes[0]]), "apposition"
         if sep[0] == "(":
             alike = (self.pick((")", ") ", "),", " alike)")), "O")
@@ -1027,6 +1060,32 @@ class _Gen:
         them = (self.pick(("those up", "them", "those", "them up", "'em", "all of those")), "O")
         chunks = [lead, *body, wanted, mark, *again, *verb, them, (self.pick(SUFFIXES), "O")]
         return chunks, kinds, "recalled"
+
+    def by_shape(self) -> tuple[list[Chunk], set, str]:
+        """Colours listed under their shape: "Boxes - red. Balls - blue and green.",
+        "balls: red, yellow; boxes: all"."""
+        r = self.r
+        out: list[Chunk] = []
+        kinds: set[tuple[str, str]] = set()
+        mark = self.pick((" -", ":", " -", ": ", " =", " ->"))
+        between = self.pick((". ", "; ", ", ", "\n", " / ", ". "))
+        for i, shape in enumerate(r.sample(SHAPES, self.pick((1, 2, 2)))):
+            if i:
+                out.append((between, "AND"))
+            out += [(self.shape_word(shape, r.random() < 0.8), shape.upper()), (mark, "REL")]
+            if r.random() < 0.1:  # "boxes: all", "balls - any colour"
+                out.append((self.pick(("all", "any colour", "every colour", "all of them")), "O"))
+                kinds |= {(c, shape) for c in COLORS}
+                continue
+            cs = r.sample(COLORS, self.pick((1, 1, 2, 2, 3)))
+            out += self.colors_chunks(cs)
+            kinds |= {(c, shape) for c in cs}
+        verb = [*self.verb(), (self.pick((":", "", " -")), "O")] if r.random() < 0.35 else []
+        return (
+            [*verb, *out, (self.pick(("", ".", "!", ", thanks", ". that's all")), "O")],
+            kinds,
+            "list",
+        )
 
     def any_shape_or_colour(self) -> tuple[list[Chunk], set, str]:
         """A colour said to mean every shape, or a shape every colour, out loud: "collect
@@ -1112,6 +1171,27 @@ class _Gen:
         chunks = [lead, *self.colors_chunks(cs), noun, where, mark, *verb, them,
                   (self.pick(SUFFIXES), "O")]  # fmt: skip
         return chunks, _product(cs, [shape]), "pointed"
+
+    def undecided(self) -> list[Chunk]:
+        """Two requests with the choice between them left open: refused, as neither is
+        asked for and both would be a guess."""
+        r = self.r
+        first, _, shape, coloured = self.phrase(None, False, False)
+        second, *_ = self.phrase(shape, coloured)
+        tail = self.pick(UNDECIDED_TAILS) if r.random() < 0.85 else ""
+        if not tail or r.random() < 0.35:
+            middle = [(self.pick((", or maybe", "or maybe", ", or perhaps", "or possibly",
+                                  ", or else maybe")), "UNK")]  # fmt: skip
+            middle = [
+                (w, "AND" if w in (",", "or", "else") else "UNK") for w in lx.words(middle[0][0])
+            ]
+        else:
+            middle = [(self.pick(("or", ", or", "or else")), "AND")]
+        lead = [("either", "O")] if middle[-1][1] == "AND" and r.random() < 0.5 else []
+        said = [(w, "O" if not w[0].isalnum() or w in ("i", "you", "to", "up", "the") else "UNK")
+                for w in lx.words(tail)]  # fmt: skip
+        return [(self.pick(self.framings), "O"), *self.verb(), *lead, *first, *middle, *second,
+                *said, (self.pick(("", ".", "!")), "O")]  # fmt: skip
 
     def cancelled(self) -> list[Chunk]:
         """ "I was going to ask for the blue boxes, but never mind, forget it": a request
@@ -1498,6 +1578,8 @@ class _Gen:
     def exclusion(self) -> tuple[list[Chunk], set, str]:
         """An exclusion, sometimes with one more thing to leave said after it: "Collect every
         object except green ones. Oh, and leave the blue balls too"."""
+        if self.r.random() < 0.05:
+            return self.taken_off()
         chunks, kinds, category = self._exclusion()
         tags = {t for _, t in chunks}
         if self.r.random() > 0.08 or tags & {"OTHER", "UNDO", "PLUS"} or not kinds:
@@ -1508,6 +1590,53 @@ class _Gen:
                                      "don't collect", "leave out", *NO_VERB)))  # fmt: skip
         tail = (self.pick((" too", " as well", "", ".", " too.", ", thanks")), "O")
         return [*chunks, sep, *verb, *more, tail], kinds - unwanted, category
+
+    def taken_off(self) -> tuple[list[Chunk], set, str]:
+        """A request, then one of its parts taken off in a sentence of its own: "Grab the
+        red balls and the green balls. Actually, forget the green balls." """
+        r = self.r
+        items = [self.phrase(None, False, i == 2) for i in range(self.pick((2, 2, 3)))]
+        body: list[Chunk] = []
+        for i, (chunks, *_) in enumerate(items):
+            if i:
+                body.append((self.pick((" and", ",", ", and")), "AND"))
+            body += chunks
+        drop = self.pick(items)
+        kinds = set().union(*(k for _, k, *_ in items)) - drop[1]
+        if not kinds:
+            return self._exclusion()
+        sep = [(self.pick((".", ".", "...", ";", "!")), "AND"),
+               (self.pick(("actually", "actually,", "on second thought,", "hmm, actually",
+                           "wait,", "oh,", "hmm.", "hmm, no,")), "O")]  # fmt: skip
+        verb = neg_chunks(
+            self.pick(
+                (
+                    "forget",
+                    "forget about",
+                    "skip",
+                    "leave",
+                    "ignore",
+                    "don't bother with",
+                    "never mind",
+                )
+            )
+        )
+        again = [c for c in drop[0] if c[0] not in DETERMINERS]
+        tail = (self.pick(("", ".", " after all", ". thanks", ", we have enough")), "O")
+        return (
+            [
+                (self.pick(self.framings), "O"),
+                *self.verb(),
+                *body,
+                *sep,
+                *verb,
+                ("the" if r.random() < 0.6 else "", "O"),
+                *again,
+                tail,
+            ],
+            kinds,
+            "exclusion",
+        )
 
     def _exclusion(self) -> tuple[list[Chunk], set, str]:
         r = self.r
@@ -1528,7 +1657,10 @@ class _Gen:
                     whole = self.pick(("all of them", "all of 'em", "the lot", "every last one"))
                     base = [*base, (",", "AND"), (whole, "O"), (self.pick((",", ",", "-")), "AND")]
             neg, unwanted = self.phrase_list(self.pick((1, 1, 2, 2, 3)), AND_ONLY)
-            body = [*base, (self.pick(EXC_BEFORE), "EXC"), *neg]
+            exc = self.pick(EXC_BEFORE)
+            body = [*base, (exc, "EXC"), *neg]
+            if "leaving" in exc and r.random() < 0.6:  # "..., leaving the yellow ones behind"
+                body.append((self.pick(("behind", "alone", "where they are", "out")), "O"))
             if r.random() < 0.12:
                 body.append((self.pick(STAYS), "O"))
             chunks = self.frame(body, verb=r.random() < 0.7)
@@ -1579,6 +1711,8 @@ class _Gen:
                     "anything but",
                     "everything but",
                     "all but",
+                    "all but",
+                    "everything but",
                     "no",
                     "everything except",
                     "anything except",
@@ -1708,7 +1842,7 @@ class _Gen:
                 *body,
                 (self.pick(SUFFIXES), "O"),
             ], "other_action"
-        if form < 0.88:  # partly understood: a good request and something else
+        if form < 0.86:  # partly understood: a good request and something else
             chunks, _, _ = self.request()
             tail = self.pick(UNK_TAILS).split(" ")
             words = [
@@ -1716,6 +1850,8 @@ class _Gen:
                 for w in tail
             ]
             return [*chunks, (self.pick(("and", ", then", "and then")), "AND"), *words], "partial"
+        if form < 0.88:  # "either the red balls or the blue boxes, not sure which yet"
+            return self.undecided(), "undecided"
         if form < 0.92:  # a request taken back: "... but never mind, forget it"
             return self.cancelled(), "cancelled"
         # nothing left to collect
@@ -1809,6 +1945,8 @@ def _render(chunks: list[Chunk], r: random.Random) -> tuple[str, list[str], list
     tags: list[str] = []
     for text, tag in chunks:
         chunk_words = lx.words(text)
+        if not chunk_words and "\n" in text and ws and (ws[-1][-1].isalnum() or ws[-1] == ")"):
+            chunk_words = [","]  # a line break between words: lx.words reads a comma
         for k, w in enumerate(chunk_words):
             if tag in _TYPO_TAGS and r.random() < typo_rate:
                 typo = _typo(w, r)

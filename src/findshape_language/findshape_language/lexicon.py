@@ -50,8 +50,8 @@ HINT_CLASSES = (*TAGS[1:], "FILLER")
 _HINT_INDEX = {c: i for i, c in enumerate(HINT_CLASSES)}
 
 COLOR_WORDS: dict[str, tuple[str, ...]] = {
-    "red": ("red", "reddish", "crimson", "scarlet", "ruby", "cherry", "rouge"),
-    "blue": ("blue", "bluish", "blueish", "navy", "azure", "cobalt", "sapphire"),
+    "red": ("red", "reddish", "crimson", "scarlet", "ruby", "cherry", "rouge", "vermilion"),
+    "blue": ("blue", "bluish", "blueish", "navy", "azure", "cobalt", "sapphire", "cerulean"),
     "green": ("green", "greenish", "emerald", "jade", "lime", "olive"),
     "yellow": ("yellow", "yellowish", "gold", "golden", "lemon", "amber", "mustard", "canary"),
 }
@@ -65,10 +65,10 @@ SHAPE_WORDS: dict[str, tuple[str, ...]] = {
 # A shape said as an adjective of an any-shape noun: "round things", "the square ones".
 # ("round" alone is not listed: "round up" is a verb, "go round" a motion.)
 SHAPE_PHRASES: dict[str, tuple[str, ...]] = {
-    "ball": tuple(f"{a} {n}" for a in ("round", "spherical")
+    "ball": tuple(f"{a} {n}" for a in ("round", "spherical", "ball-shaped", "sphere-shaped")
                   for n in ("things", "thing", "objects", "object", "ones", "one", "items",
                             "shapes", "stuff")),
-    "box": tuple(f"{a} {n}" for a in ("square", "cubic", "boxy")
+    "box": tuple(f"{a} {n}" for a in ("square", "cubic", "boxy", "cube-shaped", "box-shaped")
                  for n in ("things", "thing", "objects", "object", "ones", "one", "items",
                            "shapes", "stuff")),
 }  # fmt: skip
@@ -122,7 +122,8 @@ EXC_PHRASES = (
     "apart from", "aside from", "save for", "minus", "bar", "barring", "besides", "isn't",
     "aren't", "is not", "are not", "not including", "neither", "but no", "other then",
     "not counting", "leaving out", "with the exception of", "exempting",
-    "leaving aside", "setting aside", "but none of",
+    "leaving aside", "setting aside", "but none of", "unless", "ignoring", "skipping",
+    "without touching", "not touching", "but leaving",
 )  # fmt: skip
 NON_WORDS = ("non",)
 # A negated negative verb asks to collect: "don't forget the blue boxes".
@@ -178,7 +179,8 @@ QUESTION_PHRASES = (
 )  # fmt: skip
 FILLER_WORDS = (
     "the", "a", "an", "every", "each", "any", "some", "of", "please", "pls", "plz", "kindly",
-    "team", "fleet", "agents", "agent", "robots", "robot", "guys", "everyone", "folks",
+    "team", "fleet", "agents", "agent", "robots", "robot", "bots", "bot", "guys", "everyone",
+    "folks",
     "now", "quickly", "asap", "thanks", "thank", "you", "i", "we", "me", "us", "for",
     "could", "would", "can", "will", "should", "must", "to", "up", "ahead", "go", "ok",
     "okay", "alright", "right", "hey", "hi", "only", "just", "too", "single", "those",
@@ -248,6 +250,9 @@ def _entries() -> dict[tuple[str, ...], str]:
 
 _WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)?|[^\w\s]", re.UNICODE)
 _DASHES = re.compile(r"[\u2010-\u2015\u2212]")  # en/em dashes, minus: "-"
+# A line break between words separates as a comma does: "collect:\nall balls\nyellow boxes"
+# (lists typed one item per line, with no mark).
+_LINE_BREAK = re.compile(r"(?<=[^\W_)])[ \t]*(?:\r?\n\s*)+(?=[^\W_])")
 _ELLIPSIS = re.compile(r"\.{2,}|\u2026+")  # "..." (NFKC's form of "…"): one word "…"
 
 
@@ -256,6 +261,7 @@ def words(text: str) -> list[str]:
     ["red", "-", "balls", ",", "please", "!"]; a dash of any length is "-", an ellipsis
     ("...", "…") one word "…" (a pause, not a sentence end)."""
     text = text.lower().replace("\u2019", "'").replace("\u2018", "'")
+    text = _LINE_BREAK.sub(" , ", text)
     text = _ELLIPSIS.sub(" \u2026 ", _DASHES.sub("-", text))
     return _WORD.findall(text)
 

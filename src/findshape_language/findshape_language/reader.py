@@ -189,6 +189,11 @@ def pad(rows: Sequence[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
 _OBJECT_TAGS = (*lx.SHAPE_TAGS, "THING", "ONES")
 
 
+# The share of the guard a word the lexicon does not list needs for its second tag to be a
+# doubt: an unknown word is less to be trusted than a known one.
+UNLISTED_DOUBT = 0.5
+
+
 def decide(
     words: Sequence[str], probs: np.ndarray, ambiguity: float, unlisted: Sequence[bool] = ()
 ) -> tuple[Composition, float]:
@@ -245,7 +250,7 @@ def decide(
             if after in _OBJECT_TAGS or after in lx.COLOR_TAGS or before == "REL":
                 return unknown(f"'{words[w]}'")
         alt = order[w, 1]
-        if probs[w, alt] < (ambiguity / 10 if unlisted[w] else ambiguity):
+        if probs[w, alt] < (ambiguity * UNLISTED_DOUBT if unlisted[w] else ambiguity):
             continue
         if _list_label(words, tags, w):
             continue  # "1. blue balls 2. green boxes": the 2 numbers an item, not a count

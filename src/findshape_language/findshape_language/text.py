@@ -7,7 +7,10 @@ Policy for awkward input, decided once here so every entry point behaves the sam
   *stripped*, except whitespace controls (tab, newline, ...), which count as whitespace.
   Stripping rather than rejecting keeps pasted text with a stray BOM or NUL usable; lone
   surrogates must go because the Rust tokenizer rejects them with an opaque TypeError.
-* Runs of whitespace collapse to one space; leading/trailing whitespace is dropped.
+* Runs of whitespace within a line collapse to one space; leading/trailing whitespace is
+  dropped. Line breaks are kept, one for any run of them: a list typed one item per line
+  ("collect:\nall balls\nyellow boxes") is a list, and the reader reads a line break between
+  two words as a comma.
 * What is left must be non-empty and at most ``MAX_CHARS`` characters.
 * Non-English text and emoji are accepted: the WordPiece tokenizer maps what its vocabulary
   lacks to ``[UNK]``, so they encode fine (the gate is then uninformed about those words).
@@ -44,7 +47,9 @@ def normalize_instruction(text: object) -> str:
     if len(text) > _HARD_MAX_CHARS:
         raise InstructionTextError(_too_long(len(text)))
     text = unicodedata.normalize("NFKC", text)
-    text = " ".join("".join(ch for ch in text if _keep(ch)).split())
+    kept = "".join(ch for ch in text if _keep(ch)).replace("\r\n", "\n").replace("\r", "\n")
+    lines = (" ".join(line.split()) for line in kept.split("\n"))
+    text = "\n".join(line for line in lines if line)
     if not text:
         raise InstructionTextError(
             "instruction is empty (nothing left after removing whitespace and control characters)"
