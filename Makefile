@@ -71,8 +71,12 @@ lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# The shipped default checkpoint, from nothing, in one run (docs/training.md): the binding
+# gate fitted to the training instructions' tables, then 6M agent-frames of PPO over the
+# curriculum. ARGS adds or overrides flags (e.g. --out, --instructions_path).
+TRAIN_FLAGS = --gating binding --gate_pretrain_steps 800 --frames 2000000 --out runs/default
 train: setup
-	$(PY) scripts/train.py $(ARGS)
+	$(PY) scripts/train.py $(TRAIN_FLAGS) $(ARGS)
 
 # Regenerate the corpus and retrain the reader; the shipped weights come from this.
 reader: setup

@@ -9,7 +9,8 @@ Each contender runs the real trainer (collect + PPO update) on the full world; o
 update, then ``--updates`` timed ones. The contenders take turns update by update, so a
 load that comes and goes on a shared machine falls on all of them alike:
 
-- ``fast``: the default variant (gated_attention) as it trains, through the fast path
+- ``fast``: the default variant (gated_attention, with the binding gate as ``make train``
+  trains it; ``--gating attention`` for the paper's gate) as it trains, through the fast path
   (``findshape_policy/fast.py``), at ``--num_worlds``;
 - ``reference``: the same model, settings and seed through the plain torch modules
   (nn.Conv2d on one-hot planes, the nn.LSTMCell loop), at ``--num_worlds``;
@@ -132,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--variants", nargs="*", default=[], help="other variants to time too")
     p.add_argument("--overlap", action="store_true", help="also time fast+overlap")
     p.add_argument("--encoder", default="default")
+    p.add_argument("--gating", default="binding", help="the shipped checkpoint's gate (make train)")
     p.add_argument("--json", default=None)
     args, train_flags = p.parse_known_args(argv)  # anything else is a training flag
 
@@ -142,7 +144,10 @@ def main(argv: list[str] | None = None) -> int:
     def train_args(variant: str, worlds: int) -> list[str]:
         return [
             *("--variant", variant, "--num_worlds", str(worlds), "--algo", args.algo),
-            *("--encoder", args.encoder, "--curriculum", "none", "--progress", "false"),
+            *("--encoder", args.encoder, "--curriculum", "none"),
+            # the binding gate needs the table gate of gated_attention
+            *("--gating", args.gating if variant == "gated_attention" else "attention"),
+            *("--progress", "false"),
             *("--out", "/tmp/bench_train", *train_flags),
         ]
 

@@ -342,3 +342,26 @@ def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path,
     lines = [line for line in stdout.splitlines() if line.startswith(("seen", "the", "un"))]
     evaluated = [line for line in lines if "(kept)" not in line]
     assert len(evaluated) == 4 and all(" ours " in line for line in evaluated)
+
+
+def test_make_train_is_one_run_of_the_shipped_checkpoints_config() -> None:
+    """``make train`` makes the shipped checkpoint from nothing: its flags start no run from
+    another checkpoint, and the shipped checkpoint's training config is that command's
+    (issue 13: no --init_from chain, no snapshot picked by hand)."""
+    import shlex
+
+    from findshape_policy.checkpoint import DEFAULT_DIR, load_checkpoint
+
+    root = Path(__file__).resolve().parents[1]
+    line = next(x for x in (root / "Makefile").read_text().splitlines()
+                if x.startswith("TRAIN_FLAGS ="))  # fmt: skip
+    cfg = parse_train_args(shlex.split(line.split("=", 1)[1]))
+    assert not cfg.init_from and cfg.gating == "binding" and cfg.gate_pretrain_steps > 0
+    for name, instructions in (("default", "train"), ("compositional", "compositional_train")):
+        meta = load_checkpoint(DEFAULT_DIR.parent / name).meta
+        assert meta["lineage"] == [], name
+        trained = meta["train"]
+        for key in ("gating", "gate_pretrain_steps", "frames", "init_from", "curriculum"):
+            assert trained[key] == getattr(cfg, key), (name, key)
+        assert trained["instructions_path"] == instructions
+        assert meta["progress"]["frames"] >= cfg.frames

@@ -527,6 +527,13 @@ class Trainer:
             if self.ranks.size > 1:
                 summary["rank_checksums"] = self.ranks.gathered_checksums
             (self.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+            print(
+                f"done: {summary['agent_frames']:,} agent-frames in {summary['wall_s']:.0f} s "
+                f"({summary['agent_frames'] / summary['wall_s']:,.0f} agent-frames/s), peak RSS "
+                f"{summary['peak_rss_mb']:.0f} MB, success {summary['final_success']:.3f}, "
+                f"precision {summary['final_precision']:.3f}",
+                flush=True,
+            )
         elif self.ranks.size > 1:
             self.ranks.checksums(self.model)
         logger.close()
