@@ -78,6 +78,11 @@ SEEN = {
     "operator_l/negation": "blind until scored once (90.0% exact, 0.0% misread); then seen",
     "operator_l/lists": "blind until scored once (92.5% exact, 2.5% misread); then seen",
     "operator_l/refuse": "blind until scored once (95.0% refused, 5.0% misread); then seen",
+    "operator_m/natural": "blind until scored once (75.6% exact, 4.5% misread); then seen",
+    "operator_m/synonyms_typos": "blind until scored once (90.5% exact, 2.3% misread); then seen",
+    "operator_m/negation": "blind until scored once (88.1% exact, 4.5% misread); then seen",
+    "operator_m/lists": "blind until scored once (92.7% exact, 2.4% misread); then seen",
+    "operator_m/refuse": "blind until scored once (97.5% refused, 2.5% misread); then seen",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 
