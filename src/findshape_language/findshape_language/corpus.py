@@ -1180,11 +1180,9 @@ class _Gen:
         second, *_ = self.phrase(shape, coloured)
         tail = self.pick(UNDECIDED_TAILS) if r.random() < 0.85 else ""
         if not tail or r.random() < 0.35:
-            middle = [(self.pick((", or maybe", "or maybe", ", or perhaps", "or possibly",
-                                  ", or else maybe")), "UNK")]  # fmt: skip
-            middle = [
-                (w, "AND" if w in (",", "or", "else") else "UNK") for w in lx.words(middle[0][0])
-            ]
+            maybe = self.pick((", or maybe", "or maybe", ", or perhaps", "or possibly",
+                               ", or else maybe"))  # fmt: skip
+            middle = [(w, "AND" if w in (",", "or", "else") else "UNK") for w in lx.words(maybe)]
         else:
             middle = [(self.pick(("or", ", or", "or else")), "AND")]
         lead = [("either", "O")] if middle[-1][1] == "AND" and r.random() < 0.5 else []
