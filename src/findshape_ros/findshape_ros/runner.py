@@ -52,13 +52,31 @@ class _Stop:
 
 def _on_stop_signal(signum, frame) -> None:
     _Stop.signal = _Stop.signal or signal.Signals(signum).name
-    if _Stop.building:  # importing torch, loading weights: raise nothing into it; the
-        return  # build ends, or the exit deadline (armed: see there) ends the process
+    if _Stop.building:  # importing torch, loading weights: raise nothing into it
+        _exit_unless_built(BUILD_GRACE_S)
+        return
     if not _Stop.spinning:  # loading or cleaning up: stop right there, exit 0
         raise KeyboardInterrupt
 
 
 EXIT_GRACE_S = 1.5  # from a signal to a forced exit, if the orderly one has not ended
+# From a signal during the build to an exit: a build about to end (a collect node that just
+# logged "ready") is torn down in order and leaves the graph; a long one (torch's import)
+# exits at once after it, as fast as a node waiting for work (the 2 s bar under load).
+BUILD_GRACE_S = 0.2
+
+
+def _exit_unless_built(grace_s: float) -> None:
+    import threading
+
+    def check() -> None:
+        if _Stop.building:
+            _flush_streams()
+            os._exit(0)
+
+    timer = threading.Timer(grace_s, check)
+    timer.daemon = True
+    timer.start()
 
 
 def _arm_exit_deadline(grace_s: float) -> None:
@@ -158,8 +176,8 @@ def run_node(
         # torch there) aborted the process ("terminate called after throwing an instance of
         # 'pybind11::error_already_set'", exit -6; a stress round failed on it). A build
         # that ends within the exit grace is torn down in order below, so the node leaves
-        # the graph (an os._exit there left it listed for its 20 s lease); a longer one is
-        # ended by the exit deadline.
+        # the graph (an os._exit there left it listed for its 20 s lease); a longer one
+        # exits BUILD_GRACE_S after the signal.
         _Stop.building = _Stop.armed
         node = make_node()
         _Stop.building = False
