@@ -24,7 +24,7 @@ from rosfleet_util import (
 )
 
 from findshape_ros import ros_common as rc
-from findshape_ros.bag import bag_info, read_bag, repair
+from findshape_ros.bag import bag_info, read_bag, repair, teach_types
 from findshape_ros.tools.client import FleetClient
 from findshape_ros.topics import ACTION, INSTRUCTION, OBSERVATION, RENDER, STATUS, qualify
 
@@ -178,3 +178,32 @@ def test_sigkill_loses_only_the_tail_and_repair_rebuilds(sim, tmp_path):
         timeout=60,
     )
     assert out.returncode == 0 and "version 9" in out.stdout, out.stderr
+
+
+def test_own_interfaces_are_written_and_read_back(tmp_path):
+    """findshape_interfaces types, which rosbags' typestores do not know, are taught from
+    the rclpy classes: a FleetStatus (nested Reading, Kind[] and Episode[]) goes into a bag
+    and comes out of it whole, its definition carried in the bag (make demo warned
+    'unknown to rosbags' and left the typed status out)."""
+    from rclpy.serialization import serialize_message
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from findshape_interfaces.msg import Episode, FleetStatus, Kind, Reading
+
+    msgtype = "findshape_interfaces/msg/FleetStatus"
+    store = get_typestore(Stores.ROS2_JAZZY)
+    assert msgtype not in store.fielddefs
+    teach_types(store, msgtype)
+    sent = FleetStatus(
+        run_id="r1", state="running",
+        reading=Reading(id="7", kinds=[Kind(color="red", shape="box")]),
+        recent_episodes=[Episode(episode=2, success=True, steps=31)], error_count=3,
+    )  # fmt: skip
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/fleet/status_typed", msgtype, typestore=store)
+        w.write(conn, 1, serialize_message(sent))
+    [(topic, _, got)] = list(read_bag(tmp_path / "bag"))
+    assert topic == "/fleet/status_typed" and got.run_id == "r1" and got.error_count == 3
+    assert [(k.color, k.shape) for k in got.reading.kinds] == [("red", "box")]
+    assert [(e.episode, e.success, e.steps) for e in got.recent_episodes] == [(2, True, 31)]

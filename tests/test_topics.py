@@ -86,10 +86,10 @@ def test_message_classes_import():
             assert t.msg_class().__name__ == t.type.rsplit("/", 1)[1]
 
 
-def test_the_recorder_records_every_topic_but_the_typed_status():
+def test_the_recorder_records_every_topic_the_typed_status_included():
     types = suite_topic_types(3)
-    assert len(types) == 10 + 2 * 3
-    assert STATUS_TYPED.name not in types
+    assert len(types) == 11 + 2 * 3
+    assert types[STATUS_TYPED.name][0] == "findshape_interfaces/msg/FleetStatus"
     assert types["agent_2/observation"][0] == "std_msgs/msg/UInt8MultiArray"
     for name, (msgtype, qos) in types.items():
         topic = next(t for t in TOPICS if name in t.names(3))

@@ -134,13 +134,10 @@ class BagRecorder(Node):
     def _subscribe(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
         if topic in self._subs or topic in self._skipped:
             return
-        if msgtype not in self.typestore.fielddefs:
-            self._skipped.add(topic)
-            self.get_logger().warning(f"not recording {topic}: type {msgtype} unknown to rosbags")
-            return
         try:
             cls = message_class(msgtype)
-        except (ImportError, AttributeError, ValueError):
+            teach_types(self.typestore, msgtype)
+        except (ImportError, AttributeError, ValueError, TypeError):
             self._skipped.add(topic)
             self.get_logger().warning(f"not recording {topic}: cannot import {msgtype}")
             return
@@ -155,8 +152,8 @@ class BagRecorder(Node):
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or not topic.startswith(ns) or len(types) != 1:
                 continue
-            if topic.endswith(("/rosout", "/parameter_events")):
-                continue
+            if topic.endswith(("/rosout", "/parameter_events")) or "/_" in topic:
+                continue  # hidden ones (an action's "_action/feedback") too, as ros2 bag does
             offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
             if offered:
                 self._subscribe(topic, types[0], compatible_qos(offered))
@@ -229,16 +226,69 @@ class BagRecorder(Node):
         self.writer.close()
 
 
+# ---------------------------------------------------------------------- types
+_MSG_NAMES = {"boolean": "bool", "octet": "byte", "float": "float32", "double": "float64"}
+
+
+def teach_types(typestore: Any, msgtype: str) -> None:
+    """Register ``msgtype`` and the types it holds with a rosbags typestore, from the
+    message's rclpy class: the typestores rosbags ships know only ROS's own interfaces, not
+    ``findshape_interfaces`` (FleetStatus, the Collect action's feedback). Raises
+    ImportError, AttributeError or ValueError when the class cannot be imported."""
+    from rosbags.typesys import get_types_from_msg
+
+    found: dict[str, Any] = {}
+    todo = [msgtype]
+    while todo:
+        name = todo.pop()
+        if name in found or name in typestore.fielddefs:
+            continue
+        cls = message_class(name)
+        lines = []
+        for field, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES, strict=True):
+            text, nested = _msg_type(slot)
+            lines.append(f"{text} {field}")
+            todo += nested
+        found.update(get_types_from_msg("\n".join(lines), name))
+    typestore.register(found)
+
+
+def _msg_type(slot: Any) -> tuple[str, list[str]]:
+    """A rosidl_parser type -> (its .msg spelling, the message types it names)."""
+    from rosidl_parser import definition as d
+
+    if isinstance(slot, d.Array):
+        inner, nested = _msg_type(slot.value_type)
+        return f"{inner}[{slot.size}]", nested
+    if isinstance(slot, d.BoundedSequence):
+        inner, nested = _msg_type(slot.value_type)
+        return f"{inner}[<={slot.maximum_size}]", nested
+    if isinstance(slot, d.UnboundedSequence):
+        inner, nested = _msg_type(slot.value_type)
+        return f"{inner}[]", nested
+    if isinstance(slot, d.NamespacedType):
+        name = "/".join([*slot.namespaces, slot.name])
+        return name, [name]
+    if isinstance(slot, d.BoundedString):
+        return f"string<={slot.maximum_size}", []
+    if isinstance(slot, d.AbstractString):
+        return "string", []
+    return _MSG_NAMES.get(slot.typename, slot.typename), []
+
+
 # ---------------------------------------------------------------------- reading
 def read_bag(path: str | Path, topics: Iterable[str] | None = None):
     """Yield (topic, timestamp_ns, message) from a bag, messages deserialized by rosbags."""
     from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     typestore = get_typestore(Stores.ROS2_JAZZY)
     wanted = None if topics is None else set(topics)
     with Reader(path) as reader:
         conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+        for c in conns:  # types the typestore lacks are described in the bag itself
+            if c.msgtype not in typestore.fielddefs and c.msgdef.data:
+                typestore.register(get_types_from_msg(c.msgdef.data, c.msgtype))
         for conn, ts, raw in reader.messages(connections=conns):
             yield conn.topic, ts, typestore.deserialize_cdr(raw, conn.msgtype)
 

@@ -108,9 +108,15 @@ class Topic:
 
 
 def message_class(msgtype: str) -> type:
-    """``"std_msgs/msg/String"`` -> the rclpy message class."""
+    """``"std_msgs/msg/String"`` -> the rclpy message class (an action's own messages too:
+    ``"findshape_interfaces/action/Collect_FeedbackMessage"``)."""
     pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    module = importlib.import_module(f"{pkg}.{kind}")
+    if not hasattr(module, name) and kind == "action" and "_" in name:
+        action, _, part = name.partition("_")
+        cls = getattr(module, action)
+        return getattr(cls, part) if hasattr(cls, part) else getattr(cls.Impl, part)
+    return getattr(module, name)
 
 
 RELIABLE_10 = Qos(True, False, 10)
@@ -205,7 +211,6 @@ STATUS_TYPED = Topic(
     ("user", "plotting tools"),
     holds="the status, typed",
     why="as `status`",
-    recorded=False,  # rosbags does not know the type (the status itself is recorded)
 )  # fmt: skip
 
 TOPICS: tuple[Topic, ...] = (
