@@ -254,6 +254,17 @@ def test_composer_reads_structure(tagged, kinds):
      "green/GREEN ones/ONES", {("green", "ball")}),
     ("not/NEG the/O red/RED balls/BALL ,/AND blue/BLUE boxes/BOX or/AND green/GREEN "
      "boxes/BOX ,/POS the/O yellow/YELLOW ones/ONES", {("yellow", "ball"), ("yellow", "box")}),
+    # a correction that only takes something off keeps the rest, however "no" is tagged
+    ("collect/POS the/O yellow/YELLOW balls/BALL and/AND the/O green/GREEN ones/ONES too/O "
+     "-/AND no/UNDO ,/UNDO forget/NEG the/O green/GREEN ones/ONES", {("yellow", "ball")}),
+    ("collect/POS the/O yellow/YELLOW balls/BALL and/AND the/O green/GREEN ones/ONES too/O "
+     "-/AND no/O ,/O forget/NEG the/O green/GREEN ones/ONES", {("yellow", "ball")}),
+    ("all/O balls/BALL ./AND actually/UNDO ,/UNDO don't/NEG take/POS the/O red/RED ones/ONES",
+     BALLS - {("red", "ball")}),
+    ("red/RED balls/BALL ./AND scratch/UNDO that/UNDO ,/O ignore/NEG the/O red/RED "
+     "balls/BALL", set()),
+    ("red/RED balls/BALL -/AND no/UNDO wait/UNDO ,/O not/NEG the/O red/RED balls/BALL ,/POS "
+     "the/O blue/BLUE ones/ONES", {("blue", "ball")}),
 ])  # fmt: skip
 def test_composer_reads_new_forms(tagged, kinds):
     got = _compose(tagged)
@@ -309,6 +320,12 @@ def test_words_and_typo_hints():
 
     assert normalize_instruction(" collect:\r\n\n all   balls \n\t yellow boxes \n") == (
         "collect:\nall balls\nyellow boxes")  # fmt: skip
+    # a colour run into its noun is split; emphasis by full stops is one sentence
+    assert lx.words("redballs and purplecones") == ["red", "balls", "and", "purple", "cones"]
+    assert lx.words("pickupthe boxes") == ["pickupthe", "boxes"]
+    assert lx.words("PLEASE. PICK. UP. THE. RED. BOXES.") == [
+        "please", "pick", "up", "the", "red", "boxes", "."]  # fmt: skip
+    assert lx.words("Red box. Green ball.") == ["red", "box", ".", "green", "ball", "."]
     assert lx.typo_class("yelow") == "YELLOW"
     assert lx.typo_class("bxoes") == "BOX"
     assert lx.typo_class("red") is None  # listed words are not typos
@@ -470,6 +487,10 @@ def reader():
     ("First, grab the red balls, then the blue boxes.", {("red", "ball"), ("blue", "box")}),
     ("collect:\nall balls\nall green items\nyellow boxes",
      BALLS | {("green", "box"), ("yellow", "box")}),
+    # operator_m's: words run together, emphasis by full stops, "leave ... alone"
+    ("redballs and blueboxes", {("red", "ball"), ("blue", "box")}),
+    ("PLEASE. PICK. UP. THE. RED. BOXES.", {("red", "box")}),
+    ("Grab every box, leave the green ones alone.", BOXES - {("green", "box")}),
 ])  # fmt: skip
 def test_shipped_reader_reads_operator_language(reader, text, kinds):
     r = reader.read(text)
@@ -568,6 +589,19 @@ def test_a_filler_typo_where_a_colour_stands_is_refused():
     assert teh.kinds == frozenset(k for k in KINDS if k[1] == "ball")
 
 
+def test_a_colour_typo_read_as_nothing_is_refused():
+    # "read" and "yello" are a colour's typos: read as nothing, "the read balls" was every
+    # ball and "yello crates" every box
+    for ws in (["pick", "up", "the", "read", "balls"], ["yello", "crates"]):
+        tags = ["O" if w in ("the", "read", "yello") else "POS" for w in ws[:-1]]
+        got = _decide(ws, [*tags, "BALL" if ws[-1] == "balls" else "BOX"])
+        assert got.refused and f"'{ws[-2]}'" in got.refusal, got
+    # a colour word the tagger reads as nothing where it changes nothing is no doubt
+    same = _decide(["the", "red", "balls", "and", "all", "balls"],
+                   ["O", "O", "BALL", "AND", "O", "BALL"])  # fmt: skip
+    assert same.kinds == frozenset(k for k in KINDS if k[1] == "ball")
+
+
 def test_talk_read_as_everything_beside_named_kinds_is_refused():
     # "whatever shape" read as a phrase of its own made the task every kind; a sentence
     # that asks for everything and nothing narrower is still everything
@@ -603,6 +637,8 @@ def test_a_list_number_is_not_taken_for_a_count():
     ("flarb the zibble quox", ""),
     ("Do your thing.", ""),
     ("I was going to ask for the blue boxes, but never mind, forget it", "taken back"),
+    ("Collect the red balls or the green balls, up to you.", ""),  # an open choice
+    ("pick up the read balls please", "'read'"),
 ])  # fmt: skip
 def test_shipped_reader_refuses_with_a_reason(reader, text, named):
     r = reader.read(text)

@@ -73,6 +73,8 @@ _UNDECIDED = frozenset(
         "dunno",
         "mind",
         "either",
+        "up",
+        "fine",
     )
 )
 _POSSESSIVES = ("your", "my", "our", "his", "her", "their", "ur", "yer")
@@ -315,6 +317,9 @@ def _compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     undone = ""  # the one shape of what a self-correction takes back
     if "UNDO" in tags:  # "red balls - no wait, the blue ones": the last word counts
         k = len(tags) - list(reversed(tags)).index("UNDO")
+        taken_off = _taken_off(words, tags, k)
+        if taken_off is not None:
+            return taken_off
         undone = _undone_shape(tags, k)
         words, tags = words[k:], tags[k:]
         if not any(t in _OBJECT_TAGS or t == "OTHER" for t in tags):
@@ -392,6 +397,27 @@ def _compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     if not kinds:
         return Composition(refusal="that leaves nothing to collect")
     return Composition(kinds=frozenset(kinds))
+
+
+def _taken_off(words: Sequence[str], tags: Sequence[str], k: int) -> Composition | None:
+    """A correction that only takes something off what came before ("the yellow balls and
+    the green ones too - no, forget the green ones"): what came before, less what the
+    negation names. None when the correction asks for something of its own."""
+    rest = [t for t in tags[k:] if t != "O"]
+    if not rest or rest[0] != "NEG" or "OTHER" in rest:
+        return None
+    if any(t == "POS" and rest[i - 1] not in ("NEG", "POS") for i, t in enumerate(rest) if i):
+        return None  # "no, not the red balls, the blue ones": a request of its own
+    start = k
+    while start > 0 and tags[start - 1] == "UNDO":
+        start -= 1
+    before, after = _compose(words[:start], tags[:start]), _compose(words[k:], tags[k:])
+    if before.refused or after.refused:
+        return None
+    kinds = before.kinds & after.kinds  # ``after`` is everything but what it negates
+    return (
+        Composition(kinds=kinds) if kinds else Composition(refusal="that leaves nothing to collect")
+    )
 
 
 _POINTING = ("that", "this", "it", "those", "these", "one", "ones")

@@ -117,9 +117,11 @@ SUFFIXES = (
     "when you can", "if you see them", "on the field", "in whatever order", "in any order",
     "one by one", "in any order you like", "when you're ready", ", in whatever order",
     "off the floor", "off the ground", "from the floor", "lying around", "all over the place",
+    ", every last one of them", ", every single one",
 )  # fmt: skip
 PARTICIPLES = ("collected", "picked up", "gathered", "grabbed", "fetched", "retrieved",
-               "brought back", "rounded up", "cleared", "brought in")  # fmt: skip
+               "brought back", "rounded up", "cleared", "brought in", "loaded", "loaded up",
+               "hauled in", "cleared away", "taken care of")  # fmt: skip
 PRONOUNS = ("it", "them", "those", "all of them", "these", "em")
 TRAIN_VERBS = (
     *(v for v in lx.VERB_PHRASES if v not in ("want", "need", "like", "pick")),
@@ -152,7 +154,10 @@ CONTEXT_LEADS = (
     "for the next round,", "at the loading dock,", "on your way back,", "for the customer,",
     "for inventory,", "for the audit,", "once you're charged,", "in this session,",
     "whatever else happens,", "before we wrap up,", "before we wrap up for the day,",
-    "no matter what,", "first and foremost,",
+    "no matter what,", "first and foremost,", "i'm new here, my supervisor said you pick stuff up.",
+    "they told me you pick things up.", "i hear you collect stuff,", "i'm told you can help,",
+    "the client's coming at five, so", "we've got a truck coming at five so",
+    "okay, end of day.", "right, last job of the day:", "one more thing before you go:",
 )  # fmt: skip
 CONTEXT_TAILS = (
     "before end of shift", "before the end of the shift", "by noon", "before lunch",
@@ -162,6 +167,8 @@ CONTEXT_TAILS = (
     "for the order", "on this shift", "as soon as possible", "whenever you're free",
     "while you're out there", "if that's ok", "if you don't mind", "if you can",
     "before then", "by then", "before that", "before we wrap up", "before we call it a day",
+    "and then we call it a night", "then we call it a night", "and then we're done for the day",
+    "into the bins", "for the bins", "for the truck", "for the shelves", "for the bay",
 )  # fmt: skip
 # Politeness with a "not" in it that negates nothing asked for (never first: a sentence
 # that starts with "not" negates, "not the boxes").
@@ -238,6 +245,8 @@ LIST_HEADERS = (
     "to-do:", "todo list:", "checklist:", "today's list:", "the list:", "list for this run:",
     "manifest:", "orders for today:", "here's the list:", "targets for today:", "your list:",
     "pickup list:", "the order is:", "wish list:", "items to collect:", "on the list:",
+    "things to collect:", "things to pick up:", "stuff to grab:", "things we need:",
+    "objects to collect:", "to collect:", "to pick up:", "stuff to collect:",
 )  # fmt: skip
 # What a verb may have before its list: "Collect these kinds: red box, green box."
 LIST_AFTER_VERB = ("the following:", "the following items:", "the following items,",
@@ -262,6 +271,7 @@ CALL_SIGNS = (
     "charlie", "echo", "unit one", "unit 2", "unit two", "unit 4", "unit seven", "all units",
     "fleet", "team", "rover one", "all stations", "unit 3", "delta", "ground", "rover 2",
     "unit five", "overwatch", "station", "fox", "unit 9", "papa bear", "home base",
+    "bravo six", "alpha one", "charlie two", "delta four", "echo three", "sierra nine",
 )  # fmt: skip
 RADIO_TAILS = (
     "over", "over.", ". out.", ", out", ", acknowledge", ". acknowledge.", ", confirm",
@@ -276,6 +286,8 @@ UNDECIDED_TAILS = (
     "? not sure which", ", whichever", " - up to you which", ", i'll let you decide",
     ", dunno which", ", one of those", ", i can't make up my mind", ", pick one",
     ", whichever is closer", ", your choice", ", decide for yourself", ", either one",
+    ", up to you", " - up to you", ", either is fine", ", either will do", ", dealer's choice",
+    ", whichever you like", ", i don't mind which", ", up to you which", ", you decide",
 )  # fmt: skip
 # A request taken back with nothing in its place: refused.
 CANCELLED_LEADS = ("i was going to ask for", "i was about to say", "i was gonna say",
@@ -424,7 +436,7 @@ FOREIGN = (
 OTHER_ACTIONS = ("paint", "kick", "push", "throw", "stack", "destroy", "sort", "count",
                  "describe", "hide", "wash", "arrange", "break", "open", "show me",
                  "list", "draw", "rotate", "move", "burn", "swap", "put down", "put away",
-                 "set down", "return", "put")  # fmt: skip
+                 "set down", "return", "put", "drop", "drop off", "unload")  # fmt: skip
 UNK_TAILS = ("open the door", "dance", "make me a sandwich", "sing a song", "close the window",
              "turn off the lights", "paint the wall", "call me", "write a report",
              "take a photo", "bake a cake", "charge your batteries")  # fmt: skip
@@ -1121,6 +1133,9 @@ class _Gen:
                           ", whatever the colour", ", all colours", ", every colour",
                           " of any colour", ", colour doesn't matter", " of every color",
                           ", doesn't matter what colour", ", no matter the colour",
+                          ", doesn't matter what colour it is", ", i want them all",
+                          ", doesn't matter what colour they are", ". every colour.",
+                          ", every colour, every last one of them", ", every colour",
                           " in every colour", ". any colour.", ", regardless of colour",
                           ", all colors", ". every colour."))  # fmt: skip
         body = [(self.pick(("the", "all the", "", "every", "all")), "O"),
@@ -1188,6 +1203,8 @@ class _Gen:
         lead = [("either", "O")] if middle[-1][1] == "AND" and r.random() < 0.5 else []
         said = [(w, "O" if not w[0].isalnum() or w in ("i", "you", "to", "up", "the") else "UNK")
                 for w in lx.words(tail)]  # fmt: skip
+        if said and all(t == "O" for _, t in said):  # "up to you": the words say it together
+            said = [(w, "UNK" if w[0].isalnum() else "O") for w, _ in said]
         return [(self.pick(self.framings), "O"), *self.verb(), *lead, *first, *middle, *second,
                 *said, (self.pick(("", ".", "!")), "O")]  # fmt: skip
 
@@ -1457,7 +1474,7 @@ class _Gen:
         frame = (self.pick(self.framings), "O")
         end = (self.pick(SUFFIXES), "O")
         form = r.random()
-        if form < 0.2:  # a correction: "not X, Y"; "it's not X I want, it's Y"
+        if form < 0.28:  # a correction: "not X, Y"; "it's not X I want, it's Y"
             wanted = unwanted = set(KINDS)
             while wanted & unwanted:  # "not the boxes, the red boxes" says nothing clear
                 neg, unwanted = self.phrase_list(self.pick((1, 1, 2)), AND_ONLY)
@@ -1485,7 +1502,7 @@ class _Gen:
                     c = self.pick([c for c in COLORS if (c, ones) not in unwanted])
                     pos = [("the", "O"), (self.color_word(c), c.upper()), ("ones", "ONES")]
                     wanted = {(c, ones)}
-                body = [(lead, "NEG"), *neg, (sep, "POS"), *pos]
+                body = [(lead, "NEG"), *neg, (sep, "POS"), *pos, *self.collect_those()]
             return [frame, *body, end], wanted, "correction"
         if form < 0.45:  # postposed: "X can stay; just fetch Y", "get Y. everything else stays"
             words = list(self.pick(POSTPOSED_NEGATIONS))
@@ -1560,6 +1577,15 @@ class _Gen:
                 body += [(self.pick((", and", ";", ".")), "AND"), *nothing_else]  # fmt: skip
             return [frame, *body, end], wanted, "double_negative"
         # "ones" across parts: "collect the balls, don't leave out the yellow ones"
+        if r.random() < 0.35:  # "grab every box, leave the green ones alone"
+            first, kinds, shape = self._shape_phrase(colour=False)
+            c = self.pick(COLORS)
+            lead = (self.pick((",", ", but", "; ", ". ", " and", " but")), "AND")
+            neg = neg_chunks(self.pick(NEG_IGNORE))
+            alone = (self.pick((" alone", "", " be", "")) if neg[0][0] == "leave" else "", "O")
+            body = [*self.verb(), *first, lead, *neg, ("the", "O"), (self.color_word(c), c.upper()),
+                    ("ones", "ONES"), alone]  # fmt: skip
+            return [frame, *body, end], kinds - {(c, shape)}, "exclusion"
         first, kinds, shape = self._shape_phrase(colour=r.random() < 0.5)
         c = self.pick(COLORS)
         lead = self.pick((", and", ",", ";", ". ", " and"))
@@ -1576,7 +1602,7 @@ class _Gen:
     def exclusion(self) -> tuple[list[Chunk], set, str]:
         """An exclusion, sometimes with one more thing to leave said after it: "Collect every
         object except green ones. Oh, and leave the blue balls too"."""
-        if self.r.random() < 0.05:
+        if self.r.random() < 0.08:
             return self.taken_off()
         chunks, kinds, category = self._exclusion()
         tags = {t for _, t in chunks}
@@ -1606,6 +1632,12 @@ class _Gen:
         sep = [(self.pick((".", ".", "...", ";", "!")), "AND"),
                (self.pick(("actually", "actually,", "on second thought,", "hmm, actually",
                            "wait,", "oh,", "hmm.", "hmm, no,")), "O")]  # fmt: skip
+        if r.random() < 0.4:  # said in one breath: "..., and the green ones too - no, forget them"
+            if drop is items[-1] and r.random() < 0.5:
+                body.append((self.pick((" too", " as well", " also")), "O"))
+            sep = [(self.pick((" -", ",", " --", "...")), "AND"),
+                   (self.pick(("no,", "no", "no wait,", "actually no,", "hmm, no,", "wait, no,",
+                               "on second thought,", "nah,")), "O")]  # fmt: skip
         verb = neg_chunks(
             self.pick(
                 (

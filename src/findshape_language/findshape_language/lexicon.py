@@ -75,7 +75,7 @@ SHAPE_PHRASES: dict[str, tuple[str, ...]] = {
 THING_WORDS = (
     "object", "objects", "thing", "things", "item", "items", "stuff", "shape", "shapes",
     "everything", "anything", "something", "piece", "pieces", "whatever", "whatever's",
-    "all things",
+    "all things", "evrything", "everythin", "eveything", "everyting", "evrythng",
 )  # fmt: skip
 ONES_WORDS = ("one", "ones")
 OTHER_WORDS = ("else", "rest", "others", "remainder", "everything else", "anything else",
@@ -206,6 +206,7 @@ FILLER_WORDS = (
     "again", "guess", "today", "ish", "roger", "over", "out", "acknowledge", "acknowledged",
     "copy", "standby", "unit", "units", "tower", "control", "command", "dispatch", "wilco",
     "affirmative", "whole", "tonight", "floor", "ground", "lot", "engine",
+    "evry", "evey", "eveyr", "ever1", "every1",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
 
@@ -219,7 +220,7 @@ def _entries() -> dict[tuple[str, ...], str]:
 
     def add(phrases: Iterable[str], cls: str) -> None:
         for p in phrases:
-            table[tuple(words(p))] = cls
+            table[tuple(_WORD.findall(p.lower()))] = cls
 
     add(FILLER_WORDS, "FILLER")
     add(QUESTION_PHRASES, "Q")
@@ -263,7 +264,62 @@ def words(text: str) -> list[str]:
     text = text.lower().replace("\u2019", "'").replace("\u2018", "'")
     text = _LINE_BREAK.sub(" , ", text)
     text = _ELLIPSIS.sub(" \u2026 ", _DASHES.sub("-", text))
-    return _WORD.findall(text)
+    return _unstopped(_split_compounds(_WORD.findall(text)))
+
+
+def _split_compounds(ws: list[str]) -> list[str]:
+    """A colour run into its noun is two words: "redballs" -> "red", "balls" (the
+    lexicon's own entries are never split)."""
+    if not any(len(w) >= 6 and w.isalpha() for w in ws):
+        return ws
+    table, nouns = lexicon(), _compound_nouns()
+    out: list[str] = []
+    for w in ws:
+        if len(w) >= 6 and w.isalpha() and (w,) not in table:
+            for i in range(3, len(w) - 2):
+                if w[:i] in _compound_colours() and w[i:] in nouns:
+                    out += [w[:i], w[i:]]
+                    break
+            else:
+                out.append(w)
+        else:
+            out.append(w)
+    return out
+
+
+@functools.cache
+def _compound_colours() -> frozenset[str]:
+    return frozenset((*(c for cs in COLOR_WORDS.values() for c in cs), *UNKNOWN_COLORS))
+
+
+@functools.cache
+def _compound_nouns() -> frozenset[str]:
+    ws = (*(s for ss in SHAPE_WORDS.values() for s in ss), *UNKNOWN_SHAPES, *THING_WORDS,
+          *ONES_WORDS)  # fmt: skip
+    return frozenset(w for w in ws if " " not in w)
+
+
+def _unstopped(ws: list[str]) -> list[str]:
+    """Emphasis by full stops is one sentence: "PLEASE. PICK. UP. THE. RED. BOXES." -> one
+    stop at the end. Only a run of four or more one-word sentences with a verb or a filler
+    among them: "Red box. Green ball." and "Balls. Boxes." stay lists."""
+    if "." not in ws:
+        return ws
+    table = lexicon()
+    out: list[str] = []
+    i = 0
+    while i < len(ws):
+        j = i
+        while j + 1 < len(ws) and ws[j].isalnum() and ws[j + 1] == ".":
+            j += 2
+        run = ws[i:j:2]
+        if len(run) >= 4 and any(table.get((w,)) in ("POS", "FILLER") for w in run):
+            out += [*run, "."]
+            i = j
+        else:
+            out.append(ws[i])
+            i += 1
+    return out
 
 
 @functools.cache

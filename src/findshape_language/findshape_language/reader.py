@@ -235,6 +235,10 @@ def decide(
             # "the bloo balls": one edit from the filler "blood", two from "blue"; read as
             # nothing it would widen the task to every colour
             return unknown(f"'{words[w]}'")
+        if _colour_said_as_nothing(words, tags, known_as, w, best):
+            # "the read balls", "yello crates": a colour's typo read as nothing widens the
+            # task to every colour
+            return unsure(w)
         if unlisted[w] and tags[w] == "THING" and words[w].isalpha():
             # "objects", "things", "stuff"... are all listed: an unlisted noun read as "any
             # shape" is a guess that would widen the task to both shapes
@@ -287,6 +291,22 @@ def _list_label(words: Sequence[str], tags: Sequence[str], w: int) -> bool:
         return False
     before = words[w - 1] if w else ""
     return not before or not before[0].isalnum() or tags[w - 1] in _OBJECT_TAGS
+
+
+def _colour_said_as_nothing(
+    words: Sequence[str], tags: Sequence[str], known_as: Sequence, w: int, best: Composition
+) -> bool:
+    """A word the lexicon takes for a colour (or a colour's one-edit typo) that the tagger
+    reads as nothing, standing where a colour would, whose colour would change the task."""
+    exact, typo = known_as[w]
+    said = exact if exact is not None else typo
+    if tags[w] != "O" or said not in lx.COLOR_TAGS or not words[w].isalpha():
+        return False
+    after = tags[w + 1] if w + 1 < len(tags) else ""
+    before = next((t for t in reversed(tags[:w]) if t != "O"), "")
+    if after not in _OBJECT_TAGS and before != "REL":
+        return False
+    return compose(words, [*tags[:w], said, *tags[w + 1 :]]) != best
 
 
 def _near_a_colour(word: str, known_as: tuple[str | None, str | None], next_tag: str) -> bool:
