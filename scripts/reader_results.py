@@ -83,6 +83,11 @@ SEEN = {
     "operator_m/negation": "blind until scored once (88.1% exact, 4.5% misread); then seen",
     "operator_m/lists": "blind until scored once (92.7% exact, 2.4% misread); then seen",
     "operator_m/refuse": "blind until scored once (97.5% refused, 2.5% misread); then seen",
+    "operator_n/natural": "blind until scored once (92.9% exact, 2.4% misread); then seen",
+    "operator_n/synonyms_typos": "blind until scored once (92.9% exact, 2.4% misread); then seen",
+    "operator_n/negation": "blind until scored once (95.2% exact, 0.0% misread); then seen",
+    "operator_n/lists": "blind until scored once (95.2% exact, 4.8% misread); then seen",
+    "operator_n/refuse": "blind until scored once (100.0% refused, 0.0% misread); then seen",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 

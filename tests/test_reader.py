@@ -315,7 +315,9 @@ def test_words_and_typo_hints():
         "collect", "\u2026", "the", "\u2026", "boxes", "-", "red", "-", "blue"]  # fmt: skip
     # a line break between words separates as a comma does (lists typed one per line)
     assert lx.words("collect:\nall balls\r\nyellow boxes\n\n- red") == [
-        "collect", ":", "all", "balls", ",", "yellow", "boxes", "-", "red"]  # fmt: skip
+        "collect", ":", "all", "balls", ",", "yellow", "boxes", ",", "-", "red"]  # fmt: skip
+    assert lx.words("Task list\n- anything blue\n- green balls") == [  # bullets
+        "task", "list", ",", "-", "anything", "blue", ",", "-", "green", "balls"]  # fmt: skip
     from findshape_language.text import normalize_instruction
 
     assert normalize_instruction(" collect:\r\n\n all   balls \n\t yellow boxes \n") == (

@@ -252,8 +252,8 @@ def _entries() -> dict[tuple[str, ...], str]:
 _WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)?|[^\w\s]", re.UNICODE)
 _DASHES = re.compile(r"[\u2010-\u2015\u2212]")  # en/em dashes, minus: "-"
 # A line break between words separates as a comma does: "collect:\nall balls\nyellow boxes"
-# (lists typed one item per line, with no mark).
-_LINE_BREAK = re.compile(r"(?<=[^\W_)])[ \t]*(?:\r?\n\s*)+(?=[^\W_])")
+# (lists typed one item per line, with no mark or with a bullet: "- anything blue").
+_LINE_BREAK = re.compile(r"(?<=[^\W_)])[ \t]*(?:\r?\n\s*)+(?=[^\W_]|[-*\u2022]\s)")
 _ELLIPSIS = re.compile(r"\.{2,}|\u2026+")  # "..." (NFKC's form of "…"): one word "…"
 
 

@@ -302,9 +302,9 @@ def _colour_said_as_nothing(
     said = exact if exact is not None else typo
     if tags[w] != "O" or said not in lx.COLOR_TAGS or not words[w].isalpha():
         return False
-    after = tags[w + 1] if w + 1 < len(tags) else ""
+    after = next((t for t in tags[w + 1 :] if t != "O"), "")  # "lemon coloured spheres"
     before = next((t for t in reversed(tags[:w]) if t != "O"), "")
-    if after not in _OBJECT_TAGS and before != "REL":
+    if after not in (*_OBJECT_TAGS, "REL") and before != "REL":
         return False
     return compose(words, [*tags[:w], said, *tags[w + 1 :]]) != best
 
