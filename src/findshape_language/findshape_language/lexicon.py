@@ -272,12 +272,12 @@ def _split_compounds(ws: list[str]) -> list[str]:
     lexicon's own entries are never split)."""
     if not any(len(w) >= 6 and w.isalpha() for w in ws):
         return ws
-    table, nouns = lexicon(), _compound_nouns()
+    table, colours, nouns = lexicon(), _compound_colours(), _compound_nouns()
     out: list[str] = []
     for w in ws:
         if len(w) >= 6 and w.isalpha() and (w,) not in table:
             for i in range(3, len(w) - 2):
-                if w[:i] in _compound_colours() and w[i:] in nouns:
+                if w[:i] in colours and w[i:] in nouns:
                     out += [w[:i], w[i:]]
                     break
             else:

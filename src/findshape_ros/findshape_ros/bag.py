@@ -233,8 +233,8 @@ _MSG_NAMES = {"boolean": "bool", "octet": "byte", "float": "float32", "double": 
 def teach_types(typestore: Any, msgtype: str) -> None:
     """Register ``msgtype`` and the types it holds with a rosbags typestore, from the
     message's rclpy class: the typestores rosbags ships know only ROS's own interfaces, not
-    ``findshape_interfaces`` (FleetStatus, the Collect action's feedback). Raises
-    ImportError, AttributeError or ValueError when the class cannot be imported."""
+    ``findshape_interfaces`` (FleetStatus). Raises ImportError, AttributeError or ValueError
+    when the class cannot be imported."""
     from rosbags.typesys import get_types_from_msg
 
     found: dict[str, Any] = {}

@@ -108,15 +108,9 @@ class Topic:
 
 
 def message_class(msgtype: str) -> type:
-    """``"std_msgs/msg/String"`` -> the rclpy message class (an action's own messages too:
-    ``"findshape_interfaces/action/Collect_FeedbackMessage"``)."""
+    """``"std_msgs/msg/String"`` -> the rclpy message class."""
     pkg, kind, name = msgtype.split("/")
-    module = importlib.import_module(f"{pkg}.{kind}")
-    if not hasattr(module, name) and kind == "action" and "_" in name:
-        action, _, part = name.partition("_")
-        cls = getattr(module, action)
-        return getattr(cls, part) if hasattr(cls, part) else getattr(cls.Impl, part)
-    return getattr(module, name)
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 RELIABLE_10 = Qos(True, False, 10)
