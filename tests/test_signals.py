@@ -143,6 +143,10 @@ def test_a_node_exits_quickly_and_quietly_on_a_signal_in_any_state(node, checkpo
             for noise in ("FATAL", "Exception in", "KeyboardInterrupt"):
                 assert noise not in out, (state, sig, out[-3000:])
             assert took < EXIT_S, (state, signal.Signals(sig).name, took, out[-1500:])
+            if state != "loading":  # and it left the graph (a participant not destroyed
+                # lingers for its 20 s lease)
+                gone = lambda: (node, ns) not in operator.get_node_names_and_namespaces()  # noqa: E731
+                assert spin_until([operator], gone, 5), (state, "still in the graph")
     finally:
         operator.destroy_node()
     assert set(hit) >= {"waiting", "busy"} or len(STATES) > REPEATS, hit
@@ -211,6 +215,47 @@ def test_a_signal_during_a_long_callback_still_exits_within_the_bar():
         took = time.monotonic() - t0
         assert_clean_exit(proc.returncode, out)
         assert took < EXIT_S, (signal.Signals(sig).name, took, out)
+
+
+BIG_BUILD = """
+import gc
+import sys
+import time
+from rclpy.node import Node
+from findshape_ros.runner import init_node_process, run_node
+
+class Big(Node):
+    def __init__(self):
+        super().__init__("big")
+        self.weights = [[i] for i in range(500_000)]  # the reader's heap, in small
+        self.create_timer(0.05, lambda: print("waiting", flush=True))
+
+    def close(self):
+        print("frozen", gc.get_freeze_count(), flush=True)
+
+init_node_process(lambda: run_node(Big))
+"""
+
+
+def test_what_the_build_made_is_left_out_of_the_exits_collection():
+    """The busy language node took 2.16 s from a SIGINT to its exit under load (a loaded CI
+    run failed the 2 s bar): the exit's full garbage collection walked torch's and the
+    reader's heap for 0.55 s idle, holding the GIL, so the exit deadline could not fire
+    either. A node process freezes what its build made; the exit collects only the rest."""
+    import subprocess
+    import sys
+
+    ns = fresh_namespace("sig_big")
+    proc = subprocess.Popen(
+        [sys.executable, "-c", BIG_BUILD, "--ros-args", "-r", f"__ns:={ns}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    assert proc.stdout.readline().strip() == "waiting"
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=15)
+    assert_clean_exit(proc.returncode, out)
+    frozen = int(next(line for line in out.splitlines() if line.startswith("frozen")).split()[1])
+    assert frozen >= 500_000, out
 
 
 SIGNAL_WHILE_BUILDING = """

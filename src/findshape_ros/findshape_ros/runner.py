@@ -181,6 +181,8 @@ def run_node(
         _Stop.building = _Stop.armed
         node = make_node()
         _Stop.building = False
+        if _Stop.armed:  # a node process: see _freeze_built_heap
+            _freeze_built_heap()
         if _Stop.signal:
             raise KeyboardInterrupt
         if executor is None:
@@ -214,12 +216,37 @@ def run_node(
             if exe is not None:  # its guard conditions go while the context lives
                 with contextlib.suppress(Exception):
                     exe.shutdown(timeout_sec=0.2)
+            _destroy_waitables(node)
             node.destroy_node()
         if _Stop.armed:  # a node process (init_node_process), not a caller's own process
             _quiet_teardown()
         if rclpy.ok():
             rclpy.try_shutdown()
     return code
+
+
+def _destroy_waitables(node) -> None:
+    """What ``destroy_node`` leaves: an action server's or client's handle (and its goals')
+    holds the context, so the DDS participant outlived the process's exit (the node stayed
+    in the graph for its 20 s lease) unless a full garbage collection freed it first."""
+    for waitable in list(getattr(node, "waitables", ())):
+        destroy = getattr(waitable, "destroy", None)
+        if callable(destroy):
+            with contextlib.suppress(Exception):
+                destroy()
+
+
+def _freeze_built_heap() -> None:
+    """Leave what the build made (torch, the reader, numba's kernels: hundreds of thousands
+    of objects) out of every later garbage collection: ``exit_now``'s full collection took
+    0.55 s of the 2 s from a signal to the exit on an idle machine and over 1.5 s under load
+    (holding the GIL, so the exit deadline could not fire either), and at run time the
+    oldest generation's collections walk the same heap. What the run creates afterwards,
+    the executor included, is still collected. No collection first: it would hold the
+    GIL for as long, right after the "ready" line, where a signal is as likely."""
+    import gc
+
+    gc.freeze()
 
 
 def _quiet_teardown() -> None:
