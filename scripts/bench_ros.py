@@ -80,10 +80,16 @@ os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 
 ROOT = Path(__file__).resolve().parents[1]
 BARS = {
-    "agents_3": {"obs_to_action_vs_pingpong": ("<=", 3.0), "lockstep_steps_per_s": (">=", 400.0)},
+    "agents_3": {
+        "obs_to_action_vs_pingpong": ("<=", 3.0),
+        "lockstep_steps_per_s": (">=", 400.0),
+    },
     "agents_30": {"lockstep_steps_per_s": (">=", 120.0)},
     "agents_3.soak": {"max_growth_mb": ("<=", 5.0)},
 }
+# Latency is also read with the sim capped at this rate (a control loop's), against a
+# ping-pong at the same pace: processes that sleep between steps pay for waking up.
+PACED_HZ = 50.0
 SOAK_SAMPLE_S = 10.0
 SOAK_SETTLE_S = 60.0
 FLEETS = {
@@ -179,9 +185,11 @@ def pong_main(ns: str, kind: str) -> int:
     return run_node(make, executor=lambda node: executor_named(kind))
 
 
-def bench_pingpong(rounds: int, kind: str = "single") -> dict:
+def bench_pingpong(rounds: int, kind: str = "single", interval_s: float = 0.0) -> dict:
     """Median round trip of a String between this process and an echo process, both
-    spinning the ``kind`` executor (single: SingleThreadedExecutor, events: EventsExecutor)."""
+    spinning the ``kind`` executor (single: SingleThreadedExecutor, events: EventsExecutor);
+    with ``interval_s``, this process sleeps that long between rounds (both ends wake from
+    sleep each round, as a paced control loop's do)."""
     import rclpy
     from std_msgs.msg import String
 
@@ -213,6 +221,8 @@ def bench_pingpong(rounds: int, kind: str = "single") -> dict:
                 continue
             if i >= 20:  # warm-up first
                 rtts.append((time.perf_counter() - start) * 1000)
+            if interval_s > 0:
+                time.sleep(interval_s)
     finally:
         exe.shutdown()
         node.destroy_node()
@@ -340,6 +350,25 @@ def soak(probe, procs: list, seconds: float) -> dict:
     }
 
 
+def set_parameter(node, exe, target: str, name: str, value: float) -> None:
+    """Set a double parameter of the node ``target`` through its set_parameters service
+    (``node`` is spun by ``exe``)."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    client = node.create_client(SetParameters, f"{target}/set_parameters")
+    try:
+        if not spin_until(exe, client.service_is_ready, 30):
+            raise RuntimeError(f"no parameter service on {target}")
+        value_msg = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+        request = SetParameters.Request(parameters=[Parameter(name=name, value=value_msg)])
+        future = client.call_async(request)
+        if not spin_until(exe, future.done, 30) or not future.result().results[0].successful:
+            raise RuntimeError(f"{target}: setting {name} to {value} failed")
+    finally:
+        node.destroy_client(client)
+
+
 def bench_fleet(
     n: int, checkpoint: str, seconds: float, k_instructions: int, soak_s: float = 0.0
 ) -> dict:
@@ -403,20 +432,24 @@ def bench_fleet(
         probe.spin_for(seconds)
         out["lockstep_steps_per_s"] = (probe.steps_total - s0) / (time.perf_counter() - t0)
 
-        # observation -> action latency
+        # observation -> action latency: flat out (every process busy: on 2 cores the
+        # sim, the policy and this probe queue for the CPU), then paced
         agents = list(range(n)) if n <= 3 else sorted({0, n // 2, n - 1})
-        probe.watch_latency(agents)
-        probe.spin_for(0.5)
-        probe.latencies.clear()
-        probe.spin_for(seconds)
-        probe.unwatch()
-        lat = probe.latencies
-        out.update(
-            obs_to_action_ms_median=percentile(lat, 50),
-            obs_to_action_ms_p99=percentile(lat, 99),
-            obs_to_action_samples=len(lat),
-            latency_agents_probed=agents,
-        )
+        out["latency_agents_probed"] = agents
+        for key, hz in (("obs_to_action", 0.0), ("obs_to_action_paced", PACED_HZ)):
+            set_parameter(probe.node, probe.exe, f"{ns}/sim", "max_step_hz", hz)
+            probe.watch_latency(agents)
+            probe.spin_for(0.5)
+            probe.latencies.clear()
+            s0, t0 = probe.steps_total, time.perf_counter()
+            probe.spin_for(seconds)
+            probe.unwatch()
+            lat = probe.latencies
+            out[f"{key}_ms_median"] = percentile(lat, 50)
+            out[f"{key}_ms_p99"] = percentile(lat, 99)
+            out[f"{key}_samples"] = len(lat)
+            out[f"{key}_steps_per_s"] = (probe.steps_total - s0) / (time.perf_counter() - t0)
+        set_parameter(probe.node, probe.exe, f"{ns}/sim", "max_step_hz", 0.0)
 
         # instruction -> gate (new instructions: the encoder runs; then a cached one)
         def gate_latency(text: str) -> float | None:
@@ -524,6 +557,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             single = bench_pingpong(args.pingpong_rounds, "single")
             events = bench_pingpong(args.pingpong_rounds, "events")
+            paced = bench_pingpong(args.pingpong_rounds // 3, "single", 1.0 / PACED_HZ)
             results.update(
                 pingpong_ms_median=single["median"],
                 pingpong_one_way_ms_median=single["median"] / 2,
@@ -531,11 +565,14 @@ def main(argv: list[str] | None = None) -> int:
                 pingpong_rounds=single["rounds"],
                 pingpong_events_ms_median=events["median"],
                 pingpong_events_ms_p99=events["p99"],
+                pingpong_paced_ms_median=paced["median"],
+                pingpong_paced_hz=PACED_HZ,
             )
             print(
                 f"pingpong: median round trip {single['median']:.3f} ms (one way "
                 f"{single['median'] / 2:.3f} ms) SingleThreadedExecutor; "
-                f"{events['median']:.3f} ms EventsExecutor",
+                f"{events['median']:.3f} ms EventsExecutor; {paced['median']:.3f} ms paced at "
+                f"{PACED_HZ:g} Hz (both ends asleep between rounds)",
                 flush=True,
             )
             for n in fleets:
@@ -545,11 +582,18 @@ def main(argv: list[str] | None = None) -> int:
                 r["obs_to_action_vs_pingpong"] = (
                     r["obs_to_action_ms_median"] / results["pingpong_ms_median"]
                 )
+                r["obs_to_action_paced_vs_pingpong"] = (
+                    r["obs_to_action_paced_ms_median"] / results["pingpong_paced_ms_median"]
+                )
                 results[f"agents_{n}"] = r
                 print(
                     f"agents_{n}: obs->action median {r['obs_to_action_ms_median']:.2f} ms, "
                     f"p99 {r['obs_to_action_ms_p99']:.2f} ms "
-                    f"({r['obs_to_action_vs_pingpong']:.1f}x the ping-pong); lockstep "
+                    f"({r['obs_to_action_vs_pingpong']:.1f}x the ping-pong); at "
+                    f"{r['obs_to_action_paced_steps_per_s']:.0f} steps/s "
+                    f"{r['obs_to_action_paced_ms_median']:.2f} ms, p99 "
+                    f"{r['obs_to_action_paced_ms_p99']:.2f} ms "
+                    f"({r['obs_to_action_paced_vs_pingpong']:.1f}x); lockstep "
                     f"{r['lockstep_steps_per_s']:.1f} steps/s; instruction->gate "
                     f"{r['instruction_to_gate_ms_median']:.1f} ms (cached "
                     f"{r['instruction_to_gate_cached_ms_median']:.1f} ms); load "

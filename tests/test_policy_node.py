@@ -35,7 +35,8 @@ from findshape_policy.checkpoint import CheckpointError
 from findshape_policy.loaded_policy import PolicyBundle
 from findshape_policy.untrained import make_untrained_checkpoint
 from findshape_ros import ros_common as rc
-from findshape_ros.policy_node import PolicyNode, action_cdr, parse_observation_cdr
+from findshape_ros.cdr import cdr_string, obs_cdr, parse_observation_cdr, string_cdr
+from findshape_ros.policy_node import PolicyNode
 from findshape_ros.topics import ACTION, GATING, OBSERVATION, READING, STATUS, STATUS_QUEUE
 from findshape_sim.reading import Reading
 
@@ -120,8 +121,33 @@ def test_fast_observation_parser_matches_the_generic_one():
             )
     # what the fast path does not take goes the generic way (no stamp, other labels)
     assert parse_observation_cdr(serialize_message(rc.obs_to_msg(obs)), (9, 9, 6)) is None
-    for text in ("forward@3/17", "left", ""):
-        assert deserialize_message(action_cdr(text), String).data == text
+    for text in ("forward@3/17", "left", "", "héllo"):
+        raw = serialize_message(String(data=text))
+        assert string_cdr(text) == raw and cdr_string(raw) == text
+    for bad in (
+        b"",
+        b"\x00\x01\x00\x00\x05\x00\x00\x00ab\x00",
+        b"\x00\x00\x00\x00\x01\x00\x00\x00\x00",
+        b"\x00\x01\x00\x00\x03\x00\x00\x00abc",
+        b"\x00\x01\x00\x00\x02\x00\x00\x00\xff\x00",
+    ):
+        assert cdr_string(bad) is None, bad  # short, big-endian, no NUL, not UTF-8
+
+
+def test_observation_bytes_read_back_as_the_message_obs_to_msg_builds():
+    """The sim writes each observation's bytes itself (~75 us per agent per step through
+    rclpy's message objects): rclpy's reader must see exactly ``obs_to_msg``'s message
+    (the bytes may differ only in alignment padding, which Fast CDR leaves unset)."""
+    rng = np.random.default_rng(2)
+    for v, c in ((7, 6), (3, 6), (9, 5), (1, 1)):
+        obs = rng.integers(0, 5, (v, v, c)).astype(np.uint8)
+        for stamp in (rc.Stamp(0, 0), rc.Stamp(3, 17), rc.Stamp(1234, 99999), rc.Stamp(10**11, 7)):
+            raw = obs_cdr(obs, stamp)
+            got, want = deserialize_message(raw, UInt8MultiArray), rc.obs_to_msg(obs, stamp)
+            assert got == want, (v, c, stamp)
+            assert len(raw) == len(serialize_message(want))
+            back = parse_observation_cdr(raw, (v, v, c))
+            assert back is not None and np.array_equal(back[0], obs) and back[1] == stamp
 
 
 # ----------------------------------------------------------------------------- in-process

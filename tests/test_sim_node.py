@@ -543,3 +543,44 @@ def test_an_idle_sim_sleeps_and_a_reading_wakes_it():
             sim.close()
         sim.destroy_node()
         test.destroy_node()
+
+
+def test_a_step_cap_steps_when_the_step_is_due_not_on_the_next_tick():
+    """``max_step_hz`` 50 gave 34 steps/s with a fast policy: answers that came early waited
+    for the 10 ms service tick after the step was due. Now a timer is set to that moment."""
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+
+    from findshape_ros.sim_node import SimNode
+    from findshape_sim.reading import Reading
+
+    sim = SimNode(
+        namespace=fresh_namespace("cap"),
+        parameter_overrides=[
+            Parameter("num_agents", value=2),
+            Parameter("max_step_hz", value=20.0),
+            Parameter("render", value=False),
+        ],
+    )
+    try:
+        reading = Reading("collect the red boxes", kinds=(("red", "box"),))
+        sim._on_reading_raw(serialize_message(String(data=reading.to_json())))
+        sim._service()
+        assert sim.state == rc.RUNNING
+        for step in range(4):  # the first is due at once: no step before it
+            stamp = sim.stamp
+            for agent in (0, 1):  # at once: 50 ms before the step is due
+                sim._on_action(agent, serialize_message(String(data=f"left@{stamp}")))
+            if step == 0:
+                assert sim.stamp.step == stamp.step + 1
+                continue
+            assert sim.stamp == stamp and not sim._cap_timer.is_canceled(), step
+            due = sim._cap_timer.time_until_next_call() / 1e9
+            assert 0.0 < due <= 0.05, due
+            sim._service()  # a service tick before then does not step
+            assert sim.stamp == stamp
+            time.sleep(due)
+            sim._capped_step()  # what the timer calls
+            assert sim.stamp.step == stamp.step + 1 and sim._cap_timer.is_canceled(), step
+    finally:
+        sim.destroy_node()

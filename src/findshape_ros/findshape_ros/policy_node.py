@@ -50,7 +50,6 @@ if __name__ == "__main__":  # a signal while the imports below load: exit 0, qui
 
 import hashlib
 import re
-import struct
 import time
 from collections import OrderedDict
 from collections.abc import Callable
@@ -65,6 +64,7 @@ from findshape_policy.acting import set_torch_threads
 from findshape_sim.reading import kinds_table
 
 from . import ros_common as rc
+from .cdr import parse_observation_cdr, string_cdr
 from .diagnostics import OK, WARN, Diagnostics, Rate
 from .params import TypedParameters, bool_param, float_param, int_param, str_param
 from .runner import EXECUTORS, executor_named, init_node_process, run_node
@@ -73,60 +73,6 @@ from .topics import ACTION, GATING, OBSERVATION, READING, STATUS, publisher, sub
 # Channels the one-hot encoder reads and how many codes each has (type, color, dir, self).
 _CELL_LIMITS = np.array([6, 5, 5, 2], dtype=np.uint8)
 MAX_GATES = 64
-
-# ----------------------------------------------------------------------------- raw CDR
-# rclpy's deserialize_message + from_multiarray cost ~0.2 ms per observation (a Python
-# object per dim); reading the bytes in place costs ~10 us. The fast path accepts only the
-# exact layout ros_common.obs_to_msg writes, in little-endian CDR (what Fast DDS sends);
-# anything else goes the generic way, which also words the errors.
-_CDR_LE = b"\x00\x01\x00\x00"
-_U32 = struct.Struct("<I")
-_U32X2 = struct.Struct("<II")
-_OBS_LABELS = (b"row", b"col", b"channel")
-_STAMP = re.compile(rb"stamp/(\d{1,12})/(\d{1,12})")
-
-
-def parse_observation_cdr(raw: bytes, shape: tuple[int, int, int]):
-    """(obs (V, V, C) uint8 read-only view, Stamp) from a serialized UInt8MultiArray with the
-    layout ``obs_to_msg`` writes for ``shape``; None for anything else."""
-    try:
-        if raw[:4] != _CDR_LE or _U32.unpack_from(raw, 4)[0] != 4:
-            return None
-        pos, labels, sizes = 8, [], []
-        for _ in range(4):
-            n = _U32.unpack_from(raw, pos)[0]
-            pos += 4
-            if not 0 < n <= 64:
-                return None
-            labels.append(raw[pos : pos + n - 1])
-            pos += n + (-(pos + n - 4)) % 4  # CDR aligns the next u32 (from the payload start)
-            sizes.append(_U32X2.unpack_from(raw, pos)[0])
-            pos += 8
-        offset, count = _U32X2.unpack_from(raw, pos)
-        pos += 8
-        need = shape[0] * shape[1] * shape[2]
-        if (
-            tuple(labels[1:]) != _OBS_LABELS
-            or sizes[0] != 1
-            or tuple(sizes[1:]) != shape
-            or offset != 0
-            or count < need
-            or pos + need > len(raw)
-        ):
-            return None
-        m = _STAMP.fullmatch(labels[0])
-        if m is None:
-            return None
-        obs = np.frombuffer(raw, np.uint8, need, pos).reshape(shape)
-        return obs, rc.Stamp(int(m.group(1)), int(m.group(2)))
-    except struct.error:
-        return None
-
-
-def action_cdr(text: str) -> bytes:
-    """A serialized std_msgs/String (publishing bytes skips rclpy's message conversion)."""
-    data = text.encode()
-    return _CDR_LE + _U32.pack(len(data) + 1) + data + b"\x00"
 
 
 def load_bundle(checkpoint: str):
@@ -497,7 +443,7 @@ class PolicyNode(Node):
         if done is None:
             return True
         if stamp == done[0]:
-            self.action_pubs[agent].publish(action_cdr(rc.format_action(done[1], stamp)))
+            self.action_pubs[agent].publish(string_cdr(rc.format_action(done[1], stamp)))
             self.rlog.info(
                 f"dup{agent}",
                 f"agent {agent}: observation {stamp} again; re-sent {rc.action_name(done[1])!r}",
@@ -557,7 +503,7 @@ class PolicyNode(Node):
         codes = self.acting.act_agents(torch.from_numpy(np.stack([b[0] for b in batch])), agents)
         self.forward_passes += 1
         for i, (_, stamp), code in zip(agents, batch, codes, strict=True):
-            self.action_pubs[i].publish(action_cdr(rc.format_action(int(code), stamp)))
+            self.action_pubs[i].publish(string_cdr(rc.format_action(int(code), stamp)))
             self.answered[i] = None if stamp is None else (stamp, int(code))
             self.actions_sent += 1
 

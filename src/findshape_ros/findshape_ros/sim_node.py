@@ -46,6 +46,7 @@ from findshape_sim.tasks import Target, Task, instruction_id
 from . import ros_common as rc
 from . import viz
 from .action_sources import ActionSources, GidExecutor, gid_of, parse_allowed, want_publisher_gid
+from .cdr import cdr_string, obs_cdr
 from .diagnostics import ERROR, OK, WARN, Diagnostics, Rate
 from .params import TypedParameters, bool_param, float_param, int_param, str_param
 from .runner import init_node_process, run_node
@@ -360,6 +361,8 @@ class SimNode(Node):
         # to send); cancelled when idle and woken by every callback: an idle sim's 100
         # wake-ups a second, each rebuilding the executor's wait set, cost 27% of a core.
         self._service_timer = self.create_timer(0.01, self._guard(self._service))
+        self._cap_timer = self.create_timer(1.0, self._guard(self._capped_step))
+        self._cap_timer.cancel()  # set to the due step's moment (max_step_hz)
         self.create_timer(1.0 / g["status_hz"], self._guard(self._heartbeat))
         if self.step_mode == "rate":
             self.create_timer(1.0 / g["rate_hz"], self._guard(self._rate_step))
@@ -674,7 +677,9 @@ class SimNode(Node):
 
     def _on_action(self, agent: int, raw: bytes) -> None:
         try:
-            text = deserialize_message(raw, String).data
+            text = cdr_string(raw)
+            if text is None:  # not the plain form: rclpy's reader decides
+                text = deserialize_message(raw, String).data
         except Exception:
             self._report(
                 f"action{agent}",
@@ -720,9 +725,27 @@ class SimNode(Node):
                 return
         self._actions[agent] = code
         if self.step_mode == "lockstep" and all(a is not None for a in self._actions):
-            cap = self.params["max_step_hz"]
-            if cap <= 0 or time.monotonic() - self._step_time >= 1.0 / cap:
-                self._step()
+            self._step_when_due()
+
+    def _step_when_due(self) -> None:
+        """Every action is in: step now, or, under ``max_step_hz``, when the step is due (a
+        timer set to that moment: the 10 ms service tick made 50 steps/s 34)."""
+        cap = self.params["max_step_hz"]
+        wait = 0.0 if cap <= 0 else 1.0 / cap - (time.monotonic() - self._step_time)
+        if wait <= 0:
+            self._step()
+        else:
+            self._cap_timer.timer_period_ns = max(1, int(wait * 1e9))
+            self._cap_timer.reset()
+
+    def _capped_step(self) -> None:
+        self._cap_timer.cancel()
+        if (
+            self.state == rc.RUNNING
+            and self.step_mode == "lockstep"
+            and all(a is not None for a in self._actions)
+        ):
+            self._step_when_due()
 
     def _rate_step(self) -> None:
         if self.state == rc.RUNNING:
@@ -741,10 +764,9 @@ class SimNode(Node):
             self._initial_instruction = ""
         now = time.monotonic()
         if self.state == rc.RUNNING and self.step_mode == "lockstep":
-            ready = all(a is not None for a in self._actions)
-            cap = self.params["max_step_hz"]
-            if ready and (cap <= 0 or now - self._step_time >= 1.0 / cap):
-                self._step()
+            if all(a is not None for a in self._actions):
+                if self._cap_timer.is_canceled():  # else it steps when due
+                    self._step_when_due()
             else:
                 timeout = self.params["action_timeout"]
                 if timeout > 0 and now - self._obs_time >= timeout:
@@ -791,7 +813,7 @@ class SimNode(Node):
         for i, pub in enumerate(self.obs_pubs):
             if only_missing and (self._actions[i] is not None or i in held):
                 continue  # answered, or its answer waits for the graph to name the sender
-            pub.publish(rc.obs_to_msg(obs[i], stamp))
+            pub.publish(obs_cdr(obs[i], stamp))
         now = time.monotonic()
         self._republish_time = now
         if not only_missing:
