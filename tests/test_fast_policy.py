@@ -213,3 +213,16 @@ def test_numba_table_kernels_match_their_torch_expressions() -> None:
     want = fast_kernels._wanted_grad_torch(marked, bags, d_out, per_tap)
     got = fast_kernels.wanted_grad(marked, bags, d_out, per_tap)
     assert torch.allclose(got, want, atol=1e-4) and (got[~marked] == 0).all()
+
+
+def test_window_index_cached_while_acting_still_trains() -> None:
+    """The 3x3 window index is built once per size: built first under inference_mode (the
+    policy node, collection), it must still be saved by a training step's backward."""
+    from findshape_policy.fast import _window_cells, _windows
+
+    _window_cells.cache_clear()
+    with torch.inference_mode():
+        _windows(torch.zeros(2, 7, 7))
+    x = torch.randn(2, 7, 7, requires_grad=True)
+    (_windows(x) * torch.arange(225.0)).sum().backward()
+    assert x.grad is not None and x.grad.abs().sum() > 0

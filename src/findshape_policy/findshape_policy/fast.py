@@ -29,6 +29,8 @@ autograd graph of T x 10 nodes.
 
 from __future__ import annotations
 
+import functools
+
 import torch
 from torch import nn
 from torch.nn import functional
@@ -121,12 +123,16 @@ class _CellConv(torch.autograd.Function):
         return None, d_wanted, d_w1, d_pre.sum(0), d_w2, d_out.sum(0), None, None
 
 
+@functools.lru_cache(maxsize=32)
 def _window_cells(v: int, device: torch.device) -> torch.Tensor:
     """The cells (row-major in a v x v grid) of each position's 3x3 window, positions and
-    taps row-major: ((v-2)^2 * 9,)."""
-    tap = torch.arange(9, device=device)
-    pos = torch.arange(v - 2, device=device)
-    return ((pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3).flatten()
+    taps row-major: ((v-2)^2 * 9,). Built once per size (six small ops: a tenth of the
+    policy node's forward pass for 3 agents); callers only read it. Never an inference
+    tensor, whoever calls first: the training step's backward saves it."""
+    with torch.inference_mode(False):
+        tap = torch.arange(9, device=device)
+        pos = torch.arange(v - 2, device=device)
+        return ((pos[:, None, None] + tap // 3) * v + pos[None, :, None] + tap % 3).flatten()
 
 
 def _windows(x: torch.Tensor) -> torch.Tensor:
