@@ -265,6 +265,21 @@ def test_composer_reads_structure(tagged, kinds):
      "balls/BALL", set()),
     ("red/RED balls/BALL -/AND no/UNDO wait/UNDO ,/O not/NEG the/O red/RED balls/BALL ,/POS "
      "the/O blue/BLUE ones/ONES", {("blue", "ball")}),
+    # a verb right after its noun starts no new part: what follows still narrows the noun
+    ("i/POS need/POS boxes/BOX loaded/POS -/AND the/O blue/BLUE ones/ONES and/AND the/O "
+     "green/GREEN ones/ONES", {("blue", "box"), ("green", "box")}),
+    ("get/POS the/O balls/BALL grab/POS the/O red/RED boxes/BOX", BALLS | {("red", "box")}),
+    # colours between a bare noun and "also" are the noun's
+    ("pick/POS up/POS the/O balls/BALL ,/AND both/O blue/BLUE and/AND green/GREEN ,/PLUS "
+     "and/PLUS also/PLUS every/O red/RED box/BOX", {("blue", "ball"), ("green", "ball"),
+                                                  ("red", "box")}),
+    ("red/RED balls/BALL ,/AND plus/PLUS blue/BLUE", {("red", "ball"), ("blue", "ball")}),
+    # shapes right after a question about coloured "ones" say what the ones are
+    ("picking/POS up/POS the/O blue/BLUE ones/ONES ?/O balls/BALL and/AND boxes/BOX both/O",
+     {("blue", "ball"), ("blue", "box")}),
+    ("get/POS the/O red/RED ones/ONES ?/O the/O balls/BALL", {("red", "ball")}),
+    # a choice of order is no choice of what
+    ("collect/POS the/O balls/BALL in/O any/O order/O you/O like/POS", BALLS),
 ])  # fmt: skip
 def test_composer_reads_new_forms(tagged, kinds):
     got = _compose(tagged)
@@ -300,6 +315,9 @@ def test_composer_reads_new_forms(tagged, kinds):
     # a choice left open is not a request for both
     ("collect/POS either/O the/O red/RED balls/BALL or/AND the/O blue/BLUE boxes/BOX ,/O "
      "not/UNK sure/UNK which/UNK yet/UNK", ["can't tell which", "'not', 'sure', 'which'"]),
+    # however the words are tagged: the choice of what to collect left to the fleet
+    ("grab/POS some/O balls/BALL ,/AND whichever/O colour/O you/O like/POS", ["can't tell"]),
+    ("pick/POS up/POS whatever/THING you/O want/POS", ["choice is left"]),
 ])  # fmt: skip
 def test_composer_refuses_with_a_reason(tagged, words):
     got = _compose(tagged)
@@ -493,6 +511,12 @@ def reader():
     ("redballs and blueboxes", {("red", "ball"), ("blue", "box")}),
     ("PLEASE. PICK. UP. THE. RED. BOXES.", {("red", "box")}),
     ("Grab every box, leave the green ones alone.", BOXES - {("green", "box")}),
+    # operator_n's: "al", "1s", "idk", "hold on" listed; a participle after its noun
+    ("get da green 1s", {("green", "ball"), ("green", "box")}),
+    ("collect al the cubes", BOXES),
+    ("Pick up all objects. Hold on, not the balls - just the boxes.", BOXES),
+    ("I need boxes loaded - the blue ones and the green ones, nothing else.",
+     {("blue", "box"), ("green", "box")}),
 ])  # fmt: skip
 def test_shipped_reader_reads_operator_language(reader, text, kinds):
     r = reader.read(text)

@@ -112,7 +112,8 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
     for i, t in enumerate(tags):
         if t == "OR" or (t == "AND" and i - 1 in either):
             either.add(i)
-    tags = ["AND" if t == "OR" else t for t in tags]
+    plus = {i for i, t in enumerate(tags) if t == "PLUS"}  # "also", "as well as"
+    tags = ["AND" if t in ("OR", "PLUS") else t for t in tags]
     for i, tag in enumerate(tags):
         prev_tag = prev
         repeated, prev = tag == prev and not pending, tag
@@ -182,6 +183,9 @@ def _bind(tags: Sequence[str]) -> list[_Phrase]:
             rel = fresh = True
         elif tag == "AND":
             last = phrases[-1] if phrases else None
+            if i in plus and pending and last is not None and last.shape and not last.colors:
+                last.colors.extend(pending)  # "the balls, both blue and green, and also
+                pending = []  # every red box": the colours said between were the balls'
             if (
                 pending
                 and not joined
@@ -278,6 +282,8 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
     only the yellow and green ones", "every colour except red, but only boxes", "all
     colours but green, balls only". Where the two name nothing in common ("the red balls,
     the blue ones only") the words are read as a list, as without the rule."""
+    if _choice_left_open(words):
+        return Composition(refusal=_OPEN_CHOICE)
     cut = _restriction_at(words, tags)
     if cut is not None:
         before, after = (
@@ -287,6 +293,31 @@ def compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
         if not before.refused and not after.refused and before.kinds & after.kinds:
             return Composition(kinds=before.kinds & after.kinds)
     return _compose(words, tags)
+
+
+_OPEN_CHOICE = (
+    "I can't tell which you want (the choice is left to the fleet): say exactly what to "
+    "collect, e.g. 'collect the red balls and the blue boxes'"
+)
+_CHOOSERS = ("whichever", "whatever", "any", "either")
+_CHOOSING = ("like", "want", "prefer", "choose", "pick", "fancy")
+_NOT_A_SET = ("order", "way", "route", "speed", "pace", "time")  # "in any order you like"
+
+
+def _choice_left_open(words: Sequence[str]) -> bool:
+    """The words leave the fleet to choose what to collect ("grab some balls, whichever
+    colour you like"; "whatever you want"): no task names that. Not a choice of order or
+    way ("in any order you like")."""
+    ws = [w.lower() for w in words]
+    for i, w in enumerate(ws):
+        if w not in _CHOOSERS:
+            continue
+        for j in range(i + 1, min(i + 4, len(ws) - 1)):
+            if ws[j] in _NOT_A_SET:
+                break
+            if ws[j] == "you" and ws[j + 1] in _CHOOSING:
+                return True
+    return False
 
 
 def _restriction_at(words: Sequence[str], tags: Sequence[str]) -> tuple[int, int] | None:
@@ -509,7 +540,7 @@ def _shared_colours(words: Sequence[str], tags: Sequence[str]) -> tuple[list[str
                     after_thing, after_ones = _set_off(ws, ts, noun, joiner)
                 if (
                     ts[c] in _COLOR_OF
-                    and ts[joiner] == "AND"
+                    and (ts[joiner] == "AND" or (after_ones and ws[joiner] == "?"))
                     and ((after_shape and ts[noun] != t) or after_thing or after_ones)
                 ):
                     run = range(_shared_run_start(ws, ts, c), c + 1)
@@ -526,7 +557,9 @@ def _set_off(ws: Sequence[str], ts: Sequence[str], noun: int, joiner: int) -> tu
     """Whether shapes after ``joiner`` (a comma, dash or parenthesis) are set off after a
     coloured any-shape noun, or after a coloured "ones" with no shape before it."""
     mark = ws[joiner] in (",", "-", "(")
-    ones = mark and ts[noun] == "ONES" and not any(x in _SHAPE_OF for x in ts[:noun])
+    # "the blue ones? Balls and boxes both": the answer to the question it leaves
+    ones = (mark or ws[joiner] == "?") and ts[noun] == "ONES"
+    ones = ones and not any(x in _SHAPE_OF for x in ts[:noun])
     return mark and ts[noun] == "THING", ones
 
 
@@ -565,7 +598,7 @@ def _passed_over(ws: Sequence[str], ts: Sequence[str], k: int) -> bool:
     if ts[k] != "O":
         return False
     if ws[k] == "the":  # "the yellow ones, the balls"; not "the yellow stuff, the boxes"
-        return k > 1 and ws[k - 1] in (",", "-") and ts[k - 2] == "ONES"
+        return k > 1 and ws[k - 1] in (",", "-", "?") and ts[k - 2] == "ONES"
     return ws[k] in ("-", "\u2026") or (ws[k] == "both" and k > 0 and ws[k - 1] in (",", "-", "("))
 
 
@@ -637,14 +670,15 @@ class _Segment:
 
 
 def _tags(pairs: Sequence[Pair]) -> list[str]:
-    """The tags of ``pairs`` for _bind: PLUS joins as AND does; an "or" is OR (a relative
-    after it is a second predicate: "anything that's a box or is red")."""
-    return ["AND" if t == "PLUS" else "OR" if t == "AND" and w == "or" else t for w, t in pairs]
+    """The tags of ``pairs`` for _bind: an "or" is OR (a relative after it is a second
+    predicate: "anything that's a box or is red"); PLUS joins as AND does, and closes a
+    colour run said after a bare noun."""
+    return ["OR" if t == "AND" and w == "or" else t for w, t in pairs]
 
 
 def _phrase_kinds(tags: list[str]) -> set[tuple[str, str]]:
     tags = _without_other(tags)
-    return _kinds(_bind(tags)) if any(t != "AND" for t in tags) else set()
+    return _kinds(_bind(tags)) if any(t not in ("AND", "PLUS") for t in tags) else set()
 
 
 @dataclass
@@ -725,7 +759,7 @@ def _clauses(words: Sequence[str], tags: Sequence[str], undone: str = "") -> lis
                 seg.exclusion = []
             elif part.positive or not part.empty():
                 parts.append(_Clause(False))  # nothing before it to exclude from
-        elif tag == "POS" and prev != "NEG":
+        elif tag == "POS" and prev != "NEG" and not _participle(tags, i):
             if not part.positive:
                 parts.append(_Clause(True))
             elif seg.pairs:  # a verb ends the phrases before it: "red and grab blue balls"
@@ -742,6 +776,21 @@ def _clauses(words: Sequence[str], tags: Sequence[str], undone: str = "") -> lis
         if tag != "O":
             prev = tag
     return parts
+
+
+def _participle(tags: Sequence[str], i: int) -> bool:
+    """The verb at ``i`` comes right after its noun and ends the phrase ("I need boxes
+    loaded - the blue ones and the green ones"): it says what to do with them and starts
+    no new part, so what follows still narrows the noun."""
+    k = i
+    while k > 0 and tags[k - 1] == "POS":
+        k -= 1
+    if k == 0 or tags[k - 1] not in _NOUN_TAGS:
+        return False
+    j = i + 1
+    while j < len(tags) and tags[j] in ("POS", "O"):
+        j += 1
+    return j < len(tags) and tags[j] == "AND"
 
 
 def _other_phrase_follows(tags: Sequence[str], i: int) -> bool:

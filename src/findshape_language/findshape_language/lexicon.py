@@ -77,7 +77,7 @@ THING_WORDS = (
     "everything", "anything", "something", "piece", "pieces", "whatever", "whatever's",
     "all things", "evrything", "everythin", "eveything", "everyting", "evrythng",
 )  # fmt: skip
-ONES_WORDS = ("one", "ones")
+ONES_WORDS = ("one", "ones", "1s")
 OTHER_WORDS = ("else", "rest", "others", "remainder", "everything else", "anything else",
                "all the rest", "the rest", "all others", "other", "remaining")  # fmt: skip
 UNKNOWN_COLORS = (
@@ -149,7 +149,7 @@ UNDO_PHRASES = (
     "on second thought", "on second thoughts", "cancel that", "forget that", "my bad",
     "oops", "sorry, make that", "let me rephrase", "change of plan",
     "change of plans", "new plan", "wait, actually", "hang on", "no, sorry", "forget it",
-    "forget all that", "scrap that", "never mind all that",
+    "forget all that", "scrap that", "never mind all that", "hold on", "hold up",
 )  # fmt: skip
 UNKNOWN_ACTIONS = (
     "paint", "kick", "push", "throw", "drop", "stack", "open", "close", "destroy", "break",
@@ -206,7 +206,7 @@ FILLER_WORDS = (
     "again", "guess", "today", "ish", "roger", "over", "out", "acknowledge", "acknowledged",
     "copy", "standby", "unit", "units", "tower", "control", "command", "dispatch", "wilco",
     "affirmative", "whole", "tonight", "floor", "ground", "lot", "engine",
-    "evry", "evey", "eveyr", "ever1", "every1",
+    "evry", "evey", "eveyr", "ever1", "every1", "al", "alll", "idk", "tbh", "lol",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
 
