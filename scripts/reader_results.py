@@ -88,6 +88,11 @@ SEEN = {
     "operator_n/negation": "blind until scored once (95.2% exact, 0.0% misread); then seen",
     "operator_n/lists": "blind until scored once (95.2% exact, 4.8% misread); then seen",
     "operator_n/refuse": "blind until scored once (100.0% refused, 0.0% misread); then seen",
+    "operator_o/natural": "blind until scored once (92.9% exact, 0.0% misread); then seen",
+    "operator_o/synonyms_typos": "blind until scored once (90.5% exact, 2.4% misread); then seen",
+    "operator_o/negation": "blind until scored once (95.2% exact, 2.4% misread); then seen",
+    "operator_o/lists": "blind until scored once (95.2% exact, 0.0% misread); then seen",
+    "operator_o/refuse": "blind until scored once (97.5% refused, 2.5% misread); then seen",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 
