@@ -24,6 +24,9 @@ Measures, each with real processes talking over Fast DDS on localhost:
     reader, so this is observation publish -> action receipt minus about one one-way hop);
     the probe watches every agent for 3 agents and agents 0, N/2 and N-1 for 30 (watching
     all 60 topics from Python would load the 2-core machine more than the suite does);
+  - ``obs_to_action_paced_*``: the same with the sim's ``max_step_hz`` set to 50 (a control
+    loop's pace), against ``pingpong_paced_ms_median`` (a ping-pong that sleeps as long
+    between rounds): flat out the processes queue for 2 cores, paced they wake from sleep;
   - ``instruction_to_gate_ms_median``: publish an instruction the language node has not
     seen -> receive the gate stamped with its id (the encoder runs); ``_cached`` the same
     for an instruction it has seen. Each instruction also restarts the sim's episode.

@@ -15,6 +15,8 @@ ROOT = Path(__file__).resolve().parents[1]
 FLEET_KEYS = {
     "obs_to_action_ms_median",
     "obs_to_action_ms_p99",
+    "obs_to_action_paced_ms_median",
+    "obs_to_action_paced_steps_per_s",
     "lockstep_steps_per_s",
     "instruction_to_gate_ms_median",
 }
@@ -43,6 +45,7 @@ def test_bench_ros_smoke(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     results = json.loads(out.read_text())
     assert results["pingpong_ms_median"] > 0 and results["pingpong_events_ms_median"] > 0
+    assert results["pingpong_paced_ms_median"] > 0
     for fleet in ("agents_3", "agents_30"):
         r = results[fleet]
         assert set(r) >= FLEET_KEYS, (fleet, sorted(r))
