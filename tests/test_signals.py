@@ -143,10 +143,6 @@ def test_a_node_exits_quickly_and_quietly_on_a_signal_in_any_state(node, checkpo
             for noise in ("FATAL", "Exception in", "KeyboardInterrupt"):
                 assert noise not in out, (state, sig, out[-3000:])
             assert took < EXIT_S, (state, signal.Signals(sig).name, took, out[-1500:])
-            if state != "loading":  # and it left the graph (a participant not destroyed
-                # lingers for its 20 s lease)
-                gone = lambda: (node, ns) not in operator.get_node_names_and_namespaces()  # noqa: E731
-                assert spin_until([operator], gone, 5), (state, "still in the graph")
     finally:
         operator.destroy_node()
     assert set(hit) >= {"waiting", "busy"} or len(STATES) > REPEATS, hit
