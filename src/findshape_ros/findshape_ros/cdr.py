@@ -24,14 +24,15 @@ _OBS_LABELS = tuple(label.encode() for label in rc.OBS_LABELS)
 _STAMP = re.compile(rb"stamp/(\d{1,12})/(\d{1,12})")
 
 
-def _pad(n: int) -> bytes:
-    """Zeros that align the next u32 (alignment counts from the payload, after the 4-byte
-    encapsulation header)."""
-    return b"\x00" * ((-(n - 4)) % 4)
+def _padding(pos: int) -> int:
+    """Bytes from ``pos`` to the next u32's place (alignment counts from the payload, after
+    the 4-byte encapsulation header)."""
+    return (4 - pos) % 4
 
 
 def obs_cdr(obs: np.ndarray, stamp: rc.Stamp) -> bytes:
-    """The serialized ``obs_to_msg(obs, stamp)``, byte for byte."""
+    """``obs_to_msg(obs, stamp)`` serialized: rclpy reads it back as that message (its
+    alignment padding is zeros, where Fast CDR leaves whatever was there)."""
     v, w, c = obs.shape
     out = bytearray(_CDR_LE)
     out += _U32.pack(4)
@@ -42,7 +43,7 @@ def obs_cdr(obs: np.ndarray, stamp: rc.Stamp) -> bytes:
         out += _U32.pack(len(label) + 1)
         out += label
         out += b"\x00"
-        out += _pad(len(out))
+        out += bytes(_padding(len(out)))
         out += _U32X2.pack(size, stride)
     out += _U32X2.pack(0, n)  # data_offset, then the data's length
     out += np.ascontiguousarray(obs, dtype=np.uint8).tobytes()
@@ -62,7 +63,8 @@ def parse_observation_cdr(raw: bytes, shape: tuple[int, int, int]):
             if not 0 < n <= 64:
                 return None
             labels.append(raw[pos : pos + n - 1])
-            pos += n + (-(pos + n - 4)) % 4
+            pos += n
+            pos += _padding(pos)
             sizes.append(_U32X2.unpack_from(raw, pos)[0])
             pos += 8
         offset, count = _U32X2.unpack_from(raw, pos)
