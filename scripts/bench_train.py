@@ -17,10 +17,9 @@ load that comes and goes on a shared machine falls on all of them alike:
 - ``fast@<scale_worlds>``: the fast path at ``--scale_worlds`` worlds.
 
 ``--variants`` adds other variants (fast path where they have one), timed the same way.
-``--overlap`` adds ``fast+overlap``: the fast path with the next rollout collected in a
-second thread, with a copy of the weights from before the update, while the update runs (a
-policy lag of one update, which the trainer does not have: a measurement of what the
-second core could give, not a training mode).
+``--overlap`` adds ``fast+overlap``: the fast path training with ``--overlap`` (the next
+rollout collected in a second thread, with a copy of the weights from before the update,
+while the update runs: a policy lag of one update), which uses the second core.
 The JSON has ``agent_frames_per_s`` (fast), ``reference_agent_frames_per_s`` and their
 ``ratio`` (wall clock), the same per CPU-second (``cpu_ratio``: on a shared machine the load
 inflates CPU time less than wall time), the load average before and after, torch threads,
@@ -92,33 +91,30 @@ class Contender:
 
 
 class OverlappedContender(Contender):
-    """``Contender`` whose collection runs in a second thread, overlapped with the update;
-    a turn ends when both have finished, so it never runs into another contender's turn."""
+    """``Contender`` training with ``--overlap`` as the trainer does: the next rollout is
+    collected in a second thread, with the weights from before the update, while the
+    update runs; a turn ends when both have finished, so it never runs into another
+    contender's turn."""
 
     def __init__(self, train_args: list[str]) -> None:
-        import copy
-        from concurrent.futures import ThreadPoolExecutor
+        from findshape_policy.train import OverlappedCollection
 
-        super().__init__(train_args, fast=True)
-        self.acting = copy.copy(self.trainer)  # the trainer, acting with its own weights
-        self.acting.model = copy.deepcopy(self.trainer.model)
-        self.pool = ThreadPoolExecutor(1)
-        self.ready = None
+        super().__init__([*train_args, "--overlap", "true"], fast=True)
+        self.overlap = OverlappedCollection(self.trainer)
+        self.ahead = None
 
     def _collect(self):
-        rollout, self.obs, self.memory, self.keep = self.acting.collect(
-            self.world, self.obs, self.memory, self.keep, self.coverage
-        )
-        self.memory = self.memory.detach()
-        return rollout
+        return self.overlap.collect(self.world, self.obs, self.memory, self.keep, self.coverage)
 
     def step(self, timed: bool) -> None:
         c0, t0 = time.process_time(), time.perf_counter()
-        rollout = self.ready if self.ready is not None else self._collect()
-        self.acting.model.load_state_dict(self.trainer.model.state_dict())
-        pending = self.pool.submit(self._collect)
+        ahead, self.ahead = self.ahead, None
+        rollout, self.obs, self.memory, self.keep = ahead.result() if ahead else self._collect()
+        self.memory = self.memory.detach()
+        self.ahead = self.overlap.submit(self.world, self.obs, self.memory, self.keep,
+                                         self.coverage)  # fmt: skip
         self.trainer.update(rollout)
-        self.ready = pending.result()
+        self.ahead.future.exception()  # wait for the collection; its result is taken next turn
         if timed:
             self.timings.append((0.0, time.perf_counter() - t0))
             self.cpu += time.process_time() - c0

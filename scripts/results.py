@@ -57,8 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--reuse",
         action="store_true",
-        help="keep the cells of the existing JSON that match (same split, policy, "
-        "seed and episodes) instead of evaluating them again",
+        help="keep the baselines' cells of the existing JSON that match (same split, "
+        "policy, seed and episodes) instead of evaluating them again",
     )
     args = p.parse_args(argv)
 
@@ -90,9 +90,10 @@ def main(argv: list[str] | None = None) -> int:
             if name == "ours" and ckpt is None:
                 cells[name] = None
                 continue
-            # A checkpoint cell is kept only for the same weights, not just the same path.
+            # A checkpoint cell is never kept: it acts on what the reader reads, and the
+            # reader's code and weights change without the checkpoint's.
             policy = f"{ckpt}@{weights[ckpt]}" if name == "ours" else name
-            kept = previous.get((label, policy, seed))
+            kept = previous.get((label, policy, seed)) if name != "ours" else None
             if kept is not None:
                 cells[name] = SimpleNamespace(**kept["overall"])
                 doc["splits"].append(kept)

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import torch
 from script_util import load_script, run_script
 from training_util import EASY, TINY, easy_instructions, easy_trainer
 
@@ -69,6 +70,23 @@ def test_resume_continues_from_the_checkpoint(tmp_path: Path) -> None:
     lr = resumed.optimizer.param_groups[0]["lr"]
     assert abs(lr - resumed.cfg.lr * (1 - 48 / 64)) < 1e-12
     assert (tmp_path / "run" / "checkpoint" / "optimizer.safetensors").is_file()
+
+
+def test_overlapped_collection_learns_from_every_rollout_the_same_way_every_run(
+    tmp_path: Path,
+) -> None:
+    small = ["--num_worlds", "4", "--train_every_n_iters", "4", "--frames", "80"]
+    runs = [_train(tmp_path, *small, "--overlap", "true", "--out", str(tmp_path / f"o{i}"))
+            for i in range(2)]  # fmt: skip
+    plain = _train(tmp_path, *small)
+    a, b = (t.model.state_dict() for t in runs)
+    assert all(torch.equal(a[k], b[k]) for k in a)  # whatever the threads' timing
+    # 80 frames / (4 worlds x 4 steps): five updates, and no rollout collected past them
+    assert runs[0].updates == plain.updates == 5 and runs[0].frames == 80
+    assert runs[0].episodes == plain.episodes > 0  # 16-step episodes end alike
+    # the actions came from another stream and a lagging copy of the weights
+    c = plain.model.state_dict()
+    assert not all(torch.equal(a[k], c[k]) for k in a)
 
 
 def test_bad_flags_exit_with_one_line(capsys) -> None:
@@ -316,7 +334,9 @@ def test_paper_study_trains_each_row_with_the_changes_above_it(
     assert code == 0 and "+ " not in out and len(commands) == 4
 
 
-def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path, capsys) -> None:
+def test_results_table_is_written_and_reuse_keeps_the_baselines_cells(
+    tmp_path: Path, capsys
+) -> None:
     from findshape_policy.untrained import make_untrained_checkpoint
 
     # scripts/results.py's main in this process (its table and --reuse are under test)
@@ -332,16 +352,11 @@ def test_results_table_is_written_and_reuse_keeps_matching_cells(tmp_path: Path,
     assert code == 0, err[-2000:]
     lines = [line for line in stdout.splitlines() if line.startswith(("seen", "the", "un"))]
     evaluated = [line for line in lines if "(kept)" not in line]
-    assert len(lines) == 16 and len(evaluated) == 1 and "unseen target" in evaluated[0]
+    # the baselines kept; the checkpoint's cells evaluated again, as it acts on what the
+    # reader reads, which can change without its weights
+    assert len(lines) == 16 and len(evaluated) == 4
+    assert all(" ours " in line for line in evaluated)
     assert "not trained yet" not in out.read_text()
-    # New weights at the same path: their cells are evaluated again, the baselines kept.
-    make_untrained_checkpoint(tmp_path / "ckpt", seed=1)
-    code, stdout, err = run_script("results", [*argv, "--compositional", str(ckpt), "--reuse"],
-                                   capsys)  # fmt: skip
-    assert code == 0, err[-2000:]
-    lines = [line for line in stdout.splitlines() if line.startswith(("seen", "the", "un"))]
-    evaluated = [line for line in lines if "(kept)" not in line]
-    assert len(evaluated) == 4 and all(" ours " in line for line in evaluated)
 
 
 def test_make_train_is_one_run_of_the_shipped_checkpoints_config() -> None:

@@ -105,6 +105,10 @@ class TrainConfig:
     ppo_epochs: int = 2
     ppo_minibatches: int = 4
     ppo_clip: float = 0.2
+    # Collect the next rollout in a second thread while the update runs, acting with the
+    # weights from before that update (a policy lag of one update; PPO's ratio is taken
+    # against the policy that acted). Uses a second core; off by default.
+    overlap: bool = False
     # --- output -------------------------------------------------------------------------
     out: str = "runs/train"
     checkpoint_every: int = 20  # updates

@@ -8,11 +8,13 @@ it data-parallel (each rank its own worlds, gradients all-reduced).
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import signal
 import time
 from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -238,13 +240,15 @@ class Trainer:
         """Memory rows of the given worlds."""
         return self.model.policy.variant.rows(worlds, self.cfg.num_agents)
 
-    def acting(self):
+    def acting(self, model: InstructedPolicy | None = None):
         """The policy's step for collection, ``act(obs, task, memory) -> (dist, value,
         memory)``, the weights fixed: through ``act_step``'s tables (an instruction's rows
         built when a world first meets it) where the variant has them, else ``forward`` with
-        each world's gate (computed on first use, ``GateTable``)."""
-        policy = self.model.policy
-        gates = GateTable(self.model, self.hidden, self.mask)
+        each world's gate (computed on first use, ``GateTable``). ``model``: another copy
+        of the model to act with (the overlapped collection's)."""
+        model = model or self.model
+        policy = model.policy
+        gates = GateTable(model, self.hidden, self.mask)
         tables = policy.acting_tables(len(self.hidden))
         if tables is None:
             return lambda obs, task, memory: policy(obs, gates[task], memory)
@@ -267,10 +271,18 @@ class Trainer:
         memory: torch.Tensor,
         keep: torch.Tensor,
         coverage: Coverage | None = None,
+        model: InstructedPolicy | None = None,
+        generator: torch.Generator | None = None,
+        finished: list[dict] | None = None,
     ) -> tuple[Rollout, np.ndarray, torch.Tensor, torch.Tensor]:
+        """One rollout of ``train_every_n_iters`` steps of every world. ``model``,
+        ``generator`` and ``finished``: the weights to act with, the random stream to
+        sample actions from and where to put the episodes that end, where not the
+        trainer's own (the overlapped collection runs beside the update and its logging,
+        so it must not draw from the global stream the update uses nor touch the counts)."""
         cfg, dev = self.cfg, self.device
         T, N, A = cfg.train_every_n_iters, world.num_worlds, cfg.num_agents
-        act = self.acting()
+        act = self.acting(model)
         buf_obs = torch.empty((T, N, *obs.shape[1:]), dtype=torch.uint8, device=dev)
         buf = {
             k: torch.zeros((T, N, A), device=dev) for k in ("actions", "logp", "values", "rewards")
@@ -285,7 +297,7 @@ class Trainer:
             o = torch.from_numpy(obs).to(dev)
             task = torch.from_numpy(world.task_index.copy()).to(dev)
             dist, value, memory = act(o, task, memory)
-            action = dist.sample()
+            action = _sample(dist, generator)
             buf_obs[t], buf_task[t] = o, task
             buf["actions"][t], buf["logp"][t], buf["values"][t] = (
                 action,
@@ -307,9 +319,10 @@ class Trainer:
                     last = torch.from_numpy(info["final_obs"][pos]).to(dev)
                     _, v_last, _ = act(last, task[w], memory[self._rows(w)])
                     r[w] += cfg.gamma * v_last
-                for ep in info["episodes"]:
-                    self.recent.append(ep)
-                self.episodes += len(done) * self.ranks.size
+                if finished is not None:
+                    finished.extend(info["episodes"])
+                else:
+                    self.count_episodes(info["episodes"])
             buf["rewards"][t] = r
             d = torch.zeros(N, device=dev)
             d[torch.from_numpy(done).to(dev)] = 1.0
@@ -455,6 +468,8 @@ class Trainer:
         bar = progress_bar(cfg, self.frames) if self.ranks.is_main else None
         world_cfg = stages[-1][0]
         stage_end = 0
+        step_frames = cfg.train_every_n_iters * cfg.num_worlds * self.ranks.size
+        overlap = OverlappedCollection(self) if cfg.overlap else None
         for index, (world_cfg, budget) in enumerate(stages):
             stage_end += budget
             if index < self.stage or self.frames >= stage_end:
@@ -472,15 +487,23 @@ class Trainer:
             coverage.start(obs, world)
             memory = self.model.policy.initial_memory(cfg.num_worlds).to(self.device)
             keep = torch.ones(memory.shape[0], device=self.device)
+            ahead = None  # the next rollout, being collected (--overlap)
             while self.frames < stage_end and not self._enough_episodes() and not _STOP:
                 if cfg.anneal_lr:  # linear decay to 0 over the whole budget (as CleanRL's PPO)
                     for group in self.optimizer.param_groups:
                         group["lr"] = cfg.lr * max(0.0, 1.0 - self.frames / cfg.frames)
-                rollout, obs, memory, keep = self.collect(world, obs, memory, keep, coverage)
+                if ahead is not None:
+                    rollout, obs, memory, keep = ahead.result()
+                    ahead = None
+                elif cfg.overlap:
+                    rollout, obs, memory, keep = overlap.collect(world, obs, memory, keep, coverage)
+                else:
+                    rollout, obs, memory, keep = self.collect(world, obs, memory, keep, coverage)
                 memory = memory.detach()
+                if cfg.overlap and self.frames + step_frames < stage_end:
+                    ahead = overlap.submit(world, obs, memory, keep, coverage)
                 losses = self.update(rollout)
                 self.updates += 1
-                step_frames = cfg.train_every_n_iters * cfg.num_worlds * self.ranks.size
                 self.frames += step_frames
                 fps = (self.frames - start_frames) / max(time.time() - t0, 1e-9)
                 stats = self.episode_stats()
@@ -499,8 +522,12 @@ class Trainer:
                     self.save(world_cfg)
                 if cfg.snapshot_every and self.updates % cfg.snapshot_every == 0:
                     self.save(world_cfg, f"snapshots/update_{self.updates:06d}")
+            if ahead is not None:  # stopped early: that rollout is not learned from
+                ahead.result()
             if self._enough_episodes() or _STOP:
                 break
+        if overlap is not None:
+            overlap.close()
         if bar is not None:
             bar.close()
         self.save(world_cfg)
@@ -542,3 +569,62 @@ class Trainer:
 
     def _enough_episodes(self) -> bool:
         return self.cfg.num_episodes > 0 and self.episodes >= self.cfg.num_episodes
+
+    def count_episodes(self, episodes: list[dict]) -> None:
+        self.recent.extend(episodes)
+        self.episodes += len(episodes) * self.ranks.size
+
+
+def _sample(dist: torch.distributions.Categorical, generator: torch.Generator | None):
+    if generator is None:
+        return dist.sample()
+    probs = dist.probs
+    flat = torch.multinomial(probs.reshape(-1, probs.shape[-1]), 1, generator=generator)
+    return flat.reshape(probs.shape[:-1])
+
+
+class OverlappedCollection:
+    """``--overlap``: rollouts collected in a second thread with a copy of the weights
+    taken before each update, so the collection of rollout k+1 runs while update k does
+    (torch's kernels and the world's step free the interpreter for most of a step).
+    Actions are sampled from a stream of their own, so a run is the same whatever the
+    threads' timing."""
+
+    def __init__(self, trainer: Trainer) -> None:
+        self.trainer = trainer
+        self.model = copy.deepcopy(trainer.model)
+        self.generator = torch.Generator().manual_seed(trainer.cfg.seed + 1)
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="collect")
+
+    def collect(self, world, obs, memory, keep, coverage):
+        """A rollout now (the caller waits for it)."""
+        return self.submit(world, obs, memory, keep, coverage).result()
+
+    def submit(self, world, obs, memory, keep, coverage) -> _Counted:
+        """A rollout with the weights as they are now, collected in the second thread; the
+        episodes it ends are counted when its result is taken."""
+        self.model.load_state_dict(self.trainer.model.state_dict())
+
+        def run() -> tuple[tuple, list[dict]]:
+            finished: list[dict] = []
+            out = self.trainer.collect(world, obs, memory, keep, coverage, model=self.model,
+                                       generator=self.generator, finished=finished)  # fmt: skip
+            return out, finished
+
+        future = self.pool.submit(run)
+        return _Counted(future, self.trainer)
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True)
+
+
+class _Counted:
+    """A collection's future whose result counts its episodes, in the caller's thread."""
+
+    def __init__(self, future: Future, trainer: Trainer) -> None:
+        self.future, self.trainer = future, trainer
+
+    def result(self):
+        out, finished = self.future.result()
+        self.trainer.count_episodes(finished)
+        return out
