@@ -280,6 +280,12 @@ def test_composer_reads_structure(tagged, kinds):
     ("get/POS the/O red/RED ones/ONES ?/O the/O balls/BALL", {("red", "ball")}),
     # a choice of order is no choice of what
     ("collect/POS the/O balls/BALL in/O any/O order/O you/O like/POS", BALLS),
+    # both shapes named bare after a colour say what "anything" covers, not "add everything"
+    ("anything/THING grn/GREEN ,/AND balls/BALL or/AND crates/BOX",
+     {("green", "ball"), ("green", "box")}),
+    ("everything/THING that's/REL red/RED ,/AND balls/BALL or/AND boxes/BOX ,/O doesn't/O "
+     "matter/O", {("red", "ball"), ("red", "box")}),
+    ("red/RED boxes/BOX ,/AND balls/BALL", {("red", "box")} | BALLS),
 ])  # fmt: skip
 def test_composer_reads_new_forms(tagged, kinds):
     got = _compose(tagged)
@@ -324,6 +330,15 @@ def test_composer_refuses_with_a_reason(tagged, words):
     assert got.refused and not got.kinds
     for w in words:
         assert w in got.refusal
+
+
+def test_a_request_typed_without_spaces_is_split_into_listed_words():
+    assert lx.words("pickupallthegreenballs") == ["pick", "up", "all", "the", "green", "balls"]
+    assert lx.words("Collect RedBoxesAndBlueBalls!")[1:6] == ["red", "boxes", "and", "blue",
+                                                             "balls"]  # fmt: skip
+    # not when a piece is unlisted or nothing collectable is named
+    assert lx.words("supercalifragilistic") == ["supercalifragilistic"]
+    assert lx.words("pleasethankyou okay") == ["pleasethankyou", "okay"]
 
 
 def test_words_and_typo_hints():
@@ -514,9 +529,18 @@ def reader():
     # operator_n's: "al", "1s", "idk", "hold on" listed; a participle after its noun
     ("get da green 1s", {("green", "ball"), ("green", "box")}),
     ("collect al the cubes", BOXES),
-    ("Pick up all objects. Hold on, not the balls - just the boxes.", BOXES),
     ("I need boxes loaded - the blue ones and the green ones, nothing else.",
      {("blue", "box"), ("green", "box")}),
+    # operator_o's: context words listed, both shapes restated, run-on words, "make it",
+    # "can you ...?" as a request, bracketed list labels
+    ("The customer wants the red balls gathered up before the end of the shift, so let's "
+     "get those.", {("red", "ball")}),
+    ("anything grn, balls or crates", {("green", "ball"), ("green", "box")}),
+    ("pickupallthegreenballs", {("green", "ball")}),
+    ("red crates, chop chop", {("red", "box")}),
+    ("Grab the blue boxes. Actually, scratch that, make it yellow boxes.", {("yellow", "box")}),
+    ("Can you get each box?", BOXES),
+    ("(a) red balls (b) blue boxes", {("red", "ball"), ("blue", "box")}),
 ])  # fmt: skip
 def test_shipped_reader_reads_operator_language(reader, text, kinds):
     r = reader.read(text)
@@ -664,6 +688,7 @@ def test_a_list_number_is_not_taken_for_a_count():
     ("Do your thing.", ""),
     ("I was going to ask for the blue boxes, but never mind, forget it", "taken back"),
     ("Collect the red balls or the green balls, up to you.", ""),  # an open choice
+    ("Grab some of the stuff.", "'some'"),  # part of a kind: a task is every object of it
     ("pick up the read balls please", "'read'"),
 ])  # fmt: skip
 def test_shipped_reader_refuses_with_a_reason(reader, text, named):

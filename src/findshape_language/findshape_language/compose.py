@@ -304,11 +304,19 @@ _CHOOSING = ("like", "want", "prefer", "choose", "pick", "fancy")
 _NOT_A_SET = ("order", "way", "route", "speed", "pace", "time")  # "in any order you like"
 
 
+_YOUR_CALL = (("up", "to", "you"), ("your", "call"), ("your", "choice"), ("you", "decide"),
+              ("you", "choose"), ("dealer's", "choice"))  # fmt: skip
+
+
 def _choice_left_open(words: Sequence[str]) -> bool:
     """The words leave the fleet to choose what to collect ("grab some balls, whichever
-    colour you like"; "whatever you want"): no task names that. Not a choice of order or
-    way ("in any order you like")."""
+    colour you like"; "whatever you want"; "the red balls or the green balls, up to you"):
+    no task names that. Not a choice of order or way ("in any order you like")."""
     ws = [w.lower() for w in words]
+    if "or" in ws and not any(w in _NOT_A_SET for w in ws):
+        for i in range(len(ws)):
+            if any(tuple(ws[i : i + len(p)]) == p for p in _YOUR_CALL):
+                return True
     for i, w in enumerate(ws):
         if w not in _CHOOSERS:
             continue
@@ -338,6 +346,30 @@ def _restriction_at(words: Sequence[str], tags: Sequence[str]) -> tuple[int, int
         # restricts ("everything that isn't blue, balls only")
         if comma > 0 and named and all(t in _SHAPE_OF for t in named):
             return comma, comma + 1
+    return _both_shapes_restated(words, tags)
+
+
+def _both_shapes_restated(words: Sequence[str], tags: Sequence[str]) -> tuple[int, int] | None:
+    """A last part that names both shapes bare ("anything green, balls or crates";
+    "everything that's red, balls or boxes, doesn't matter") after a part that names no
+    shape says what "anything" covers: (its comma, its start). As a list it would add
+    every object, which no one asks for beside a colour."""
+    parts = [i for i, w in enumerate(words) if w == "," and tags[i] in ("AND", "O")]
+    for k in reversed(parts):
+        after = [t for t in tags[k + 1 :] if t != "O"]
+        if not after:
+            continue  # ", doesn't matter": the named part is further back
+        shapes = {t for t in after if t in _SHAPE_OF}
+        joined = all(t in _SHAPE_OF or t == "AND" for t in after)
+        before = tags[:k]
+        if (
+            joined
+            and len(shapes) == len(_SHAPE_OF)
+            and any(t in _COLOR_OF for t in before)
+            and not any(t in _SHAPE_OF for t in before)
+        ):
+            return k, k + 1
+        return None
     return None
 
 

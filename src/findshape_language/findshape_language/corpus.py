@@ -99,7 +99,8 @@ LISTING_ASIDES = ("what else", "what else, oh right", "um, what else", "let me t
 COUNTS = ("two", "three", "four", "five", "six", "seven", "eight", "ten", "twelve", "2", "3",
           "4", "5", "6", "10", "a couple of", "a few", "several", "a dozen", "half of the",
           "three of the", "two of the", "at least two", "exactly three", "only two",
-          "no more than three", "one or two", "a pair of", "20")  # fmt: skip
+          "no more than three", "one or two", "a pair of", "20", "some of the", "some of those",
+          "most of the", "a handful of", "a few of the")  # fmt: skip
 NUMBER_WORDS = ("", "one", "two", "three", "four", "five", "six", "seven", "eight")
 LIST_NOUNS = ("things", "items", "things", "objects")
 LIST_NUMBERS = ("1", "2", "3", "4", "5", "6")
@@ -179,6 +180,7 @@ POLITE_ENDS = (
     "that'd be great", "that would be great", "that would be awesome", "much appreciated",
     "cheers", "you're a star", "thanks a lot", "thanks in advance", "that'd be lovely",
     "appreciate it", "nice one", "good luck", "over", "over and out", "copy?", "roger",
+    "chop chop", "pronto", "on the double", "hurry up",
 )  # fmt: skip
 REASONS = (
     "customer's waiting on them", "the client needs them", "we're running low",
@@ -261,7 +263,8 @@ UNDO_SAYINGS = (
     "hang on, make that", "no sorry,", "oops, i meant", "my bad,", "let me rephrase:",
     "change of plan:", "new plan:", "cancel that,", "forget that,", "no actually",
     "no,", "no, no,", "er, i mean", "uh, i mean", "um, i mean,", "er, no,", "actually,",
-    "wait,", "oh wait,", "er, sorry,",
+    "wait,", "oh wait,", "er, sorry,", "scratch that, make it", "actually, make it",
+    "no, make it",
 )  # fmt: skip
 HELDOUT_UNDO = ("belay that", "disregard that,", "i misspoke,")
 # Radio procedure around a request: "Base to fleet: ... Over.", "Unit 4, this is Tower."
@@ -846,8 +849,20 @@ class _Gen:
         if r.random() < 0.05:  # "anything blue, collect it" / "i want the red balls collected"
             pre = [(self.pick(self.framings), "O")]
             if r.random() < 0.5:
-                tail = [(self.pick((",", " -", ":", ";")), "AND"), *self.verb(),
-                        (self.pick(PRONOUNS), "O")]  # fmt: skip
+                verb = self.verb()
+                them = (self.pick(PRONOUNS), "O")
+                if r.random() < 0.3:  # "everything on the board, pick it all up"
+                    verb = [(self.pick(("pick", "pick", "scoop", "round", "gather")), "POS")]
+                    them = (self.pick(("it all up", "them all up", "them up", "it up",
+                                       "all of it up", "'em up")), "O")  # fmt: skip
+                    pre = [*pre, *([(self.pick(("on the board", "on the map", "out there",
+                                                "on the grid", "in sight")), "O")]
+                                   if r.random() < 0.5 else [])]  # fmt: skip
+                    sep = (self.pick((",", " -", ".")), "AND")
+                    chunks = [*pre[:1], *body, *pre[1:], sep, *verb, them,
+                              (self.pick(SUFFIXES), "O")]  # fmt: skip
+                    return chunks, kinds, "request"
+                tail = [(self.pick((",", " -", ":", ";")), "AND"), *verb, them]
             else:
                 pre = [(self.pick(("i want", "i need", "get", "have", "i'd like", "",
                                    "let's have", "can we have", "i'd like to have",
@@ -1123,9 +1138,17 @@ class _Gen:
                               ". both shapes", ", either shape", ", regardless of shape",
                               ", doesn't matter which shape", ", shape doesn't matter",
                               ", all shapes", " - any shape", ", no matter the shape",
-                              " of any shape", ". any shape.", ", whichever shape"))  # fmt: skip
+                              " of any shape", ". any shape.", ", whichever shape",
+                              ", irrespective of shape"))  # fmt: skip
+            tail = [(tail, "O")]
+            if r.random() < 0.25:  # "anything green, balls or crates(, doesn't matter)"
+                tail = [(",", "AND"), (self.shape_word("ball", True), "BALL"),
+                        (self.pick(("or", "or", "and", "/")), "AND"),
+                        (self.shape_word("box", True), "BOX"),
+                        (self.pick(("", "", ", doesn't matter", ", whichever", " both",
+                                    ", either")), "O")]  # fmt: skip
             body = [(self.pick(("the", "all the", "", "every", "")), "O"),
-                    *self.colors_chunks(cs), *noun, (tail, "O")]  # fmt: skip
+                    *self.colors_chunks(cs), *noun, *tail]  # fmt: skip
             return [frame, *self.verb(), *body, (self.pick(SUFFIXES), "O")], _product(
                 cs, list(SHAPES)), "any_shape"  # fmt: skip
         shape = self.pick(SHAPES)
@@ -1137,7 +1160,8 @@ class _Gen:
                           ", doesn't matter what colour they are", ". every colour.",
                           ", every colour, every last one of them", ", every colour",
                           " in every colour", ". any colour.", ", regardless of colour",
-                          ", all colors", ". every colour."))  # fmt: skip
+                          ", all colors", ". every colour.", " irrespective of hue",
+                          ", irrespective of colour", ", regardless of hue"))  # fmt: skip
         body = [(self.pick(("the", "all the", "", "every", "all")), "O"),
                 (self.shape_word(shape, True), shape.upper()), (tail, "O")]  # fmt: skip
         return [frame, *self.verb(), *body, (self.pick(SUFFIXES), "O")], _product(

@@ -142,6 +142,9 @@ SELECTOR_WORDS = (
     "small", "smaller", "smallest", "big", "bigger", "biggest", "large", "larger", "largest",
     "tiny", "huge", "little", "closest", "nearest", "farthest", "furthest", "corner",
     "corners", "middle", "centre", "center", "bottom", "top", "edge", "heaviest", "lightest",
+    # part of a kind: "some of the boxes", "a few red balls", "most of them"
+    "some of", "a few", "few", "several", "a couple", "couple of", "a handful", "handful",
+    "most of", "half", "half of", "part of", "majority",
 )  # fmt: skip
 UNDO_PHRASES = (
     "no wait", "wait no", "scratch that", "strike that", "actually no", "no actually",
@@ -150,6 +153,7 @@ UNDO_PHRASES = (
     "oops", "sorry, make that", "let me rephrase", "change of plan",
     "change of plans", "new plan", "wait, actually", "hang on", "no, sorry", "forget it",
     "forget all that", "scrap that", "never mind all that", "hold on", "hold up",
+    "make it", "make those", "make them", "change it to", "switch that to",
 )  # fmt: skip
 UNKNOWN_ACTIONS = (
     "paint", "kick", "push", "throw", "drop", "stack", "open", "close", "destroy", "break",
@@ -207,6 +211,14 @@ FILLER_WORDS = (
     "copy", "standby", "unit", "units", "tower", "control", "command", "dispatch", "wilco",
     "affirmative", "whole", "tonight", "floor", "ground", "lot", "engine",
     "evry", "evey", "eveyr", "ever1", "every1", "al", "alll", "idk", "tbh", "lol",
+    # said of what to collect, changing nothing: "balls or boxes, doesn't matter",
+    # "irrespective of hue", "both shapes"
+    "doesn't matter", "does not matter", "doesnt matter", "no matter", "don't care",
+    "dont care", "regardless", "regardless of", "irrespective", "irrespective of", "hue",
+    "hues", "tint", "both shapes", "either shape", "any shape", "both kinds", "both types",
+    # context around a request: "before the end of the shift", "chop chop"
+    "before", "after", "end", "shift", "customer", "client", "boss", "chop chop",
+    "pronto", "on the double", "hurry", "hurry up", "execute", "proceed",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
 
@@ -281,10 +293,34 @@ def _split_compounds(ws: list[str]) -> list[str]:
                     out += [w[:i], w[i:]]
                     break
             else:
-                out.append(w)
+                out += _run_on(w) if len(w) >= _RUN_ON else [w]
         else:
             out.append(w)
     return out
+
+
+_RUN_ON = 12  # shorter unlisted words are left whole: "another" is not "an other"
+
+
+def _run_on(w: str) -> list[str]:
+    """A request typed without spaces, into the fewest listed words ("pickupallthegreenballs"
+    -> "pick", "up", "all", "the", "green", "balls"), or [w]: only when every piece is a
+    listed word of two letters or more (or "a"), there are three or more, and one of them
+    names a colour, a shape or "any shape"."""
+    table = lexicon()
+    best: list[list[str] | None] = [[]] + [None] * len(w)
+    for end in range(1, len(w) + 1):
+        for start in range(max(0, end - 14), end):
+            piece, head = w[start:end], best[start]
+            if head is None or (len(piece) < 2 and piece != "a") or (piece,) not in table:
+                continue
+            if best[end] is None or len(head) + 1 < len(best[end]):
+                best[end] = [*head, piece]
+    pieces = best[-1]
+    named = ("THING", *COLOR_TAGS, *SHAPE_TAGS)
+    if pieces is None or len(pieces) < 3 or not any(table[(p,)] in named for p in pieces):
+        return [w]
+    return pieces
 
 
 @functools.cache

@@ -256,8 +256,10 @@ def decide(
         alt = order[w, 1]
         if probs[w, alt] < (ambiguity * UNLISTED_DOUBT if unlisted[w] else ambiguity):
             continue
-        if _list_label(words, tags, w):
+        if _list_label(words, tags, w) or _bracketed_label(words, w):
             continue  # "1. blue balls 2. green boxes": the 2 numbers an item, not a count
+        if lx.TAGS[alt] == "Q" and _polite_ask(words, tags, w):
+            continue  # "Can you get each box?": a request put as a question
         other = list(tags)
         other[w] = lx.TAGS[alt]
         if compose(words, other) != best:
@@ -282,6 +284,39 @@ def _widening_thing(words: Sequence[str], tags: Sequence[str], best: Composition
                 return w
         w = max(end, w + 1)
     return None
+
+
+def _bracketed_label(words: Sequence[str], w: int) -> bool:
+    """``w`` is part of a list item's label in brackets: "(a) red balls (b) blue boxes",
+    "(2)", "(iii)": a letter, a number or a roman numeral between "(" and ")"."""
+    for start in (w, w - 1, w - 2):
+        if start < 0 or start + 2 >= len(words):
+            continue
+        label = words[start + 1]
+        if (
+            words[start] == "("
+            and words[start + 2] == ")"
+            and label.isalnum()
+            and (label.isdigit() or len(label) == 1 or set(label) <= set("ivx"))
+        ):
+            return True
+    return False
+
+
+_MODALS = ("can", "could", "would", "will")
+_ADDRESSED = ("you", "u", "ya", "y'all", "yall", "everyone", "somebody", "someone")
+
+
+def _polite_ask(words: Sequence[str], tags: Sequence[str], w: int) -> bool:
+    """The word at ``w`` is the "can you" / "could you" of a request whose verb follows
+    within three words ("can you get each box?", "could you all please grab ..."); a
+    question about the world ("can you see ...") has no collecting verb there."""
+    m = w if words[w] in _MODALS else w - 1
+    if m < 0 or words[m] not in _MODALS or m + 1 >= len(words) or words[m + 1] not in _ADDRESSED:
+        return False
+    if w not in (m, m + 1):
+        return False
+    return "POS" in tags[m + 2 : m + 5] and "Q" not in tags[m + 2 : m + 5]
 
 
 def _list_label(words: Sequence[str], tags: Sequence[str], w: int) -> bool:
