@@ -72,9 +72,12 @@ lint: setup
 	$(VENV)/bin/ruff format --check .
 
 # The shipped default checkpoint, from nothing, in one run (docs/training.md): the binding
-# gate fitted to the training instructions' tables, then 6M agent-frames of PPO over the
-# curriculum. ARGS adds or overrides flags (e.g. --out, --instructions_path).
-TRAIN_FLAGS = --gating binding --gate_pretrain_steps 800 --frames 2000000 --out runs/default
+# gate fitted to the training instructions' tables, then 9M agent-frames over the
+# curriculum, one gradient step per rollout (1 epoch x 1 minibatch, lr 2e-3), the next
+# rollout collected on the second core during the update (--overlap). ARGS adds or
+# overrides flags (e.g. --out, --instructions_path).
+TRAIN_FLAGS = --gating binding --gate_pretrain_steps 800 --frames 3000000 --ppo_epochs 1 \
+	--ppo_minibatches 1 --lr 0.002 --overlap true --out runs/default
 train: setup
 	$(PY) scripts/train.py $(TRAIN_FLAGS) $(ARGS)
 

@@ -9,9 +9,11 @@ Each contender runs the real trainer (collect + PPO update) on the full world; o
 update, then ``--updates`` timed ones. The contenders take turns update by update, so a
 load that comes and goes on a shared machine falls on all of them alike:
 
-- ``fast``: the default variant (gated_attention, with the binding gate as ``make train``
-  trains it; ``--gating attention`` for the paper's gate) as it trains, through the fast path
-  (``findshape_policy/fast.py``), at ``--num_worlds``;
+- ``fast``: the default variant (gated_attention, with the binding gate and the PPO
+  settings ``make train`` trains it with: 1 epoch x 1 minibatch, lr 2e-3; ``--gating
+  attention`` for the paper's gate, ``--ppo_epochs 2 --ppo_minibatches 4`` for the trainer's
+  defaults) as it trains, through the fast path (``findshape_policy/fast.py``), at
+  ``--num_worlds``;
 - ``reference``: the same model, settings and seed through the plain torch modules
   (nn.Conv2d on one-hot planes, the nn.LSTMCell loop), at ``--num_worlds``;
 - ``fast@<scale_worlds>``: the fast path at ``--scale_worlds`` worlds.
@@ -21,9 +23,10 @@ load that comes and goes on a shared machine falls on all of them alike:
 rollout collected in a second thread, with a copy of the weights from before the update,
 while the update runs: a policy lag of one update), which uses the second core.
 The JSON has ``agent_frames_per_s`` (fast), ``reference_agent_frames_per_s`` and their
-``ratio`` (wall clock), the same per CPU-second (``cpu_ratio``: on a shared machine the load
-inflates CPU time less than wall time), the load average before and after, torch threads,
-and every contender's figures.
+``ratio`` (wall clock), with ``--overlap`` also ``overlap_agent_frames_per_s`` and
+``overlap_ratio`` (against the same reference), the same per CPU-second (``cpu_ratio``: on a
+shared machine the load inflates CPU time less than wall time), the load average before and
+after, torch threads, and every contender's figures.
 """
 
 from __future__ import annotations
@@ -35,6 +38,10 @@ import sys
 import time
 
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+
+# make train's PPO settings (the Makefile's TRAIN_FLAGS); flags given after override them.
+MAKE_TRAIN_PPO = ("--ppo_epochs", "1", "--ppo_minibatches", "1", "--lr", "0.002")
 
 
 class Contender:
@@ -139,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def train_args(variant: str, worlds: int) -> list[str]:
         return [
+            *MAKE_TRAIN_PPO,
             *("--variant", variant, "--num_worlds", str(worlds), "--algo", args.algo),
             *("--encoder", args.encoder, "--curriculum", "none"),
             # the binding gate needs the table gate of gated_attention
@@ -189,6 +197,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.scale_worlds:
         scaled = results[f"fast@{args.scale_worlds}"]["agent_frames_per_s"]
         doc["scale_ratio"] = scaled / fast["agent_frames_per_s"]
+    if args.overlap:
+        overlapped = results["fast+overlap"]["agent_frames_per_s"]
+        doc["overlap_agent_frames_per_s"] = overlapped
+        doc["overlap_ratio"] = overlapped / ref["agent_frames_per_s"]
     for name, r in results.items():
         print(
             f"{name:18s} {r['agent_frames_per_s']:8.0f} agent-frames/s "
@@ -204,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.scale_worlds
             else ""
         )
+        + (f"; fast+overlap / reference: {doc['overlap_ratio']:.2f}x" if args.overlap else "")
         + f"; load average {load_before[0]:.2f} before, {load_after[0]:.2f} after; "
         f"{doc['torch_threads']} torch thread(s); peak RSS {doc['peak_rss_mb']:.0f} MB"
     )

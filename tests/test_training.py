@@ -368,15 +368,16 @@ def test_make_train_is_one_run_of_the_shipped_checkpoints_config() -> None:
     from findshape_policy.checkpoint import DEFAULT_DIR, load_checkpoint
 
     root = Path(__file__).resolve().parents[1]
-    line = next(x for x in (root / "Makefile").read_text().splitlines()
-                if x.startswith("TRAIN_FLAGS ="))  # fmt: skip
+    text = (root / "Makefile").read_text().replace("\\\n", " ")  # continued lines
+    line = next(x for x in text.splitlines() if x.startswith("TRAIN_FLAGS ="))
     cfg = parse_train_args(shlex.split(line.split("=", 1)[1]))
     assert not cfg.init_from and cfg.gating == "binding" and cfg.gate_pretrain_steps > 0
     for name, instructions in (("default", "train"), ("compositional", "compositional_train")):
         meta = load_checkpoint(DEFAULT_DIR.parent / name).meta
         assert meta["lineage"] == [], name
         trained = meta["train"]
-        for key in ("gating", "gate_pretrain_steps", "frames", "init_from", "curriculum"):
+        for key in ("gating", "gate_pretrain_steps", "frames", "init_from", "curriculum",
+                    "ppo_epochs", "ppo_minibatches", "lr", "overlap", "seed"):  # fmt: skip
             assert trained[key] == getattr(cfg, key), (name, key)
         assert trained["instructions_path"] == instructions
         assert meta["progress"]["frames"] >= cfg.frames
