@@ -93,6 +93,11 @@ SEEN = {
     "operator_o/negation": "blind until scored once (95.2% exact, 2.4% misread); then seen",
     "operator_o/lists": "blind until scored once (95.2% exact, 0.0% misread); then seen",
     "operator_o/refuse": "blind until scored once (97.5% refused, 2.5% misread); then seen",
+    "operator_p/natural": "blind until scored once (78.6% exact, 4.8% misread); then seen",
+    "operator_p/synonyms_typos": "blind until scored once (92.9% exact, 0.0% misread); then seen",
+    "operator_p/negation": "blind until scored once (90.5% exact, 0.0% misread); then seen",
+    "operator_p/lists": "blind until scored once (95.2% exact, 2.4% misread); then seen",
+    "operator_p/refuse": "blind until scored once (97.5% refused, 2.5% misread); then seen",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
 
