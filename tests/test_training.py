@@ -89,6 +89,33 @@ def test_overlapped_collection_learns_from_every_rollout_the_same_way_every_run(
     assert not all(torch.equal(a[k], c[k]) for k in a)
 
 
+def test_an_update_replayed_in_parts_takes_the_same_step(tmp_path: Path) -> None:
+    from findshape_sim.core import BatchedWorld
+
+    # parts of 3 and 1 worlds, gradients unclipped: a part weighted wrongly shows
+    small = ["--num_worlds", "4", "--train_every_n_iters", "6", "--ppo_minibatches", "1",
+             "--max_grad_norm", "1e9"]  # fmt: skip
+    whole = easy_trainer(tmp_path, *small, "--replay_worlds", "0", out="whole")
+    parts = easy_trainer(tmp_path, *small, "--replay_worlds", "3", out="parts")
+    pairs = list(zip(whole.model.parameters(), parts.model.parameters(), strict=True))
+    assert all(torch.equal(a, b) for a, b in pairs)
+    before = [a.detach().clone() for a, _ in pairs]
+    world = BatchedWorld(4, whole.cfg.world_config(), whole.instructions.tasks, seed=3)
+    obs = world.reset()
+    memory = whole.model.policy.initial_memory(4)
+    rollout, *_ = whole.collect(world, obs, memory, torch.ones(memory.shape[0]))
+    stats = []
+    for trainer in (whole, parts):
+        torch.manual_seed(0)  # the same minibatch order
+        stats.append(trainer.update(rollout))
+    assert any(not torch.equal(a, a0) for (a, _), a0 in zip(pairs, before, strict=True))
+    for a, b in pairs:  # one gradient and one step, the same within float rounding
+        assert torch.allclose(a.grad, b.grad, rtol=1e-4, atol=1e-7), (a.grad - b.grad).abs().max()
+        assert torch.allclose(a, b, atol=1e-6), (a - b).abs().max()
+    for k in stats[0]:
+        assert abs(stats[0][k] - stats[1][k]) < 1e-5, k
+
+
 def test_bad_flags_exit_with_one_line(capsys) -> None:
     from findshape_language.gating import GATING_KINDS
     from findshape_policy import config, model

@@ -109,6 +109,10 @@ class TrainConfig:
     # weights from before that update (a policy lag of one update; PPO's ratio is taken
     # against the policy that acted). Uses a second core; off by default.
     overlap: bool = False
+    # Worlds per forward/backward pass of an update (0: a whole minibatch at once). A larger
+    # minibatch is replayed in parts and their gradients summed: the same step, a working set
+    # that stays in the cache.
+    replay_worlds: int = 64
     # --- output -------------------------------------------------------------------------
     out: str = "runs/train"
     checkpoint_every: int = 20  # updates

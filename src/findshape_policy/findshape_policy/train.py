@@ -401,39 +401,56 @@ class Trainer:
         for _ in range(epochs):
             order = torch.randperm(n, device=self.device)
             for worlds in order.chunk(batches):
-                logp, value, entropy, target_loss = self.replay(ro, worlds)
                 a = adv[:, worlds]
                 # Normalised advantages keep the policy gradient from drowning in the entropy
                 # bonus when rewards are rare (a +1000 pickup is most steps' only signal).
-                a = (a - a.mean()) / (a.std() + 1e-8)
-                if cfg.algo == "a2c":
-                    policy_loss = -(a * logp).mean()
-                    clipfrac = torch.zeros(())
-                else:
-                    ratio = torch.exp(logp - ro.logp[:, worlds])
-                    clipped = ratio.clamp(1 - cfg.ppo_clip, 1 + cfg.ppo_clip)
-                    policy_loss = -torch.min(ratio * a, clipped * a).mean()
-                    clipfrac = ((ratio - 1).abs() > cfg.ppo_clip).float().mean()
-                value_loss = 0.5 * (returns[:, worlds] - value).pow(2).mean()
-                ent = entropy.mean()
-                loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * ent
-                loss = loss + cfg.aux_coef * target_loss
+                scale = (a.mean(), a.std() + 1e-8)
+                # A minibatch over more worlds than --replay_worlds is replayed part by part,
+                # the gradients summed (the same gradient, in a working set that fits the
+                # cache): each part's means weighted by its share of the minibatch.
+                parts = worlds.split(cfg.replay_worlds) if cfg.replay_worlds else (worlds,)
+                cells = [1] if len(parts) == 1 else [_object_cells(ro.obs[:, p]) for p in parts]
                 self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
+                for part, part_cells in zip(parts, cells, strict=True):
+                    share, target_share = len(part) / len(worlds), part_cells / max(sum(cells), 1)
+                    losses = self._losses(ro, part, adv, returns, scale)
+                    loss = share * (
+                        losses["policy"]
+                        + cfg.vf_coef * losses["value"]
+                        - cfg.ent_coef * losses["entropy"]
+                    )
+                    loss = loss + cfg.aux_coef * target_share * losses["target"]
+                    loss.backward()
+                    for k, v in losses.items():
+                        stats[k] += float(v.detach()) * (target_share if k == "target" else share)
                 self.ranks.average_gradients(self.model)
                 norm = nn.utils.clip_grad_norm_(self.model.parameters(), cfg.max_grad_norm)
                 self.optimizer.step()
-                for k, v in (
-                    ("policy", policy_loss),
-                    ("value", value_loss),
-                    ("entropy", ent),
-                    ("target", target_loss),
-                    ("grad_norm", norm),
-                    ("clipfrac", clipfrac),
-                ):
-                    stats[k] += float(v.detach() if torch.is_tensor(v) else v)
+                stats["grad_norm"] += float(norm)
                 count += 1
         return {k: v / count for k, v in stats.items()}
+
+    def _losses(self, ro: Rollout, worlds: torch.Tensor, adv, returns, scale) -> dict:
+        """The update's loss terms (means) on the given worlds of the rollout, the
+        advantages normalised by ``scale`` (the minibatch's mean and std)."""
+        cfg = self.cfg
+        logp, value, entropy, target_loss = self.replay(ro, worlds)
+        a = (adv[:, worlds] - scale[0]) / scale[1]
+        if cfg.algo == "a2c":
+            policy_loss = -(a * logp).mean()
+            clipfrac = torch.zeros(())
+        else:
+            ratio = torch.exp(logp - ro.logp[:, worlds])
+            clipped = ratio.clamp(1 - cfg.ppo_clip, 1 + cfg.ppo_clip)
+            policy_loss = -torch.min(ratio * a, clipped * a).mean()
+            clipfrac = ((ratio - 1).abs() > cfg.ppo_clip).float().mean()
+        return {
+            "policy": policy_loss,
+            "value": 0.5 * (returns[:, worlds] - value).pow(2).mean(),
+            "entropy": entropy.mean(),
+            "target": target_loss,
+            "clipfrac": clipfrac,
+        }
 
     # ------------------------------------------------------------------ the loop
     def episode_stats(self) -> dict:
@@ -573,6 +590,12 @@ class Trainer:
     def count_episodes(self, episodes: list[dict]) -> None:
         self.recent.extend(episodes)
         self.episodes += len(episodes) * self.ranks.size
+
+
+def _object_cells(obs: torch.Tensor) -> int:
+    """View cells holding a ball or a box: what the target loss averages over."""
+    kind = obs[..., CH_TYPE]
+    return int(((kind == BALL) | (kind == BOX)).sum())
 
 
 def _sample(dist: torch.distributions.Categorical, generator: torch.Generator | None):
