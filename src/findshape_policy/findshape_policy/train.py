@@ -382,7 +382,7 @@ class Trainer:
         does the instruction ask for it? (T, B, A, V, V) logits; labels from the views."""
         kind, color = obs[..., CH_TYPE].long(), obs[..., CH_COLOR].long()
         label = self.wanted[task[:, :, None, None, None], kind, color].float()
-        cells = (kind == BALL) | (kind == BOX)
+        cells = _object_mask(obs)
         if not cells.any():
             return logits.sum() * 0.0
         return nn.functional.binary_cross_entropy_with_logits(logits[cells], label[cells])
@@ -409,7 +409,9 @@ class Trainer:
                 # the gradients summed (the same gradient, in a working set that fits the
                 # cache): each part's means weighted by its share of the minibatch.
                 parts = worlds.split(cfg.replay_worlds) if cfg.replay_worlds else (worlds,)
-                cells = [1] if len(parts) == 1 else [_object_cells(ro.obs[:, p]) for p in parts]
+                cells = [1]  # only the parts' shares of the object cells are needed
+                if len(parts) > 1:
+                    cells = [int(_object_mask(ro.obs[:, p]).sum()) for p in parts]
                 self.optimizer.zero_grad(set_to_none=True)
                 for part, part_cells in zip(parts, cells, strict=True):
                     share, target_share = len(part) / len(worlds), part_cells / max(sum(cells), 1)
@@ -592,10 +594,10 @@ class Trainer:
         self.episodes += len(episodes) * self.ranks.size
 
 
-def _object_cells(obs: torch.Tensor) -> int:
+def _object_mask(obs: torch.Tensor) -> torch.Tensor:
     """View cells holding a ball or a box: what the target loss averages over."""
     kind = obs[..., CH_TYPE]
-    return int(((kind == BALL) | (kind == BOX)).sum())
+    return (kind == BALL) | (kind == BOX)
 
 
 def _sample(dist: torch.distributions.Categorical, generator: torch.Generator | None):
