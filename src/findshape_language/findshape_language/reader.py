@@ -314,8 +314,6 @@ def _polite_ask(words: Sequence[str], tags: Sequence[str], w: int) -> bool:
     m = w if words[w] in _MODALS else w - 1
     if m < 0 or words[m] not in _MODALS or m + 1 >= len(words) or words[m + 1] not in _ADDRESSED:
         return False
-    if w not in (m, m + 1):
-        return False
     return "POS" in tags[m + 2 : m + 5] and "Q" not in tags[m + 2 : m + 5]
 
 
