@@ -40,6 +40,7 @@ OPERATOR_SETS = (
     *(f"operator_n/{n}" for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")),
     *(f"operator_o/{n}" for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")),
     *(f"operator_p/{n}" for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")),
+    *(f"operator_q/{n}" for n in ("natural", "synonyms_typos", "negation", "lists", "refuse")),
 )  # fmt: skip
 """Operator language written blind for measuring the reader (data/instructions/operator*/;
 docs/reader.md says which were looked at while the reader was built)."""
