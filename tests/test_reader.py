@@ -333,7 +333,8 @@ def test_composer_refuses_with_a_reason(tagged, words):
 
 
 def test_a_request_typed_without_spaces_is_split_into_listed_words():
-    assert lx.words("pickupallthegreenballs") == ["pick", "up", "all", "the", "green", "balls"]
+    assert lx.words("pickupallthegreenballs") == ["pickup", "all", "the", "green", "balls"]
+    assert lx.words("pickup bluebals asap") == ["pickup", "blue", "bals", "asap"]
     assert lx.words("Collect RedBoxesAndBlueBalls!")[1:6] == ["red", "boxes", "and", "blue",
                                                              "balls"]  # fmt: skip
     # not when a piece is unlisted or nothing collectable is named
@@ -541,6 +542,20 @@ def reader():
     ("Grab the blue boxes. Actually, scratch that, make it yellow boxes.", {("yellow", "box")}),
     ("Can you get each box?", BOXES),
     ("(a) red balls (b) blue boxes", {("red", "ball"), ("blue", "box")}),
+    # operator_p's: call signs, reasons from open pools, "status is green", "whatever's",
+    # "no wait", "-coloured", run-together typos, asides in brackets, "skip X, just Y"
+    ("Unit 3, collect the green boxes when you're done charging.", {("green", "box")}),
+    ("Echo team, grab the blue boxes, QA flagged them.", {("blue", "box")}),
+    ("Pick up the red boxes and the green boxes, we're restocking the shelves.",
+     {("red", "box"), ("green", "box")}),
+    ("Status is green, proceed: collect yellow boxes.", {("yellow", "box")}),
+    ("yellow boxes, red boxes, and whatever's blue",
+     {("yellow", "box"), ("red", "box"), ("blue", "box"), ("blue", "ball")}),
+    ("Blue balls, no wait, red balls.", {("red", "ball")}),
+    ("Get the lemon-coloured spheres.", {("yellow", "ball")}),
+    ("pickup bluebals asap", {("blue", "ball")}),
+    ("Pick up the balls (all colours) and the red boxes.", BALLS | {("red", "box")}),
+    ("No boxes, just balls. All of the balls.", BALLS),
 ])  # fmt: skip
 def test_shipped_reader_reads_operator_language(reader, text, kinds):
     r = reader.read(text)
@@ -664,6 +679,45 @@ def test_talk_read_as_everything_beside_named_kinds_is_refused():
     assert not _decide(every, ["POS", "O", "O", "BALL", "AND", "THING", "OTHER"]).refused
 
 
+def test_decide_reads_polite_asks_corrections_and_just_after_a_negation():
+    boxes = frozenset(k for k in KINDS if k[1] == "box")
+    # "can you <verb> ...?" is a request whichever of "can" and "you" reads as a question
+    ask = ["can", "you", "get", "each", "box", "?"]
+    assert _decide(ask, ["Q", "Q", "POS", "O", "BOX", "O"]).kinds == boxes
+    assert _decide(
+        ["can", "you", "see", "the", "box", "?"], ["Q", "Q", "Q", "O", "BOX", "O"]
+    ).refused
+    # a listed correction saying read as listed is no doubt ("no wait")
+    ws = ["blue", "balls", ",", "no", "wait", ",", "red", "balls"]
+    tags = ["BLUE", "BALL", "AND", "UNDO", "UNDO", "O", "RED", "BALL"]
+    assert _decide(ws, tags, (3, "O", 0.45)).kinds == {("red", "ball")}
+    # "just" read as nothing after a negation left nothing: it starts what to collect,
+    # where a shape says what; after a bare colour it stays a refusal
+    skip = ["skip", "the", "balls", ",", "just", "the", "boxes"]
+    assert _decide(skip, ["NEG", "O", "BALL", "AND", "O", "O", "BOX"]).kinds == boxes
+    bare = [
+        "pick",
+        "up",
+        "the",
+        "green",
+        "and",
+        "blue",
+        "balls",
+        ".",
+        "forget",
+        "the",
+        "blue",
+        ",",
+        "just",
+        "green",
+    ]
+    tags = ["POS", "POS", "O", "GREEN", "AND", "BLUE", "BALL", "AND", "NEG", "O", "BLUE"]
+    assert _decide(bare, [*tags, "AND", "O", "GREEN"]).refused
+    # "something" asks for one object, however it is tagged
+    some = _decide(["pick", "something", "up", ",", "anything"], ["POS", "O", "O", "O", "THING"])
+    assert some.refused and "'something'" in some.refusal
+
+
 def test_a_list_number_is_not_taken_for_a_count():
     ws = ["grab", ":", "1", ".", "blue", "balls", "2", ".", "green", "boxes"]
     tags = ["POS", "O", "O", "AND", "BLUE", "BALL", "O", "AND", "GREEN", "BOX"]
@@ -690,6 +744,9 @@ def test_a_list_number_is_not_taken_for_a_count():
     ("Collect the red balls or the green balls, up to you.", ""),  # an open choice
     ("Grab some of the stuff.", "'some'"),  # part of a kind: a task is every object of it
     ("pick up the read balls please", "'read'"),
+    ("pick something up, anything", "'something'"),  # one object, whichever
+    ("Collect the ball at row 5, column 12.", "'column'"),  # a place on the grid
+    ("Folks, the blue balls need to go to the bin. Round 'em up.", "'bin'"),  # not a box
 ])  # fmt: skip
 def test_shipped_reader_refuses_with_a_reason(reader, text, named):
     r = reader.read(text)
@@ -800,3 +857,19 @@ def test_docs_examples_are_read_as_docs_reader_md_says(reader):
             assert got.refused == read_as.startswith("refused"), (text, got)
             checked += 1
     assert checked > 60
+
+
+def test_docs_reader_md_holds_every_blind_sets_first_score():
+    """docs/reader.md's table of first scores is what scripts/reader_results.py renders from
+    its notes, so the page and the notes cannot drift; every set scored blind has a row."""
+    from pathlib import Path
+
+    from script_util import load_script
+
+    results = load_script("reader_results")
+    table = results.first_scores()
+    page = (Path(__file__).resolve().parents[1] / "docs" / "reader.md").read_text()
+    assert table in page
+    scored = {name.split("/")[0] for name, note in results.SEEN.items() if "scored once" in note}
+    rows = {line.split(" | ")[0][2:].split(" (")[0] for line in table.splitlines()[2:]}
+    assert rows == scored and len(scored) >= 15

@@ -79,6 +79,8 @@ _UNDECIDED = frozenset(
 )
 _POSSESSIVES = ("your", "my", "our", "his", "her", "their", "ur", "yer")
 
+NOTHING_LEFT = "that leaves nothing to collect"
+
 
 @dataclass(frozen=True)
 class Composition:
@@ -458,7 +460,7 @@ def _compose(words: Sequence[str], tags: Sequence[str]) -> Composition:
         wanted = set(KINDS)
     kinds = wanted - unwanted
     if not kinds:
-        return Composition(refusal="that leaves nothing to collect")
+        return Composition(refusal=NOTHING_LEFT)
     return Composition(kinds=frozenset(kinds))
 
 
@@ -478,9 +480,7 @@ def _taken_off(words: Sequence[str], tags: Sequence[str], k: int) -> Composition
     if before.refused or after.refused:
         return None
     kinds = before.kinds & after.kinds  # ``after`` is everything but what it negates
-    return (
-        Composition(kinds=kinds) if kinds else Composition(refusal="that leaves nothing to collect")
-    )
+    return Composition(kinds=kinds) if kinds else Composition(refusal=NOTHING_LEFT)
 
 
 _POINTING = ("that", "this", "it", "those", "these", "one", "ones")

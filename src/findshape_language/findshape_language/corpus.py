@@ -113,12 +113,13 @@ TEXTING = {"the": "da", "that": "dat", "are": "r", "you": "u", "them": "dem",
            "green": "grn", "balls": "blls"}  # fmt: skip
 SUFFIXES = (
     "", "", "", "", "", "please", "thanks", "asap", "now", "for me", "thank you!",
+    ", no exceptions", ", without exception", ". no exceptions.",
     "quickly", "as fast as you can", "on the map", "in the grid", "you can find", "too",
     "only", "please and thank you", ", thanks", "!", "!!!", ".", "?", "right now",
     "when you can", "if you see them", "on the field", "in whatever order", "in any order",
     "one by one", "in any order you like", "when you're ready", ", in whatever order",
     "off the floor", "off the ground", "from the floor", "lying around", "all over the place",
-    ", every last one of them", ", every single one",
+    ", every last one of them", ", every single one", "i guess", ", i guess",
 )  # fmt: skip
 PARTICIPLES = ("collected", "picked up", "gathered", "grabbed", "fetched", "retrieved",
                "brought back", "rounded up", "cleared", "brought in", "loaded", "loaded up",
@@ -159,6 +160,8 @@ CONTEXT_LEADS = (
     "they told me you pick things up.", "i hear you collect stuff,", "i'm told you can help,",
     "the client's coming at five, so", "we've got a truck coming at five so",
     "okay, end of day.", "right, last job of the day:", "one more thing before you go:",
+    "status is green, proceed:", "status green.", "green light, go:", "we have a green light,",
+    "code red:", "all clear,", "code yellow, people:", "status is green.",
 )  # fmt: skip
 CONTEXT_TAILS = (
     "before end of shift", "before the end of the shift", "by noon", "before lunch",
@@ -170,6 +173,8 @@ CONTEXT_TAILS = (
     "before then", "by then", "before that", "before we wrap up", "before we call it a day",
     "and then we call it a night", "then we call it a night", "and then we're done for the day",
     "into the bins", "for the bins", "for the truck", "for the shelves", "for the bay",
+    "when you're done charging", "after you've charged", "once you've recharged",
+    "when you finish charging", "once you're back from charging",
 )  # fmt: skip
 # Politeness with a "not" in it that negates nothing asked for (never first: a sentence
 # that starts with "not" negates, "not the boxes").
@@ -200,6 +205,28 @@ REASONS = (
     "no pressure", "don't let me down", "is for the cleaning", "is for the inventory",
     "is very important", "no rush",
 )  # fmt: skip
+# Why, built from open pools like the context below: "we're restocking the shelves", "QA
+# flagged them" (a fixed list taught the tagger only its own sentences).
+REASON_DOERS = ("we're", "we are", "they're", "the crew is", "ops is", "the team's", "i'm",
+                "we're busy", "everyone's")  # fmt: skip
+REASON_DOINGS = (
+    "restocking", "reorganising", "inspecting", "cleaning out", "refitting", "relabelling",
+    "clearing out", "emptying", "auditing", "renovating", "resetting", "prepping", "shipping",
+    "tidying", "rearranging", "surveying", "mopping", "repairing", "sealing", "vacuuming",
+)  # fmt: skip
+REASON_OBJECTS = ("the shelves", "the warehouse", "the racks", "the bay", "the stockroom",
+                  "the yard", "the trailer", "the van", "the order", "the floor",
+                  "the lockers", "the site")  # fmt: skip
+REASON_JUDGES = ("qa", "quality", "the inspector", "the client", "ops", "the scanner",
+                 "audit", "the boss", "security", "the system", "legal", "the foreman")  # fmt: skip
+REASON_VERDICTS = ("flagged them", "marked them", "rejected them", "asked for them",
+                   "ordered them", "approved them", "tagged them", "wants them",
+                   "requested them", "booked them", "signed off on them", "cleared them",
+                   "reported them", "logged them", "spotted them", "recalled them")  # fmt: skip
+REASON_EVENTS = ("shipment's leaving", "the truck's here", "the shipment leaves soon",
+                 "the van is waiting", "the order ships today", "pickup is in ten",
+                 "the driver's waiting", "the courier's here", "the plane leaves at six",
+                 "the lorry's outside", "the freight's due", "the dock closes soon")  # fmt: skip
 # After what to leave, words that say it stays: "except the red box. That one stays."
 STAYS = (". that one stays", ", leave that one", ". those stay", ", leave those",
          ". that one stays put", ", those can stay", ". leave them be", " - that one stays",
@@ -275,6 +302,8 @@ CALL_SIGNS = (
     "fleet", "team", "rover one", "all stations", "unit 3", "delta", "ground", "rover 2",
     "unit five", "overwatch", "station", "fox", "unit 9", "papa bear", "home base",
     "bravo six", "alpha one", "charlie two", "delta four", "echo three", "sierra nine",
+    "operator 7", "operator two", "team alpha", "echo team", "driver 4", "squad 2",
+    "crew five", "spotter one", "team 3", "mike two", "operator 12", "bravo team",
 )  # fmt: skip
 RADIO_TAILS = (
     "over", "over.", ". out.", ", out", ", acknowledge", ". acknowledge.", ", confirm",
@@ -492,6 +521,11 @@ class _Gen:
             return self.pick(CONTEXT_LEADS) if lead else self.pick(self.context_tails)
         person, event = self._pool(CONTEXT_PEOPLE), self._pool(CONTEXT_EVENTS)
         place, time = self._pool(CONTEXT_PLACES), self.pick(CONTEXT_TIMES)
+        if r.random() < 0.25:  # a clock time: "before 1400", "by 0930 hours"
+            clock = f"{r.randrange(24):02d}{self.pick(('00', '30', '15', '45'))}"
+            when = self.pick(("before", "by", "at", "until", "no later than"))
+            time = f"{when} {clock}{self.pick(('', '', ' hours', 'h'))}"
+        spot = f"{place} {r.randint(1, 12)}"  # "in sector 4", "at bay 2"
         forms = [
             f"before the {event}",
             f"ahead of the {event}",
@@ -505,6 +539,9 @@ class _Gen:
             f"before the {person} arrives",
             f"so the {person} is happy",
             f"for the {event} {time}",
+            f"in {spot}",
+            f"at {spot}",
+            f"over in {spot}",
         ]
         if lead:
             forms += [
@@ -518,6 +555,18 @@ class _Gen:
             ]
         out = self.pick(forms)
         return out + ("," if lead and out[-1].isalnum() else "")
+
+    def reason(self) -> str:
+        """Why it is wanted: a fixed saying, or one built from the open pools."""
+        u = self.r.random()
+        if u < 0.4:
+            return self.pick(REASONS)
+        if u < 0.65:
+            doing, what = self._pool(REASON_DOINGS), self._pool(REASON_OBJECTS)
+            return f"{self.pick(REASON_DOERS)} {doing} {what}"
+        if u < 0.85:
+            return f"{self._pool(REASON_JUDGES)} {self._pool(REASON_VERDICTS)}"
+        return self._pool(REASON_EVENTS)
 
     def color_word(self, c: str) -> str:
         ws = self.colors[c]
@@ -557,6 +606,8 @@ class _Gen:
             if mod:
                 out.append((mod, "O"))
             out.append((self.color_word(c), c.upper()))
+            if self.r.random() < 0.03:  # "lemon-coloured spheres", "red coloured balls"
+                out.append((self.pick(("-coloured", "-colored", "coloured", "colored")), "O"))
         return out
 
     # ---------------------------------------------------------------- object phrases
@@ -631,10 +682,12 @@ class _Gen:
             return self._disjunction()
         if form < 0.78:  # anything red / everything that is blue / whatever is green
             cs = post
-            thing = self.pick(("anything", "everything", "something", "all things", "whatever"))
+            thing = self.pick(("anything", "everything", "whatever's", "all things", "whatever"))
             mid = [(self.pick(RELATIVES[:4]), "REL")] if r.random() < 0.4 else []
             if thing == "whatever":
-                mid = [(self.pick(("is", "is", "'s", "is colored")), "REL")]
+                mid = [(self.pick(("is", "is", "is colored")), "REL")]
+            elif thing == "whatever's":  # one word, as lx.words reads it
+                mid = []
             chunks = [(thing, "THING"), *mid, *self.colors_chunks(cs)]
             return chunks, _product(cs, list(SHAPES)), None, True
         if form < 0.80 and shape:  # everything that is a box / the red ones that are boxes
@@ -663,6 +716,9 @@ class _Gen:
                             "of every colour",
                             "whatever their colour",
                             "regardless of colour",
+                            "(all colours)",
+                            "(any colour)",
+                            "(every color)",
                         )
                     ),
                     "O",
@@ -869,6 +925,11 @@ class _Gen:
                                    "we need")), "O")]  # fmt: skip
                 tail = [(self.pick(PARTICIPLES), "POS")]
             return [*pre, *body, *tail, (self.pick(SUFFIXES), "O")], kinds, "request"
+        if r.random() < 0.03:  # "pick everything up", "round the red balls up"
+            body, kinds = self.phrase_list(self.pick((1, 1, 2)))
+            verb = (self.pick(("pick", "pick", "round", "scoop", "gather")), "POS")
+            return [(self.pick(self.framings), "O"), verb, *body, ("up", "O"),
+                    (self.pick(SUFFIXES), "O")], kinds, "request"  # fmt: skip
         if r.random() < 0.08:  # "collect the red balls, and don't forget the blue boxes"
             more, extra = self.phrase_list(self.pick((1, 1, 2)))
             sep = (self.pick((" and", ", and", ",", ";", ". ", " but")), "AND")
@@ -985,7 +1046,7 @@ class _Gen:
         if form < 0.62:  # why, as a sentence of its own or a "we're short on X, so ..."
             if r.random() < 0.5:
                 sep = (self.pick((". ", "? ", "! ", " - ", ", ")), "O")
-                return [frame, *self.verb(), *body, sep, (self.pick(REASONS), "O"),
+                return [frame, *self.verb(), *body, sep, (self.reason(), "O"),
                         (self.pick(("", ".", "!")), "O")], kinds, "reason"  # fmt: skip
             so = (self.pick((", so please", ", so", ", could you", ". please", "- please")), "O")
             back = (self.pick(("those", "them", "them all", "those up", "em")), "O")
@@ -1139,14 +1200,16 @@ class _Gen:
                               ", doesn't matter which shape", ", shape doesn't matter",
                               ", all shapes", " - any shape", ", no matter the shape",
                               " of any shape", ". any shape.", ", whichever shape",
-                              ", irrespective of shape"))  # fmt: skip
+                              ", irrespective of shape", " (any shape)", " (both shapes)",
+                              " (all shapes)"))  # fmt: skip
             tail = [(tail, "O")]
             if r.random() < 0.25:  # "anything green, balls or crates(, doesn't matter)"
                 tail = [(",", "AND"), (self.shape_word("ball", True), "BALL"),
                         (self.pick(("or", "or", "and", "/")), "AND"),
                         (self.shape_word("box", True), "BOX"),
                         (self.pick(("", "", ", doesn't matter", ", whichever", " both",
-                                    ", either")), "O")]  # fmt: skip
+                                    ", either", ", no matter which",
+                                    ", doesn't matter which")), "O")]  # fmt: skip
             body = [(self.pick(("the", "all the", "", "every", "")), "O"),
                     *self.colors_chunks(cs), *noun, *tail]  # fmt: skip
             return [frame, *self.verb(), *body, (self.pick(SUFFIXES), "O")], _product(
@@ -1161,7 +1224,8 @@ class _Gen:
                           ", every colour, every last one of them", ", every colour",
                           " in every colour", ". any colour.", ", regardless of colour",
                           ", all colors", ". every colour.", " irrespective of hue",
-                          ", irrespective of colour", ", regardless of hue"))  # fmt: skip
+                          ", irrespective of colour", ", regardless of hue", " (all colours)",
+                          " (any colour)", " (all colors)", " (every colour)"))  # fmt: skip
         body = [(self.pick(("the", "all the", "", "every", "all")), "O"),
                 (self.shape_word(shape, True), shape.upper()), (tail, "O")]  # fmt: skip
         return [frame, *self.verb(), *body, (self.pick(SUFFIXES), "O")], _product(
@@ -1838,7 +1902,7 @@ class _Gen:
             tail = (self.pick(RANK_TAILS), "O")
             return [frame, *verb, ("the", "O"), (self.pick(RANKS), "UNK"), *colour, noun, tail]
         if form < 0.9:
-            who = (self.pick(("agent", "robot", "unit", "bot")), "O")
+            who = (self.pick(("agent", "robot", "bot", "drone")), "O")
             number = (self.pick(("1", "2", "3", "one", "two", "three", "7")), "UNK")
             body, _ = self.phrase_list(self.pick((1, 1, 2)))
             return [who, number, (self.pick((",", ":", "", "-")), "O"), *verb, *body,

@@ -60,7 +60,7 @@ SHAPE_WORDS: dict[str, tuple[str, ...]] = {
              "marbles"),
     "box": ("box", "boxes", "boxs", "crate", "crates", "cube", "cubes", "carton", "cartons",
             "chest", "chests", "block", "blocks", "package", "packages", "parcel", "parcels",
-            "container", "containers", "bin", "bins"),
+            "container", "containers"),
 }  # fmt: skip
 # A shape said as an adjective of an any-shape noun: "round things", "the square ones".
 # ("round" alone is not listed: "round up" is a verb, "go round" a motion.)
@@ -74,7 +74,7 @@ SHAPE_PHRASES: dict[str, tuple[str, ...]] = {
 }  # fmt: skip
 THING_WORDS = (
     "object", "objects", "thing", "things", "item", "items", "stuff", "shape", "shapes",
-    "everything", "anything", "something", "piece", "pieces", "whatever", "whatever's",
+    "everything", "anything", "piece", "pieces", "whatever", "whatever's",
     "all things", "evrything", "everythin", "eveything", "everyting", "evrythng",
 )  # fmt: skip
 ONES_WORDS = ("one", "ones", "1s")
@@ -105,7 +105,7 @@ VERB_PHRASES = (
     "get me", "bring me", "go after", "collected", "picked up", "gathered",
     "grabbed", "fetched", "retrieved", "brought back", "rounded up", "brought in",
     "collecting", "picking up", "gathering", "grabbing", "fetching", "retrieving",
-    "gimme", "give me",
+    "gimme", "give me", "pickup",
     "start collecting", "start picking up", "start gathering", "start grabbing",
     "begin collecting", "keep collecting", "get collecting", "go collecting",
 )  # fmt: skip
@@ -145,6 +145,11 @@ SELECTOR_WORDS = (
     # part of a kind: "some of the boxes", "a few red balls", "most of them"
     "some of", "a few", "few", "several", "a couple", "couple of", "a handful", "handful",
     "most of", "half", "half of", "part of", "majority",
+    # one object, whichever: "pick something up"
+    "something",
+    # a place on the grid: "the ball at row 5, column 12"
+    "row", "rows", "column", "columns", "coordinate", "coordinates",
+    "tile", "tiles",
 )  # fmt: skip
 UNDO_PHRASES = (
     "no wait", "wait no", "scratch that", "strike that", "actually no", "no actually",
@@ -153,7 +158,8 @@ UNDO_PHRASES = (
     "oops", "sorry, make that", "let me rephrase", "change of plan",
     "change of plans", "new plan", "wait, actually", "hang on", "no, sorry", "forget it",
     "forget all that", "scrap that", "never mind all that", "hold on", "hold up",
-    "make it", "make those", "make them", "change it to", "switch that to",
+    "make it", "make those", "make them", "change it to", "switch that to", "wait, no",
+    "no, wait",
 )  # fmt: skip
 UNKNOWN_ACTIONS = (
     "paint", "kick", "push", "throw", "drop", "stack", "open", "close", "destroy", "break",
@@ -207,18 +213,22 @@ FILLER_WORDS = (
     "kinds", "kind", "sorts", "following", "items below", "goal", "goals",
     "blood", "fire", "sunny", "sunshine", "neon", "electric", "hunter", "kelly", "midnight",
     "someone", "somebody", "anyone", "anybody", "possible", "able", "chance", "sorry",
-    "again", "guess", "today", "ish", "roger", "over", "out", "acknowledge", "acknowledged",
+    "again", "guess", "today", "ish", "roger", "over", "out",
+    "acknowledge", "acknowledged",
     "copy", "standby", "unit", "units", "tower", "control", "command", "dispatch", "wilco",
     "affirmative", "whole", "tonight", "floor", "ground", "lot", "engine",
     "evry", "evey", "eveyr", "ever1", "every1", "al", "alll", "idk", "tbh", "lol",
     # said of what to collect, changing nothing: "balls or boxes, doesn't matter",
     # "irrespective of hue", "both shapes"
     "doesn't matter", "does not matter", "doesnt matter", "no matter", "don't care",
+    "no matter which", "doesn't matter which", "does not matter which", "doesnt matter which",
     "dont care", "regardless", "regardless of", "irrespective", "irrespective of", "hue",
     "hues", "tint", "both shapes", "either shape", "any shape", "both kinds", "both types",
     # context around a request: "before the end of the shift", "chop chop"
     "before", "after", "end", "shift", "customer", "client", "boss", "chop chop",
     "pronto", "on the double", "hurry", "hurry up", "execute", "proceed",
+    "no exceptions", "no exception", "without exception", "status is green", "status green",
+    "green light", "code red", "code green", "code blue", "code yellow",
     "!", ".", "?", ":", "-", "'", '"', "(", ")", "…",
 )  # fmt: skip
 
@@ -289,7 +299,7 @@ def _split_compounds(ws: list[str]) -> list[str]:
     for w in ws:
         if len(w) >= 6 and w.isalpha() and (w,) not in table:
             for i in range(3, len(w) - 2):
-                if w[:i] in colours and w[i:] in nouns:
+                if w[:i] in colours and (w[i:] in nouns or _shape_typo(w[i:])):
                     out += [w[:i], w[i:]]
                     break
             else:
@@ -297,6 +307,11 @@ def _split_compounds(ws: list[str]) -> list[str]:
         else:
             out.append(w)
     return out
+
+
+def _shape_typo(w: str) -> bool:
+    """A shape word typed one letter off, run into its colour: the "bals" of "bluebals"."""
+    return len(w) >= 4 and typo_class(w) in SHAPE_TAGS
 
 
 _RUN_ON = 12  # shorter unlisted words are left whole: "another" is not "an other"
@@ -466,24 +481,38 @@ def hints(ws: Sequence[str]) -> list[tuple[str | None, str | None]]:
     return list(_hints(tuple(ws)))
 
 
+def phrase_lengths(ws: Sequence[str]) -> list[int]:
+    """Per word: how many words the listed phrase covering it has (the longest match, as
+    ``hints`` takes it), 0 for a word no phrase covers."""
+    return [n for _, n in _spans(tuple(ws))]
+
+
 @functools.lru_cache(maxsize=4096)  # the reader asks twice per sentence (features, refusal)
 def _hints(ws: tuple[str, ...]) -> tuple[tuple[str | None, str | None], ...]:
+    return tuple(
+        (e, None if e is not None else typo_class(w))
+        for (e, _), w in zip(_spans(ws), ws, strict=True)
+    )
+
+
+@functools.lru_cache(maxsize=4096)
+def _spans(ws: tuple[str, ...]) -> tuple[tuple[str | None, int], ...]:
+    """Per word: (the class of the longest listed phrase covering it, that phrase's length),
+    phrases matched left to right; (None, 0) where none covers it."""
     table = lexicon()
     longest = _longest_phrase()
-    exact: list[str | None] = [None] * len(ws)
+    out: list[tuple[str | None, int]] = [(None, 0)] * len(ws)
     i = 0
     while i < len(ws):
         for n in range(min(longest, len(ws) - i), 0, -1):
             cls = table.get(tuple(ws[i : i + n]))
             if cls is not None:
-                exact[i : i + n] = [cls] * n
+                out[i : i + n] = [(cls, n)] * n
                 i += n
                 break
         else:
             i += 1
-    return tuple(
-        (e, None if e is not None else typo_class(w)) for e, w in zip(exact, ws, strict=True)
-    )
+    return tuple(out)
 
 
 HINT_FEATURES = 2 * len(HINT_CLASSES) + 3

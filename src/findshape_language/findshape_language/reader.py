@@ -33,7 +33,7 @@ from torch import nn
 from findshape_sim.reading import KINDS, Reading
 
 from . import lexicon as lx
-from .compose import Composition, compose
+from .compose import NOTHING_LEFT, Composition, compose
 from .encoder import TextEncoder
 from .text import InstructionTextError, normalize_instruction
 
@@ -205,8 +205,13 @@ def decide(
     as nothing stands where a colour would ("the vermilion balls", "balls that are
     vermilion"), or is read as "any shape": either would silently widen the task."""
     order = np.argsort(-probs, axis=1)
-    tags = [lx.TAGS[i] for i in order[:, 0]]
+    tags = _polite_asks_said(words, [lx.TAGS[i] for i in order[:, 0]])
+    # "something" asks for one object, whichever, however it is tagged: read as nothing it
+    # widened "pick something up, anything" to every kind
+    tags = ["UNK" if w == "something" else t for w, t in zip(words, tags, strict=True)]
     best = compose(words, tags)
+    if best.refusal == NOTHING_LEFT:
+        tags, best = _just_after_a_negation(words, tags, best)
     confidence = float(probs[np.arange(len(words)), order[:, 0]].min()) if len(words) else 1.0
     unlisted = list(unlisted) or [False] * len(words)
 
@@ -228,7 +233,7 @@ def decide(
         # nothing the reading rests on is a word the lexicon knows ("flarb the zibble
         # quox" read as boxes): a guess, however sure the tagger is
         return unknown(", ".join(repr(words[w]) for w in meant))
-    known_as = lx.hints(words)
+    known_as, spans = lx.hints(words), lx.phrase_lengths(words)
     for w in range(len(words)):
         after = tags[w + 1] if w + 1 < len(tags) else ""
         if _near_a_colour(words[w], known_as[w], after):
@@ -253,6 +258,8 @@ def decide(
             before = next((t for t in reversed(tags[:w]) if t != "O"), "")
             if after in _OBJECT_TAGS or after in lx.COLOR_TAGS or before == "REL":
                 return unknown(f"'{words[w]}'")
+        if tags[w] == "UNDO" == known_as[w][0] and spans[w] >= 2:
+            continue  # a listed saying read as listed: "no wait", "scratch that"
         alt = order[w, 1]
         if probs[w, alt] < (ambiguity * UNLISTED_DOUBT if unlisted[w] else ambiguity):
             continue
@@ -315,6 +322,36 @@ def _polite_ask(words: Sequence[str], tags: Sequence[str], w: int) -> bool:
     if m < 0 or words[m] not in _MODALS or m + 1 >= len(words) or words[m + 1] not in _ADDRESSED:
         return False
     return "POS" in tags[m + 2 : m + 5] and "Q" not in tags[m + 2 : m + 5]
+
+
+def _polite_asks_said(words: Sequence[str], tags: list[str]) -> list[str]:
+    """``tags`` with the "can you" of a request ("Can you get each box?") read as nothing
+    where the tagger read it as a question: a request put politely asks no question."""
+    for w, tag in enumerate(tags):
+        if tag == "Q" and words[w] in _MODALS and _polite_ask(words, tags, w):
+            tags[w] = "O"
+            if tags[w + 1] == "Q":
+                tags[w + 1] = "O"
+    return tags
+
+
+def _just_after_a_negation(
+    words: Sequence[str], tags: list[str], best: Composition
+) -> tuple[list[str], Composition]:
+    """(tags, composition) with the "just" / "only" after a separator read as starting what
+    to collect, where reading it as nothing left nothing to collect ("skip the balls, just
+    the boxes", "No balls, just boxes."): the one reading that asks for something."""
+    turned = list(tags)
+    for w, tag in enumerate(tags):
+        if tag != "O" or not w or words[w] not in ("just", "only") or words[w - 1] not in ",;:-":
+            continue
+        end = next((e for e in range(w + 1, len(words)) if words[e] in ",;:-."), len(words))
+        if any(t in lx.SHAPE_TAGS for t in tags[w + 1 : end]):
+            turned[w] = "POS"  # a bare colour ("just green") might mean the shape said before
+    if turned == tags:
+        return tags, best
+    read = compose(words, turned)
+    return (turned, read) if not read.refused else (tags, best)
 
 
 def _list_label(words: Sequence[str], tags: Sequence[str], w: int) -> bool:
