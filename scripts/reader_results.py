@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -98,8 +99,35 @@ SEEN = {
     "operator_p/negation": "blind until scored once (90.5% exact, 0.0% misread); then seen",
     "operator_p/lists": "blind until scored once (95.2% exact, 2.4% misread); then seen",
     "operator_p/refuse": "blind until scored once (97.5% refused, 2.5% misread); then seen",
+    "operator_q/natural": "blind until scored once (100.0% exact, 0.0% misread); then seen",
+    "operator_q/synonyms_typos": "blind until scored once (92.9% exact, 0.0% misread); then seen",
+    "operator_q/negation": "blind until scored once (97.6% exact, 0.0% misread); then seen",
+    "operator_q/lists": "blind until scored once (100.0% exact, 0.0% misread); then seen",
+    "operator_q/refuse": "blind until scored once (97.5% refused, 2.5% misread); then seen",
     "paper": "our reconstruction of the paper's 20 sentences",
 }
+
+
+_FIRST = re.compile(r"scored once[^(]*\(([\d.]+)% (?:exact|refused), ([\d.]+)% misread\)")
+_PARTS = ("natural", "synonyms_typos", "negation", "lists", "mixed", "refuse")
+
+
+def first_scores() -> str:
+    """Markdown: each blind set's first score (SEEN's notes), one row per set."""
+    sets: dict[str, dict[str, str]] = {}
+    for name, note in SEEN.items():
+        if m := _FIRST.search(note):
+            group, part = name.split("/")
+            unshipped = " (unshipped version)" if "unshipped" in note else ""
+            sets.setdefault(group + unshipped, {})[part] = f"{m[1]} / {m[2]}"
+    parts = [p for p in _PARTS if any(p in row for row in sets.values())]
+    lines = [
+        "| blind set | " + " | ".join(p.replace("_", " and ") for p in parts) + " |",
+        "|---|" + "---|" * len(parts),
+    ]
+    for group, row in sets.items():
+        lines.append(f"| {group} | " + " | ".join(row.get(p, "–") for p in parts) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _run(args: list[str]) -> None:
@@ -134,6 +162,7 @@ def render(doc: dict, out: Path) -> None:
                  f"{pct(o['refused_when_expected'])} | {pct(o['false_refusals'])} | "
                  f"{pct(o['misread'])} | | | |")  # fmt: skip
     (out / "results.md").write_text("\n".join(lines) + "\n")
+    (out / "first_scores.md").write_text(first_scores())
 
 
 def main(argv: list[str] | None = None) -> int:
