@@ -713,6 +713,10 @@ def test_decide_reads_polite_asks_corrections_and_just_after_a_negation():
     ]
     tags = ["POS", "POS", "O", "GREEN", "AND", "BLUE", "BALL", "AND", "NEG", "O", "BLUE"]
     assert _decide(bare, [*tags, "AND", "O", "GREEN"]).refused
+    # a choice by size or place read as nothing widens the task: refused by name
+    near = _decide(["grab", "some", "stuff", ",", "whatever's", "closest"],
+                   ["POS", "O", "THING", "AND", "THING", "O"])  # fmt: skip
+    assert near.refused and "'closest'" in near.refusal
     # "something" asks for one object, however it is tagged
     some = _decide(["pick", "something", "up", ",", "anything"], ["POS", "O", "O", "O", "THING"])
     assert some.refused and "'something'" in some.refusal
@@ -745,8 +749,9 @@ def test_a_list_number_is_not_taken_for_a_count():
     ("Grab some of the stuff.", "'some'"),  # part of a kind: a task is every object of it
     ("pick up the read balls please", "'read'"),
     ("pick something up, anything", "'something'"),  # one object, whichever
-    ("Collect the ball at row 5, column 12.", "'column'"),  # a place on the grid
+    ("Collect the ball at row 5, column 12.", "'row'"),  # a place on the grid
     ("Folks, the blue balls need to go to the bin. Round 'em up.", "'bin'"),  # not a box
+    ("Grab some stuff, whatever's closest.", "'closest'"),  # a choice by nearness
 ])  # fmt: skip
 def test_shipped_reader_refuses_with_a_reason(reader, text, named):
     r = reader.read(text)

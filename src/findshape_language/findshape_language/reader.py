@@ -258,6 +258,12 @@ def decide(
             before = next((t for t in reversed(tags[:w]) if t != "O"), "")
             if after in _OBJECT_TAGS or after in lx.COLOR_TAGS or before == "REL":
                 return unknown(f"'{words[w]}'")
+        if tags[w] == "O" and known_as[w][0] == "UNK" and words[w] in _CHOICE_WORDS:
+            # "grab some stuff, whatever's closest": a choice by size or place read as
+            # nothing would widen the task to the whole kind
+            return Composition(refusal=f"I can't choose objects by '{words[w]}': a task is "
+                               "every ball or box of the colours named, whatever its size, "
+                               "place, number or agent"), confidence  # fmt: skip
         if tags[w] == "UNDO" == known_as[w][0] and spans[w] >= 2:
             continue  # a listed saying read as listed: "no wait", "scratch that"
         alt = order[w, 1]
@@ -310,6 +316,8 @@ def _bracketed_label(words: Sequence[str], w: int) -> bool:
     return False
 
 
+# Choices by size, place or nearness: never context (unlike "half" in "half past two").
+_CHOICE_WORDS = frozenset(lx.SELECTOR_WORDS) - {"half", "few", "some of", "a few"}
 _MODALS = ("can", "could", "would", "will")
 _ADDRESSED = ("you", "u", "ya", "y'all", "yall", "everyone", "somebody", "someone")
 
