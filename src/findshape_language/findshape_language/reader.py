@@ -206,9 +206,7 @@ def decide(
     vermilion"), or is read as "any shape": either would silently widen the task."""
     order = np.argsort(-probs, axis=1)
     tags = _polite_asks_said(words, [lx.TAGS[i] for i in order[:, 0]])
-    # "something" asks for one object, whichever, however it is tagged: read as nothing it
-    # widened "pick something up, anything" to every kind
-    tags = ["UNK" if w == "something" else t for w, t in zip(words, tags, strict=True)]
+    tags = _choices_said(words, tags)
     best = compose(words, tags)
     if best.refusal == NOTHING_LEFT:
         tags, best = _just_after_a_negation(words, tags, best)
@@ -258,12 +256,6 @@ def decide(
             before = next((t for t in reversed(tags[:w]) if t != "O"), "")
             if after in _OBJECT_TAGS or after in lx.COLOR_TAGS or before == "REL":
                 return unknown(f"'{words[w]}'")
-        if tags[w] == "O" and known_as[w][0] == "UNK" and words[w] in _CHOICE_WORDS:
-            # "grab some stuff, whatever's closest": a choice by size or place read as
-            # nothing would widen the task to the whole kind
-            return Composition(refusal=f"I can't choose objects by '{words[w]}': a task is "
-                               "every ball or box of the colours named, whatever its size, "
-                               "place, number or agent"), confidence  # fmt: skip
         if tags[w] == "UNDO" == known_as[w][0] and spans[w] >= 2:
             continue  # a listed saying read as listed: "no wait", "scratch that"
         alt = order[w, 1]
@@ -318,6 +310,7 @@ def _bracketed_label(words: Sequence[str], w: int) -> bool:
 
 # Choices by size, place or nearness: never context (unlike "half" in "half past two").
 _CHOICE_WORDS = frozenset(lx.SELECTOR_WORDS) - {"half", "few", "some of", "a few"}
+_BREAKS = (",", ";", ":", "-")  # what may stand before the "just" of "skip X, just Y"
 _MODALS = ("can", "could", "would", "will")
 _ADDRESSED = ("you", "u", "ya", "y'all", "yall", "everyone", "somebody", "someone")
 
@@ -330,6 +323,18 @@ def _polite_ask(words: Sequence[str], tags: Sequence[str], w: int) -> bool:
     if m < 0 or words[m] not in _MODALS or m + 1 >= len(words) or words[m + 1] not in _ADDRESSED:
         return False
     return "POS" in tags[m + 2 : m + 5] and "Q" not in tags[m + 2 : m + 5]
+
+
+def _choices_said(words: Sequence[str], tags: list[str]) -> list[str]:
+    """``tags`` with choices the composer refuses (UNK) where the tagger read them as
+    nothing: "something" (one object, whichever: "pick something up, anything" was every
+    kind) however it is tagged, and a word the lexicon lists alone as a choice by size,
+    place or nearness ("grab some stuff, whatever's closest" was every kind)."""
+    listed = lx.hints(words)
+    return [
+        "UNK" if w == "something" or (t == "O" and hint == "UNK" and w in _CHOICE_WORDS) else t
+        for w, t, (hint, _) in zip(words, tags, listed, strict=True)
+    ]
 
 
 def _polite_asks_said(words: Sequence[str], tags: list[str]) -> list[str]:
@@ -351,9 +356,9 @@ def _just_after_a_negation(
     the boxes", "No balls, just boxes."): the one reading that asks for something."""
     turned = list(tags)
     for w, tag in enumerate(tags):
-        if tag != "O" or not w or words[w] not in ("just", "only") or words[w - 1] not in ",;:-":
+        if tag != "O" or not w or words[w] not in ("just", "only") or words[w - 1] not in _BREAKS:
             continue
-        end = next((e for e in range(w + 1, len(words)) if words[e] in ",;:-."), len(words))
+        end = next((e for e in range(w + 1, len(words)) if words[e] in (*_BREAKS, ".")), len(words))
         if any(t in lx.SHAPE_TAGS for t in tags[w + 1 : end]):
             turned[w] = "POS"  # a bare colour ("just green") might mean the shape said before
     if turned == tags:
